@@ -1,0 +1,1 @@
+"""Experiments: episode runner, results, metrics, studies and file I/O."""

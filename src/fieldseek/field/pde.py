@@ -1,0 +1,529 @@
+"""Explicit finite-difference stepping of the advection–diffusion equation (10).
+
+The equation is ``∂z/∂t = θ ∇²z − v·∇z + s(r)`` with ``v`` the wind velocity (DESIGN.md §3:
+the paper's (2) writes ``+v·∇z``; its ``v`` is minus ours) and ``s`` an optional source term.
+
+Every scheme is written in conservative flux form on the node grid (each node the centre of a
+cell of side Δ), so that with zero-flux (Neumann) walls the sum of ``z`` is conserved to
+rounding. In the interior each scheme is a constant 9-point stencil; the compiled kernel applies
+that stencil branch-free (so it vectorises) and treats the perimeter separately.
+
+Schemes (``scheme=``)
+---------------------
+``"upwind"``
+    First-order upwind advection. Positivity-preserving and obeys the maximum principle, but adds
+    a numerical diffusion of about ``|v|Δ/2·(1 − C)`` (C the Courant number).
+``"central"``
+    Central differences for advection, forward Euler in time: second order in space, but forward
+    Euler then *removes* a diffusion of ``|v|²dt/2`` (the variance grows too slowly).
+``"lax-wendroff"``
+    Central differences plus the Lax–Wendroff correction ``dt/2 (v·∇)²z``: second order in space
+    and time for the advection part. On a Gaussian it grows the variance by exactly ``2θ dt`` per
+    step (tested). It can undershoot below zero by a tiny amount where the plume is steep on the
+    scale of a cell (cell Péclet number ``|v|Δ/θ`` well above 2).
+``"auto"`` (default)
+    ``"lax-wendroff"`` where the cell Péclet number of the effective diffusion is at most 2,
+    otherwise ``"upwind"``. With ``v = 0`` every scheme reduces to the same 5-point diffusion.
+
+The time step is split into ``substeps`` equal substeps when ``dt`` exceeds the stability limit
+(:func:`stable_dt`), so that a run never blows up; :class:`FieldStepper` reports the count.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from fieldseek.field.grid import FloatArray, Grid
+
+SCHEMES = ("auto", "upwind", "central", "lax-wendroff")
+BOUNDARIES = ("dirichlet", "neumann")
+
+#: Values below this magnitude are flushed to zero: subnormals cost ~60× per operation.
+SUBNORMAL_FLUSH = 1e-300
+#: Fraction of the stability limit actually used when substepping.
+STABILITY_SAFETY = 0.95
+#: Largest cell Péclet number (of the effective diffusion) for which "auto" picks Lax–Wendroff.
+AUTO_PECLET_LIMIT = 2.0
+#: Relative rounding slack of stencil weights.
+_ROUNDING = 1e-12
+#: Refuse a dt that needs more substeps than this per step.
+MAX_SUBSTEPS = 10_000
+#: Wavenumbers per axis of the von Neumann stability scan.
+_VON_NEUMANN_SAMPLES = 48
+
+
+@dataclass(frozen=True)
+class Coefficients:
+    """Physical coefficients of one substep, in grid units (all dimensionless).
+
+    Attributes
+    ----------
+    d : float
+        Diffusion number ``θ dt / Δ²``.
+    cx, cy : float
+        Courant numbers ``v_x dt / Δ``, ``v_y dt / Δ``.
+    scheme : str
+        Resolved scheme: "upwind", "central" or "lax-wendroff".
+    """
+
+    d: float
+    cx: float
+    cy: float
+    scheme: str
+
+
+def resolve_scheme(scheme: str, diffusion: float, advection: FloatArray, spacing: float,
+                   dt: float) -> str:
+    """Resolve ``"auto"`` to a concrete scheme (see the module docstring).
+
+    Parameters
+    ----------
+    scheme : str
+        One of :data:`SCHEMES`.
+    diffusion : float
+        θ, domain units² per unit time.
+    advection : ndarray, shape (2,)
+        Wind velocity v, domain units per unit time.
+    spacing : float
+        Δ, domain units.
+    dt : float
+        Time step, time units.
+
+    Returns
+    -------
+    str
+        "upwind", "central" or "lax-wendroff".
+    """
+    if scheme not in SCHEMES:
+        raise ValueError(f"unknown scheme {scheme!r}; expected one of {', '.join(SCHEMES)}")
+    if scheme != "auto":
+        return scheme
+    speed = float(np.hypot(*advection))
+    if speed == 0.0:
+        return "lax-wendroff"
+    effective = diffusion + speed * speed * dt / 2.0
+    return "lax-wendroff" if speed * spacing / effective <= AUTO_PECLET_LIMIT else "upwind"
+
+
+def interior_stencil(c: Coefficients) -> FloatArray:
+    """The 3×3 interior stencil of one substep.
+
+    Parameters
+    ----------
+    c : Coefficients
+        Substep coefficients.
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        ``w[a+1, b+1]`` multiplies ``z[i+a, j+b]`` in ``z_new[i, j]``.
+    """
+    w = np.zeros((3, 3))
+    w[1, 1] = 1.0 - 4.0 * c.d
+    for axis, courant in ((0, c.cx), (1, c.cy)):
+        minus = [0, 0]
+        minus[axis] = -1
+        plus = [0, 0]
+        plus[axis] = 1
+        if c.scheme == "upwind":
+            lo, hi = max(courant, 0.0), max(-courant, 0.0)
+            w[1, 1] -= lo + hi
+            w[1 + minus[0], 1 + minus[1]] += c.d + lo
+            w[1 + plus[0], 1 + plus[1]] += c.d + hi
+        else:
+            extra = courant * courant / 2.0 if c.scheme == "lax-wendroff" else 0.0
+            w[1, 1] -= 2.0 * extra
+            w[1 + minus[0], 1 + minus[1]] += c.d + courant / 2.0 + extra
+            w[1 + plus[0], 1 + plus[1]] += c.d - courant / 2.0 + extra
+    if c.scheme == "upwind" and -_ROUNDING < w[1, 1] < 0.0:
+        w[1, 1] = 0.0  # at exactly the positivity limit, rounding must not make it negative
+    if c.scheme == "lax-wendroff":
+        cross = c.cx * c.cy / 4.0
+        w[2, 2] += cross
+        w[0, 0] += cross
+        w[2, 0] -= cross
+        w[0, 2] -= cross
+    return w
+
+
+def amplification_max(c: Coefficients) -> float:
+    """Largest von Neumann amplification factor ``max |g(k)|`` of the interior stencil."""
+    w = interior_stencil(c)
+    k = np.linspace(0.0, 2.0 * np.pi, _VON_NEUMANN_SAMPLES, endpoint=False)
+    kx, ky = np.meshgrid(k, k, indexing="ij")
+    g = np.zeros_like(kx, dtype=np.complex128)
+    for a in (-1, 0, 1):
+        for b in (-1, 0, 1):
+            g += w[a + 1, b + 1] * np.exp(1j * (a * kx + b * ky))
+    return float(np.abs(g).max())
+
+
+def _coefficients(diffusion: float, advection: FloatArray, spacing: float, dt: float,
+                  scheme: str) -> Coefficients:
+    return Coefficients(
+        d=diffusion * dt / spacing**2,
+        cx=float(advection[0]) * dt / spacing,
+        cy=float(advection[1]) * dt / spacing,
+        scheme=scheme,
+    )
+
+
+def stable_dt(diffusion: float, advection: FloatArray, spacing: float, scheme: str) -> float:
+    """Largest stable time step of an explicit scheme.
+
+    For ``"upwind"`` this is the positivity bound ``1 / (4θ/Δ² + (|v_x|+|v_y|)/Δ)``, under which
+    every stencil weight is non-negative (maximum principle). For the other schemes it is found
+    by bisection on the von Neumann amplification factor of the interior stencil.
+
+    Parameters
+    ----------
+    diffusion : float
+        θ ≥ 0, domain units² per unit time.
+    advection : ndarray, shape (2,)
+        v, domain units per unit time.
+    spacing : float
+        Δ > 0, domain units.
+    scheme : str
+        A resolved scheme ("upwind", "central", "lax-wendroff").
+
+    Returns
+    -------
+    float
+        The limit, time units (``inf`` when there is nothing to step).
+    """
+    adv = np.abs(np.asarray(advection, dtype=np.float64))
+    rate = 4.0 * diffusion / spacing**2 + float(adv.sum()) / spacing
+    if rate == 0.0:
+        return math.inf
+    upwind_limit = 1.0 / rate
+    if scheme == "upwind":
+        return upwind_limit
+    if scheme == "central" and diffusion == 0.0:
+        return 0.0  # forward Euler with central advection and no diffusion always grows
+    # The diffusion part alone limits dt to Δ²/(4θ); a Courant number above 1 is never stable.
+    bounds = [spacing**2 / (4.0 * diffusion) if diffusion > 0.0 else math.inf,
+              spacing / float(adv.max()) if adv.max() > 0.0 else math.inf]
+    lo, hi = 0.0, 2.0 * min(bounds)
+    if amplification_max(_coefficients(diffusion, advection, spacing, upwind_limit * 1e-6,
+                                       scheme)) > 1.0 + 1e-12:
+        return 0.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        c = _coefficients(diffusion, advection, spacing, mid, scheme)
+        if amplification_max(c) <= 1.0 + 1e-12:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+#: LLVM may reassociate and contract (FMA) the stencil sum so that it vectorises; NaN and inf
+#: keep their meaning (no "fast" flags beyond these two).
+_STENCIL_FASTMATH = {"reassoc", "contract"}
+
+
+@numba.njit(cache=True, fastmath=_STENCIL_FASTMATH)
+def _interior_kernel(z: FloatArray, w: FloatArray, src: FloatArray, use_src: bool,
+                     out: FloatArray) -> None:
+    # Rows i, i+1, i+2 of z produce row i+1 of out; offsets are non-negative so that numba
+    # emits no wrap-around checks and the inner loop vectorises.
+    nx, ny = z.shape
+    w00, w01, w02 = w[0, 0], w[0, 1], w[0, 2]
+    w10, w11, w12 = w[1, 0], w[1, 1], w[1, 2]
+    w20, w21, w22 = w[2, 0], w[2, 1], w[2, 2]
+    for i in range(nx - 2):
+        zm, zc, zp = z[i], z[i + 1], z[i + 2]
+        o = out[i + 1]
+        if use_src:
+            s = src[i + 1]
+            for j in range(ny - 2):
+                v = (w00 * zm[j] + w01 * zm[j + 1] + w02 * zm[j + 2]
+                     + w10 * zc[j] + w11 * zc[j + 1] + w12 * zc[j + 2]
+                     + w20 * zp[j] + w21 * zp[j + 1] + w22 * zp[j + 2]) + s[j + 1]
+                o[j + 1] = v if abs(v) >= SUBNORMAL_FLUSH else 0.0
+        else:
+            for j in range(ny - 2):
+                v = (w00 * zm[j] + w01 * zm[j + 1] + w02 * zm[j + 2]
+                     + w10 * zc[j] + w11 * zc[j + 1] + w12 * zc[j + 2]
+                     + w20 * zp[j] + w21 * zp[j + 1] + w22 * zp[j + 2])
+                o[j + 1] = v if abs(v) >= SUBNORMAL_FLUSH else 0.0
+
+
+@numba.njit(cache=True)
+def _at(z: FloatArray, i: int, j: int) -> float:
+    # Zero-gradient extension used only inside wall-adjacent face gradients.
+    nx, ny = z.shape
+    return z[min(max(i, 0), nx - 1), min(max(j, 0), ny - 1)]
+
+
+@numba.njit(cache=True)
+def _face_flux_x(z: FloatArray, i: int, j: int, d: float, cx: float, cy: float,
+                 scheme: int) -> float:
+    # Flux (in units of z per substep) from node (i, j) to (i+1, j), both inside the grid.
+    a, b = z[i, j], z[i + 1, j]
+    f = -d * (b - a)
+    if scheme == 0:
+        f += cx * a if cx >= 0.0 else cx * b
+    else:
+        f += cx * 0.5 * (a + b)
+        if scheme == 2:
+            f -= 0.5 * cx * cx * (b - a)
+            dzdy = 0.25 * (_at(z, i, j + 1) + _at(z, i + 1, j + 1)
+                           - _at(z, i, j - 1) - _at(z, i + 1, j - 1))
+            f -= 0.5 * cx * cy * dzdy
+    return f
+
+
+@numba.njit(cache=True)
+def _face_flux_y(z: FloatArray, i: int, j: int, d: float, cx: float, cy: float,
+                 scheme: int) -> float:
+    # Flux from node (i, j) to (i, j+1).
+    a, b = z[i, j], z[i, j + 1]
+    f = -d * (b - a)
+    if scheme == 0:
+        f += cy * a if cy >= 0.0 else cy * b
+    else:
+        f += cy * 0.5 * (a + b)
+        if scheme == 2:
+            f -= 0.5 * cy * cy * (b - a)
+            dzdx = 0.25 * (_at(z, i + 1, j) + _at(z, i + 1, j + 1)
+                           - _at(z, i - 1, j) - _at(z, i - 1, j + 1))
+            f -= 0.5 * cx * cy * dzdx
+    return f
+
+
+@numba.njit(cache=True)
+def _wall_node(z: FloatArray, i: int, j: int, d: float, cx: float, cy: float,
+               scheme: int) -> float:
+    nx, ny = z.shape
+    net = 0.0
+    if i > 0:
+        net += _face_flux_x(z, i - 1, j, d, cx, cy, scheme)
+    if i < nx - 1:
+        net -= _face_flux_x(z, i, j, d, cx, cy, scheme)
+    if j > 0:
+        net += _face_flux_y(z, i, j - 1, d, cx, cy, scheme)
+    if j < ny - 1:
+        net -= _face_flux_y(z, i, j, d, cx, cy, scheme)
+    return z[i, j] + net
+
+
+@numba.njit(cache=True)
+def _perimeter_kernel(z: FloatArray, d: float, cx: float, cy: float, scheme: int,
+                      neumann: bool, src: FloatArray, use_src: bool, out: FloatArray) -> None:
+    nx, ny = z.shape
+    for i in range(nx):
+        for j in (0, ny - 1):
+            out[i, j] = _wall_node(z, i, j, d, cx, cy, scheme) if neumann else 0.0
+    for j in range(1, ny - 1):
+        for i in (0, nx - 1):
+            out[i, j] = _wall_node(z, i, j, d, cx, cy, scheme) if neumann else 0.0
+    if not neumann:
+        return
+    for i in range(nx):
+        for j in (0, ny - 1):
+            v = out[i, j] + src[i, j] if use_src else out[i, j]
+            out[i, j] = v if abs(v) >= SUBNORMAL_FLUSH else 0.0
+    for j in range(1, ny - 1):
+        for i in (0, nx - 1):
+            v = out[i, j] + src[i, j] if use_src else out[i, j]
+            out[i, j] = v if abs(v) >= SUBNORMAL_FLUSH else 0.0
+
+
+_SCHEME_CODES = {"upwind": 0, "central": 1, "lax-wendroff": 2}
+
+
+@dataclass
+class FieldStepper:
+    """Advance a field on a grid by whole steps of ``dt``, substepping where needed.
+
+    Build it with :func:`make_stepper`. It owns one scratch buffer of the grid's shape and
+    allocates nothing per step.
+
+    Attributes
+    ----------
+    grid : Grid
+        The node grid.
+    coefficients : Coefficients
+        Coefficients of one substep.
+    substeps : int
+        Substeps per step of ``dt`` (1 when ``dt`` is within the stability limit).
+    dt : float
+        Step length, time units.
+    stability_limit : float
+        Largest stable substep, time units.
+    boundary : str
+        "dirichlet" or "neumann".
+    """
+
+    grid: Grid
+    coefficients: Coefficients
+    substeps: int
+    dt: float
+    stability_limit: float
+    boundary: str
+    source_per_substep: FloatArray | None = None
+    _stencil: FloatArray = field(init=False, repr=False)
+    _scratch: FloatArray = field(init=False, repr=False)
+    _src: FloatArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._stencil = interior_stencil(self.coefficients)
+        self._scratch = np.zeros(self.grid.shape)
+        self._src = (np.zeros((1, 1)) if self.source_per_substep is None
+                     else np.ascontiguousarray(self.source_per_substep))
+
+    @property
+    def scheme(self) -> str:
+        """The resolved scheme name."""
+        return self.coefficients.scheme
+
+    def substep(self, z: FloatArray, out: FloatArray) -> FloatArray:
+        """Apply one substep from ``z`` into ``out`` (distinct arrays of the grid's shape)."""
+        c = self.coefficients
+        use_src = self.source_per_substep is not None
+        src = self._src if use_src else self._scratch
+        _interior_kernel(z, self._stencil, src, use_src, out)
+        _perimeter_kernel(z, c.d, c.cx, c.cy, _SCHEME_CODES[c.scheme],
+                          self.boundary == "neumann", src, use_src, out)
+        return out
+
+    def advance(self, z: FloatArray, steps: int = 1) -> FloatArray:
+        """Advance ``z`` in place by ``steps`` steps of ``dt``.
+
+        Parameters
+        ----------
+        z : ndarray, shape (nx, ny), C-contiguous float64
+            The field; overwritten with the result.
+        steps : int, optional
+            Number of steps of ``dt``.
+
+        Returns
+        -------
+        ndarray
+            ``z`` itself.
+        """
+        a, b = z, self._scratch
+        for _ in range(steps * self.substeps):
+            self.substep(a, b)
+            a, b = b, a
+        if a is not z:
+            np.copyto(z, a)
+        return z
+
+
+def make_stepper(
+    grid: Grid,
+    diffusion: float,
+    advection: FloatArray | tuple[float, float] = (0.0, 0.0),
+    dt: float = 1.0,
+    boundary: str = "dirichlet",
+    scheme: str = "auto",
+    source: FloatArray | None = None,
+) -> FieldStepper:
+    """Build the compiled stepper of ``∂z/∂t = θ∇²z − v·∇z + s``.
+
+    Parameters
+    ----------
+    grid : Grid
+        The node grid.
+    diffusion : float
+        θ ≥ 0, domain units² per unit time.
+    advection : array_like, shape (2,)
+        Wind velocity v, domain units per unit time.
+    dt : float
+        Step length t_s, time units (> 0).
+    boundary : {"dirichlet", "neumann"}
+        z = 0 on ∂Ω (the paper's (3)) or zero flux through walls.
+    scheme : {"auto", "upwind", "central", "lax-wendroff"}
+        Advection scheme (see the module docstring).
+    source : ndarray, shape (nx, ny), optional
+        Source term s, concentration per unit time.
+
+    Returns
+    -------
+    FieldStepper
+        The stepper; ``stepper.substeps`` tells how many substeps one ``dt`` takes.
+    """
+    if boundary not in BOUNDARIES:
+        raise ValueError(f"unknown boundary {boundary!r}; expected one of {BOUNDARIES}")
+    adv = np.asarray(advection, dtype=np.float64).reshape(2)
+    resolved = resolve_scheme(scheme, diffusion, adv, grid.spacing, dt)
+    limit = stable_dt(diffusion, adv, grid.spacing, resolved)
+    if limit == 0.0:
+        raise ValueError(
+            f"scheme {resolved!r} is unstable for every dt with diffusion={diffusion} and "
+            f"advection={adv.tolist()}; use scheme 'upwind' or 'lax-wendroff'"
+        )
+    substeps = 1 if dt <= limit else math.ceil(dt / (STABILITY_SAFETY * limit))
+    if substeps > MAX_SUBSTEPS:
+        raise ValueError(f"dt = {dt:g} needs {substeps} substeps (stability limit "
+                         f"{limit:.3g}); choose a smaller dt or a coarser grid")
+    sub_dt = dt / substeps
+    coefficients = _coefficients(diffusion, adv, grid.spacing, sub_dt, resolved)
+    src = None if source is None else np.asarray(source, dtype=np.float64) * sub_dt
+    return FieldStepper(grid, coefficients, substeps, dt, limit, boundary, src)
+
+
+def _face_fluxes_reference(z: FloatArray, c: Coefficients) -> tuple[FloatArray, FloatArray]:
+    """Fluxes through the interior faces.
+
+    ``fx[i, j]`` flows from (i, j) to (i+1, j), shape (nx-1, ny); ``fy[i, j]`` from (i, j)
+    to (i, j+1), shape (nx, ny-1).
+    """
+    padded = np.pad(z, 1, mode="edge")
+    a_x, b_x = z[:-1, :], z[1:, :]
+    a_y, b_y = z[:, :-1], z[:, 1:]
+    fx = -c.d * (b_x - a_x)
+    fy = -c.d * (b_y - a_y)
+    if c.scheme == "upwind":
+        fx += np.where(c.cx >= 0.0, c.cx * a_x, c.cx * b_x)
+        fy += np.where(c.cy >= 0.0, c.cy * a_y, c.cy * b_y)
+        return fx, fy
+    fx += c.cx * 0.5 * (a_x + b_x)
+    fy += c.cy * 0.5 * (a_y + b_y)
+    if c.scheme == "lax-wendroff":
+        fx -= 0.5 * c.cx**2 * (b_x - a_x)
+        fy -= 0.5 * c.cy**2 * (b_y - a_y)
+        up, down = padded[1:-1, 2:], padded[1:-1, :-2]          # z[i, j±1], shape (nx, ny)
+        dzdy = 0.25 * (up[:-1] + up[1:] - down[:-1] - down[1:])
+        right, left = padded[2:, 1:-1], padded[:-2, 1:-1]       # z[i±1, j]
+        dzdx = 0.25 * (right[:, :-1] + right[:, 1:] - left[:, :-1] - left[:, 1:])
+        fx -= 0.5 * c.cx * c.cy * dzdy
+        fy -= 0.5 * c.cx * c.cy * dzdx
+    return fx, fy
+
+
+def substep_reference(z: FloatArray, stepper: FieldStepper) -> FloatArray:
+    """Readable numpy version of :meth:`FieldStepper.substep`, used to check the kernel.
+
+    Parameters
+    ----------
+    z : ndarray, shape (nx, ny)
+        The field before the substep.
+    stepper : FieldStepper
+        Supplies the coefficients, the boundary and the source.
+
+    Returns
+    -------
+    ndarray, shape (nx, ny)
+        A new array, the field after one substep.
+    """
+    fx, fy = _face_fluxes_reference(z, stepper.coefficients)
+    net = np.zeros_like(z)
+    net[1:, :] += fx
+    net[:-1, :] -= fx
+    net[:, 1:] += fy
+    net[:, :-1] -= fy
+    out = z + net
+    if stepper.source_per_substep is not None:
+        out += stepper.source_per_substep
+    if stepper.boundary == "dirichlet":
+        out[0, :] = out[-1, :] = 0.0
+        out[:, 0] = out[:, -1] = 0.0
+    out[np.abs(out) < SUBNORMAL_FLUSH] = 0.0
+    return out

@@ -1,0 +1,422 @@
+"""Scenarios: frozen dataclasses read from TOML and validated at the boundary.
+
+A scenario file has the sections ``[domain]``, ``[field]`` (with ``[[field.sources]]``),
+``[robots]``, ``[planner]``, ``[estimation]`` and ``[run]`` (DESIGN.md §4). Every key has a
+type, a default and a valid range declared once, in the ``_SCHEMA`` table below; a bad key or
+value raises :class:`ScenarioError` with one line naming it, e.g.
+``robots.count = 2: must be an integer >= 3``.
+
+Built-in scenarios live in ``fieldseek/scenarios/*.toml`` and are loaded by name.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from dataclasses import field as dataclass_field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fieldseek.field.grid import FloatArray, Grid
+
+
+class ScenarioError(ValueError):
+    """A scenario key or value is invalid; the message names it."""
+
+
+# ---------------------------------------------------------------------------------------------
+# The typed configuration
+
+
+@dataclass(frozen=True)
+class SourceConfig:
+    """One source: an initial Gaussian plume and an optional continuous release."""
+
+    position: tuple[float, float]
+    amplitude: float = 10.0
+    width: float = 8.0
+    emission: float = 0.0
+
+
+@dataclass(frozen=True)
+class DomainConfig:
+    """The node grid and its boundary condition."""
+
+    size: tuple[int, int] = (100, 100)
+    spacing: float = 1.0
+    boundary: str = "dirichlet"
+
+    @property
+    def grid(self) -> Grid:
+        """The :class:`~fieldseek.field.grid.Grid` of this domain."""
+        return Grid(self.size[0], self.size[1], self.spacing)
+
+
+@dataclass(frozen=True)
+class FieldConfig:
+    """The PDE's coefficients, its time step, the initial field and the sources."""
+
+    diffusion: float = 0.1
+    advection: tuple[float, float] = (0.0, 0.0)
+    dt: float = 1.0
+    scheme: str = "auto"
+    initial: str = "sources"
+    sources: tuple[SourceConfig, ...] = ()
+
+
+@dataclass(frozen=True)
+class RobotsConfig:
+    """The team: count, start, formation, speed and sensing."""
+
+    count: int = 4
+    start: tuple[float, float] = (10.0, 10.0)
+    formation_radius: float = 3.0
+    speed: float = 1.0
+    noise_std: float = 0.05
+    sensing: str = "point"
+    footprint_half_width: float = 0.0
+    formation_gain: float = 0.5
+    dropout: float = 0.0
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """The strategy and its options (keys not used by a strategy are ignored by it)."""
+
+    strategy: str = "proposed"
+    destination_distance: float = 30.0
+    candidates: int = 36
+    temperature: float = 1.0
+    similarity: str = "printed"
+    stop_on_declared: bool = True
+    lawnmower_direction: str = "x"
+    source_limit: int = 0
+
+    def options(self) -> dict[str, Any]:
+        """The options as a plain dict, without ``strategy``."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "strategy"}
+
+
+@dataclass(frozen=True)
+class EstimationConfig:
+    """Reconstruction settings."""
+
+    fill: str = "interpolate"
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Step budget, seed and recording interval."""
+
+    steps: int = 300
+    seed: int = 0
+    record_every: int = 10
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole validated scenario.
+
+    Attributes
+    ----------
+    name : str
+        Scenario name.
+    domain, field, robots, planner, estimation, run
+        The sections.
+    raw : dict
+        The normalised key tree it was built from (for overrides and provenance).
+    base_dir : Path or None
+        Folder that relative paths in the file (``field.initial``) are resolved against.
+    """
+
+    name: str
+    domain: DomainConfig
+    field: FieldConfig
+    robots: RobotsConfig
+    planner: PlannerConfig
+    estimation: EstimationConfig
+    run: RunConfig
+    raw: dict[str, Any] = dataclass_field(repr=False, compare=False, default_factory=dict)
+    base_dir: Path | None = dataclass_field(repr=False, compare=False, default=None)
+
+    @property
+    def grid(self) -> Grid:
+        """The node grid of the domain."""
+        return self.domain.grid
+
+    def source_positions(self) -> FloatArray:
+        """Source centres, shape (S, 2), domain units."""
+        return np.array([s.position for s in self.field.sources], dtype=np.float64).reshape(-1, 2)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A new scenario with some keys replaced, validated like a file.
+
+        Parameters
+        ----------
+        overrides : mapping
+            Dotted key paths to new values, e.g. ``{"robots.count": 6, "run.seed": 3}``.
+
+        Returns
+        -------
+        Scenario
+            The new scenario.
+        """
+        tree = copy.deepcopy(self.raw)
+        for dotted, value in overrides.items():
+            parts = dotted.split(".")
+            node = tree
+            for part in parts[:-1]:
+                if not isinstance(node.get(part, {}), dict):
+                    raise ScenarioError(f"{dotted}: {part} is not a section")
+                node = node.setdefault(part, {})
+            node[parts[-1]] = value
+        return scenario_from_dict(tree, base_dir=self.base_dir)
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation: one table of key -> (checker, description)
+
+Check = Callable[[Any], Any]
+
+
+def _number(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError
+    return value
+
+
+def real(lo: float | None = None, *, strict: bool = False) -> tuple[Check, str]:
+    """A finite real number, at least (or above, with ``strict``) ``lo``."""
+    def check(v: Any) -> float:
+        x = _number(v)
+        if lo is not None and (x < lo or (strict and x == lo)):
+            raise ValueError
+        return x
+    bound = "" if lo is None else f" {'>' if strict else '>='} {lo:g}"
+    return check, f"must be a finite number{bound}"
+
+
+def integer(lo: int) -> tuple[Check, str]:
+    """An integer at least ``lo``."""
+    def check(v: Any) -> int:
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise ValueError
+        return int(v)
+    return check, f"must be an integer >= {lo}"
+
+
+def choice(*options: str) -> tuple[Check, str]:
+    """One of the given strings."""
+    def check(v: Any) -> str:
+        if v not in options:
+            raise ValueError
+        return str(v)
+    return check, "must be one of " + ", ".join(repr(o) for o in options)
+
+
+def pair(item: tuple[Check, str]) -> tuple[Check, str]:
+    """A list of two items, each passing ``item``."""
+    inner, text = item
+    def check(v: Any) -> tuple[Any, Any]:
+        if not isinstance(v, list | tuple) or len(v) != 2:
+            raise ValueError
+        return (inner(v[0]), inner(v[1]))
+    return check, "must be a list of two values that each " + text.removeprefix("must ")
+
+
+def boolean() -> tuple[Check, str]:
+    """A TOML boolean."""
+    def check(v: Any) -> bool:
+        if not isinstance(v, bool):
+            raise ValueError
+        return v
+    return check, "must be true or false"
+
+
+def text() -> tuple[Check, str]:
+    """A non-empty string."""
+    def check(v: Any) -> str:
+        if not isinstance(v, str) or not v:
+            raise ValueError
+        return v
+    return check, "must be a non-empty string"
+
+
+_SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
+    "domain": {"size": pair(integer(3)), "spacing": real(0.0, strict=True),
+               "boundary": choice("dirichlet", "neumann")},
+    "field": {"diffusion": real(0.0), "advection": pair(real()), "dt": real(0.0, strict=True),
+              "scheme": choice("auto", "upwind", "central", "lax-wendroff"),
+              "initial": text()},
+    "field.sources": {"position": pair(real()), "amplitude": real(0.0),
+                      "width": real(0.0, strict=True), "emission": real(0.0)},
+    "robots": {"count": integer(3), "start": pair(real()),
+               "formation_radius": real(0.0, strict=True), "speed": real(0.0, strict=True),
+               "noise_std": real(0.0), "sensing": choice("point", "footprint"),
+               "footprint_half_width": real(0.0), "formation_gain": real(0.0, strict=True),
+               "dropout": real(0.0)},
+    "planner": {"strategy": text(), "destination_distance": real(0.0, strict=True),
+                "candidates": integer(1), "temperature": real(0.0, strict=True),
+                "similarity": choice("printed", "centre"), "stop_on_declared": boolean(),
+                "lawnmower_direction": choice("x", "y"), "source_limit": integer(0)},
+    "estimation": {"fill": choice("interpolate", "local-model")},
+    "run": {"steps": integer(1), "seed": integer(0), "record_every": integer(1)},
+}
+
+_SECTIONS: dict[str, type] = {
+    "domain": DomainConfig, "field": FieldConfig, "robots": RobotsConfig,
+    "planner": PlannerConfig, "estimation": EstimationConfig, "run": RunConfig,
+}
+
+
+def _check_table(table: Any, where: str) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where}: must be a table")
+    out: dict[str, Any] = {}
+    schema = _SCHEMA[where.split("[")[0]]
+    for key, value in table.items():
+        if where == "field" and key == "sources":
+            continue
+        if key not in schema:
+            known = ", ".join(sorted(schema))
+            raise ScenarioError(f"{where}.{key}: unknown key (known: {known})")
+        check, description = schema[key]
+        try:
+            out[key] = check(value)
+        except (TypeError, ValueError):
+            raise ScenarioError(f"{where}.{key} = {value!r}: {description}") from None
+    return out
+
+
+def _sources(table: dict[str, Any]) -> tuple[SourceConfig, ...]:
+    raw = table.get("sources", [])
+    if not isinstance(raw, list):
+        raise ScenarioError("field.sources: must be an array of tables ([[field.sources]])")
+    found = []
+    for n, item in enumerate(raw):
+        values = _check_table(item, f"field.sources[{n}]")
+        if "position" not in values:
+            raise ScenarioError(f"field.sources[{n}].position: missing")
+        found.append(SourceConfig(**values))
+    return tuple(found)
+
+
+def _check_geometry(sc: Scenario) -> None:
+    grid = sc.grid
+    lx, ly = grid.extent
+    for n, src in enumerate(sc.field.sources):
+        if not grid.contains(np.array(src.position)):
+            raise ScenarioError(
+                f"field.sources[{n}].position = {list(src.position)}: outside the domain "
+                f"[0, {lx:g}] x [0, {ly:g}]")
+    margin = sc.robots.formation_radius
+    if not grid.contains(np.array(sc.robots.start), margin):
+        raise ScenarioError(
+            f"robots.start = {list(sc.robots.start)}: the formation (radius {margin:g}) must fit "
+            f"inside the domain [0, {lx:g}] x [0, {ly:g}]")
+    if 2.0 * margin >= min(lx, ly):
+        raise ScenarioError(
+            f"robots.formation_radius = {margin:g}: the formation does not fit in the domain")
+    if sc.robots.dropout >= 1.0:
+        raise ScenarioError(f"robots.dropout = {sc.robots.dropout}: must be below 1")
+    if sc.field.initial == "sources" and not sc.field.sources:
+        raise ScenarioError("field.sources: initial = 'sources' needs at least one source")
+
+
+def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None) -> Scenario:
+    """Validate a key tree (as parsed from TOML) into a :class:`Scenario`.
+
+    Parameters
+    ----------
+    tree : mapping
+        Top-level ``name`` and the section tables.
+    base_dir : Path, optional
+        Folder for relative paths in the tree.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario.
+
+    Raises
+    ------
+    ScenarioError
+        On the first bad key or value, naming it.
+    """
+    tree = dict(tree)
+    unknown = set(tree) - set(_SECTIONS) - {"name"}
+    if unknown:
+        key = sorted(unknown)[0]
+        known = ", ".join(["name", *_SECTIONS])
+        raise ScenarioError(f"{key}: unknown key (known: {known})")
+    name = tree.get("name", "unnamed")
+    if not isinstance(name, str) or not name:
+        raise ScenarioError(f"name = {name!r}: must be a non-empty string")
+    sections: dict[str, Any] = {}
+    for section, cls in _SECTIONS.items():
+        table = tree.get(section, {})
+        values = _check_table(table, section)
+        if section == "field":
+            values["sources"] = _sources(table)
+        sections[section] = cls(**values)
+    sc = Scenario(name=name, raw=copy.deepcopy(dict(tree)), base_dir=base_dir, **sections)
+    _check_geometry(sc)
+    from fieldseek.field.simulation import initial_field, make_truth_stepper
+
+    make_truth_stepper(sc)  # raises ScenarioError when no stable step exists
+    if sc.field.initial != "sources":
+        initial_field(sc)  # raises ScenarioError naming field.initial when the array is bad
+    return sc
+
+
+def builtin_scenarios() -> list[str]:
+    """Names of the scenarios shipped with the package."""
+    folder = resources.files("fieldseek") / "scenarios"
+    return sorted(p.name.removesuffix(".toml") for p in folder.iterdir()
+                  if p.name.endswith(".toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a built-in scenario by name, or a TOML file by path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A built-in name (see :func:`builtin_scenarios`) or a path to a ``.toml`` file.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario.
+
+    Raises
+    ------
+    ScenarioError
+        When the file is missing or unreadable, or a key or value is invalid.
+    """
+    text_name = str(name_or_path)
+    if text_name in builtin_scenarios():
+        resource = resources.files("fieldseek") / "scenarios" / f"{text_name}.toml"
+        source, base = resource.read_text(encoding="utf-8"), None
+        label = text_name
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise ScenarioError(
+                f"scenario {text_name!r}: no such file, and not a built-in scenario "
+                f"(built-in: {', '.join(builtin_scenarios())})")
+        source, base, label = path.read_text(encoding="utf-8"), path.resolve().parent, str(path)
+    try:
+        tree = tomllib.loads(source)
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"scenario {label}: invalid TOML: {err}") from None
+    return scenario_from_dict(tree, base_dir=base)
