@@ -1,0 +1,212 @@
+"""The planner interface: episode context, observation, command and the ``Planner`` protocol.
+
+A planner is a small frozen dataclass of hyperparameters (so a parameter sweep is a list of
+objects). Its state is created by :meth:`Planner.init` and threaded explicitly through
+:meth:`Planner.step` (DAPPER / Gymnasium functional style): the planner object itself never
+changes, and the same state, observation and generator give the same command.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from fieldseek.field.grid import FloatArray, Grid
+
+if TYPE_CHECKING:
+    from fieldseek.planning.visited import VisitedMap
+
+__all__ = [
+    "Command",
+    "DeclaredSource",
+    "Observation",
+    "Planner",
+    "PlanningContext",
+    "clamp_velocity",
+    "travel_velocity",
+]
+
+
+@dataclass(frozen=True)
+class PlanningContext:
+    """Static facts of an episode.
+
+    Parameters
+    ----------
+    grid : Grid
+        The node grid of Ω.
+    speed : float
+        Formation-centre speed v_c of Eq. (5), domain units per unit time.
+    dt : float
+        Duration of one step of the loop, time units.
+    margin : float
+        The centre must stay in Ω shrunk by this distance (at least the formation radius),
+        domain units.
+    start : ndarray, shape (2,)
+        Initial formation centre ``[x, y]``, domain units.
+    scope_width : float
+        Width of the view-scope Γ across its direction of travel, domain units (the
+        lawn-mower lane spacing).
+    source_limit : int or None
+        Stop once this many sources are declared (None: never).
+    """
+
+    grid: Grid
+    speed: float
+    dt: float
+    margin: float
+    start: FloatArray
+    scope_width: float
+    source_limit: int | None
+
+    @property
+    def step_length(self) -> float:
+        """Largest distance the centre travels in one step, ``speed * dt``, domain units."""
+        return self.speed * self.dt
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the planner sees at step k (read-only).
+
+    Parameters
+    ----------
+    step : int
+        Step index k.
+    centre : ndarray, shape (2,)
+        Formation centre r_c^k (mean of the robots' positions), domain units.
+    value : float
+        Filter estimate ẑ(r_c), concentration units.
+    gradient : ndarray, shape (2,)
+        Filter estimate ∇ẑ(r_c), concentration units per domain unit.
+    gradient_cov : ndarray, shape (2, 2)
+        Covariance of ``gradient`` from the filter, (concentration / domain unit)².
+    visited : VisitedMap
+        Nodes covered by Γ so far; maintained by the runner, only read by the planner.
+    """
+
+    step: int
+    centre: FloatArray
+    value: float
+    gradient: FloatArray
+    gradient_cov: FloatArray
+    visited: VisitedMap
+
+
+@dataclass(frozen=True)
+class DeclaredSource:
+    """A source declared by a planner.
+
+    Parameters
+    ----------
+    position : ndarray, shape (2,)
+        Estimated source position ``[x, y]``, domain units.
+    step : int
+        Step at which it was declared.
+    value : float
+        Estimated concentration there at that step, concentration units.
+    """
+
+    position: FloatArray
+    step: int
+    value: float
+
+
+@dataclass(frozen=True)
+class Command:
+    """What the planner asks of the formation controller for the next step.
+
+    Parameters
+    ----------
+    velocity : ndarray, shape (2,)
+        Commanded centre velocity, domain units per unit time; its norm is at most the
+        speed and one step of it keeps the centre in Ω shrunk by the margin.
+    mode : str
+        ``"seek"``, ``"explore"`` or the baseline's name (``"lawnmower"``, ``"random"``).
+    done : bool, optional
+        True when the planner wants the episode to end (Ω visited, source limit reached).
+    destination : ndarray, shape (2,), optional
+        Set on the step a destination is chosen, domain units.
+    source : DeclaredSource, optional
+        Set on the step a source is declared.
+    """
+
+    velocity: FloatArray
+    mode: str
+    done: bool = False
+    destination: FloatArray | None = None
+    source: DeclaredSource | None = None
+
+
+class Planner(Protocol):
+    """A path planner for the formation centre (functional: state passed explicitly).
+
+    ``name`` is read-only (a frozen dataclass field satisfies it).
+    """
+
+    @property
+    def name(self) -> str:
+        """Strategy name, also the ``mode`` string of a baseline."""
+        ...
+
+    def init(self, ctx: PlanningContext, rng: np.random.Generator) -> Any:
+        """Return the planner's initial state for an episode."""
+        ...
+
+    def step(
+        self, state: Any, obs: Observation, ctx: PlanningContext, rng: np.random.Generator
+    ) -> tuple[Any, Command]:
+        """Return the next state and the command for this step."""
+        ...
+
+
+def clamp_velocity(velocity: FloatArray, centre: FloatArray, ctx: PlanningContext) -> FloatArray:
+    """Limit a velocity to the speed and to one step that stays in Ω shrunk by the margin.
+
+    Parameters
+    ----------
+    velocity : ndarray, shape (2,)
+        Desired velocity, domain units per unit time.
+    centre : ndarray, shape (2,)
+        Current centre, domain units.
+    ctx : PlanningContext
+        Speed, step and margin.
+
+    Returns
+    -------
+    ndarray, shape (2,)
+        The velocity after projecting ``centre + velocity * dt`` onto the shrunk domain and
+        scaling its norm down to at most ``ctx.speed``.
+    """
+    v = np.asarray(velocity, dtype=np.float64)
+    c = np.asarray(centre, dtype=np.float64)
+    target = ctx.grid.clip(c + v * ctx.dt, ctx.margin)
+    out = (target - c) / ctx.dt
+    norm = float(np.hypot(out[0], out[1]))
+    if norm > ctx.speed:
+        out = out * (ctx.speed / norm)
+    return out
+
+
+def travel_velocity(centre: FloatArray, target: FloatArray, ctx: PlanningContext) -> FloatArray:
+    """Velocity that moves the centre straight toward a target at speed v_c.
+
+    Parameters
+    ----------
+    centre, target : ndarray, shape (2,)
+        Current centre and target, domain units.
+    ctx : PlanningContext
+        Speed, step and margin.
+
+    Returns
+    -------
+    ndarray, shape (2,)
+        Velocity of norm ``ctx.speed``, or less on the last step so that the centre lands
+        on the target, clamped by :func:`clamp_velocity`.
+    """
+    delta = np.asarray(target, dtype=np.float64) - np.asarray(centre, dtype=np.float64)
+    dist = float(np.hypot(delta[0], delta[1]))
+    v = delta / ctx.dt if dist <= ctx.step_length else delta * (ctx.speed / dist)
+    return clamp_velocity(v, centre, ctx)

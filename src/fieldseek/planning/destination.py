@@ -1,0 +1,373 @@
+"""Destination selection for further exploration: Algorithm 1 of the paper.
+
+From the centre r_c, K candidates are placed at distance d (evenly spaced angles); those
+outside Ω shrunk by the margin or on a visited node are dropped. Each remaining candidate c_i
+is weighted by Eq. (6),
+
+    w_i = similarity(r_c - C_u, c_i - C_u) * ||c_i - r_{v,i}||,
+
+with the cosine similarity (7), C_u the centroid of the unvisited nodes and r_{v,i} the first
+visited point on the segment from c_i toward r_c (found by an Amanatides–Woo grid traversal
+that touches only the cells on the segment). The draw uses Pr = softmax(w / T) of Eq. (8),
+computed stably (max subtracted), with the injected generator.
+
+Fallbacks the paper does not state: with no candidate left, d grows by ``growth`` up to the
+diagonal of Ω; after that the destination is the nearest unvisited node of the shrunk domain
+(an expanding ring search around r_c); with no unvisited node there, the selection reports
+``exhausted``.
+
+A point is *visited* when its nearest node is (nodes own the square cells around them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numba
+import numpy as np
+
+from fieldseek.field.grid import BoolArray, FloatArray
+from fieldseek.planning.visited import VisitedMap
+
+__all__ = [
+    "DestinationChoice",
+    "DestinationParams",
+    "candidate_ring",
+    "cosine_similarity",
+    "first_visited_along",
+    "nearest_unvisited",
+    "select_destination",
+    "softmax",
+]
+
+Similarity = Literal["printed", "centre"]
+Fallback = Literal["none", "grown", "nearest", "exhausted"]
+
+_NOT_FOUND = -1.0
+"""Ray parameter reported when a segment crosses no visited cell."""
+
+
+@dataclass(frozen=True)
+class DestinationParams:
+    """Hyperparameters of Algorithm 1.
+
+    Parameters
+    ----------
+    distance : float
+        Candidate distance d from the centre, domain units (> 0).
+    candidates : int
+        Number K of candidates, evenly spaced in angle from angle 0 (>= 1).
+    temperature : float
+        Softmax temperature T of Eq. (8), in the units of the weights (domain units);
+        1.0 is the paper (> 0).
+    similarity : {"printed", "centre"}
+        ``"printed"``: Eq. (6) as printed, the angle between r_c − C_u and c_i − C_u (seen
+        from C_u). ``"centre"`` (default): the angle between C_u − r_c and c_i − r_c (seen
+        from r_c). Once C_u is nearer than d, the printed form favours candidates on the
+        far side of r_c *away* from C_u (c_i − C_u then points opposite to r_c − C_u for the
+        candidates beyond C_u), so it is kept for reproduction only.
+    growth : float
+        Factor by which d grows while no candidate is left (> 1).
+    """
+
+    distance: float = 30.0
+    candidates: int = 36
+    temperature: float = 1.0
+    similarity: Similarity = "centre"
+    growth: float = 1.5
+
+    def __post_init__(self) -> None:
+        if not self.distance > 0:
+            raise ValueError(f"destination_distance must be > 0, got {self.distance}")
+        if self.candidates < 1:
+            raise ValueError(f"candidates must be >= 1, got {self.candidates}")
+        if not self.temperature > 0:
+            raise ValueError(f"temperature must be > 0, got {self.temperature}")
+        if self.similarity not in ("printed", "centre"):
+            raise ValueError(f"similarity must be 'printed' or 'centre', got {self.similarity!r}")
+        if not self.growth > 1:
+            raise ValueError(f"distance_growth must be > 1, got {self.growth}")
+
+
+@dataclass(frozen=True)
+class DestinationChoice:
+    """Outcome of one destination selection.
+
+    Parameters
+    ----------
+    destination : ndarray, shape (2,) or None
+        Chosen destination, domain units; None when ``fallback == "exhausted"``.
+    candidates : ndarray, shape (K, 2)
+        The candidate set D at the final distance.
+    feasible : ndarray of bool, shape (K,)
+        Which candidates form D_u (inside the shrunk Ω and unvisited).
+    weights : ndarray, shape (M,)
+        Weights w_i of Eq. (6) of the M feasible candidates, domain units.
+    probabilities : ndarray, shape (M,)
+        Their selection probabilities, Eq. (8).
+    index : int
+        Index of the chosen candidate among the feasible ones (-1 for a fallback).
+    distance : float
+        The candidate distance finally used, domain units.
+    fallback : {"none", "grown", "nearest", "exhausted"}
+        Which rule produced the destination.
+    """
+
+    destination: FloatArray | None
+    candidates: FloatArray
+    feasible: BoolArray
+    weights: FloatArray
+    probabilities: FloatArray
+    index: int
+    distance: float
+    fallback: Fallback
+
+
+def candidate_ring(centre: FloatArray, distance: float, count: int) -> FloatArray:
+    """Candidate set D: ``count`` points at ``distance`` from ``centre``.
+
+    Returns
+    -------
+    ndarray, shape (count, 2)
+        Points at angles ``2πk/count``, k = 0..count−1, domain units.
+    """
+    angles = np.arange(count) * (2.0 * np.pi / count)
+    return np.asarray(centre, dtype=np.float64) + distance * np.column_stack(
+        (np.cos(angles), np.sin(angles))
+    )
+
+
+def cosine_similarity(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cosine similarity (7) of vector pairs, 0 where either vector is (near) zero.
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (..., 2)
+        Vectors (broadcast against each other).
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Values in [-1, 1].
+    """
+    dot = np.sum(a * b, axis=-1)
+    norms = np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1)
+    tiny = np.finfo(np.float64).tiny
+    return np.where(norms > tiny, dot / np.maximum(norms, tiny), 0.0)
+
+
+def softmax(weights: FloatArray, temperature: float) -> FloatArray:
+    """Numerically stable softmax of ``weights / temperature`` (Eq. (8)).
+
+    Returns
+    -------
+    ndarray, same shape as ``weights``
+        Non-negative probabilities summing to 1.
+    """
+    z = np.asarray(weights, dtype=np.float64) / temperature
+    e = np.exp(z - z.max())
+    return e / e.sum()
+
+
+@numba.njit(cache=True)
+def _first_visited_kernel(
+    mask: BoolArray, starts: FloatArray, end: FloatArray, spacing: float, out: FloatArray
+) -> None:
+    nx, ny = mask.shape
+    ux1 = end[0] / spacing + 0.5
+    uy1 = end[1] / spacing + 0.5
+    for k in range(starts.shape[0]):
+        ux0 = starts[k, 0] / spacing + 0.5
+        uy0 = starts[k, 1] / spacing + 0.5
+        ci = min(max(int(math.floor(ux0)), 0), nx - 1)
+        cj = min(max(int(math.floor(uy0)), 0), ny - 1)
+        out[k] = _NOT_FOUND
+        if mask[ci, cj]:
+            out[k] = 0.0
+            continue
+        dx, dy = ux1 - ux0, uy1 - uy0
+        sx = 1 if dx > 0 else -1
+        sy = 1 if dy > 0 else -1
+        tdx = abs(1.0 / dx) if dx != 0 else math.inf
+        tdy = abs(1.0 / dy) if dy != 0 else math.inf
+        tx = ((ci + (sx > 0)) - ux0) / dx if dx != 0 else math.inf
+        ty = ((cj + (sy > 0)) - uy0) / dy if dy != 0 else math.inf
+        while True:
+            if tx < ty:
+                t, tx, ci = tx, tx + tdx, ci + sx
+            else:
+                t, ty, cj = ty, ty + tdy, cj + sy
+            if t > 1.0 or ci < 0 or cj < 0 or ci >= nx or cj >= ny:
+                break
+            if mask[ci, cj]:
+                out[k] = t
+                break
+
+
+def first_visited_along(visited: VisitedMap, starts: FloatArray, end: FloatArray) -> FloatArray:
+    """Find where each segment from a start toward ``end`` first enters a visited cell.
+
+    The cell of node (i, j) is the square of side Δ centred on it. The traversal visits
+    only the cells crossed by each segment (Amanatides & Woo, 1987).
+
+    Parameters
+    ----------
+    visited : VisitedMap
+        The visited nodes.
+    starts : ndarray, shape (M, 2)
+        Segment starts (the candidates c_i), domain units.
+    end : ndarray, shape (2,)
+        Common segment end (the centre r_c), domain units.
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        Segment parameter t in [0, 1] of the entry point ``start + t (end - start)``, or −1
+        when the segment crosses no visited cell.
+    """
+    pts = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 2)
+    out = np.empty(pts.shape[0], dtype=np.float64)
+    end_arr = np.ascontiguousarray(end, dtype=np.float64)
+    _first_visited_kernel(visited.mask, pts, end_arr, float(visited.grid.spacing), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _nearest_unvisited_kernel(
+    mask: BoolArray, gx: float, gy: float, lo_i: int, hi_i: int, lo_j: int, hi_j: int
+) -> tuple[int, int]:
+    ci = min(max(int(round(gx)), lo_i), hi_i)
+    cj = min(max(int(round(gy)), lo_j), hi_j)
+    best, bi, bj = math.inf, -1, -1
+    r_max = max(ci - lo_i, hi_i - ci, cj - lo_j, hi_j - cj)
+    for r in range(r_max + 1):
+        for i in range(max(ci - r, lo_i), min(ci + r, hi_i) + 1):
+            # whole column on the ring's left/right sides, else only its top and bottom cells
+            j_step = 1 if i in (ci - r, ci + r) else max(2 * r, 1)
+            for j in range(cj - r, cj + r + 1, j_step):
+                if lo_j <= j <= hi_j and not mask[i, j]:
+                    d2 = (i - gx) ** 2 + (j - gy) ** 2
+                    if d2 < best:
+                        best, bi, bj = d2, i, j
+        if bi >= 0 and math.sqrt(best) <= r + 0.5:
+            break
+    return bi, bj
+
+
+def nearest_unvisited(visited: VisitedMap, point: FloatArray, margin: float) -> FloatArray | None:
+    """Nearest unvisited node of Ω shrunk by ``margin``, by an expanding ring search.
+
+    The search stops at the first ring whose distance exceeds the best node found, so it
+    touches only the neighbourhood it needs (the whole shrunk grid only when nothing is left).
+
+    Parameters
+    ----------
+    visited : VisitedMap
+        The visited nodes.
+    point : ndarray, shape (2,)
+        Where to search from, domain units.
+    margin : float
+        Distance from the boundary of Ω the node must keep, domain units.
+
+    Returns
+    -------
+    ndarray, shape (2,) or None
+        The node's position, domain units, or None when no unvisited node is left there.
+    """
+    g = visited.grid
+    lx, ly = g.extent
+    eps = 1e-9
+    lo_i, lo_j = math.ceil(margin / g.spacing - eps), math.ceil(margin / g.spacing - eps)
+    hi_i = math.floor((lx - margin) / g.spacing + eps)
+    hi_j = math.floor((ly - margin) / g.spacing + eps)
+    if hi_i < lo_i or hi_j < lo_j or visited.unvisited_count == 0:
+        return None
+    gx, gy = float(point[0]) / g.spacing, float(point[1]) / g.spacing
+    bi, bj = _nearest_unvisited_kernel(visited.mask, gx, gy, lo_i, hi_i, lo_j, hi_j)
+    if bi < 0:
+        return None
+    return np.array([bi * g.spacing, bj * g.spacing])
+
+
+def _weights(
+    centre: FloatArray, cands: FloatArray, centroid: FloatArray, visited: VisitedMap,
+    similarity: Similarity,
+) -> FloatArray:
+    """Weights w_i of Eq. (6) for the feasible candidates, domain units."""
+    if similarity == "printed":
+        sim = cosine_similarity(centre - centroid, cands - centroid)
+    else:
+        sim = cosine_similarity(centroid - centre, cands - centre)
+    t = first_visited_along(visited, cands, centre)
+    t = np.where(t < 0.0, 1.0, t)  # no visited cell up to r_c: r_v = r_c
+    dist = t * np.linalg.norm(cands - centre, axis=1)
+    return np.asarray(sim * dist, dtype=np.float64)
+
+
+def _draw(probabilities: FloatArray, rng: np.random.Generator) -> int:
+    """Index drawn with the given probabilities (inverse CDF, one uniform)."""
+    cdf = np.cumsum(probabilities)
+    idx = int(np.searchsorted(cdf, rng.random() * cdf[-1], side="right"))
+    return min(idx, probabilities.size - 1)
+
+
+def _feasible_ring(
+    centre: FloatArray, visited: VisitedMap, margin: float, params: DestinationParams
+) -> tuple[FloatArray, BoolArray, float]:
+    """Candidate ring at d, grown by ``params.growth`` up to the diagonal until one is feasible."""
+    grid = visited.grid
+    diagonal = float(np.hypot(*grid.extent))
+    d = params.distance
+    while True:
+        cands = candidate_ring(centre, d, params.candidates)
+        feasible = grid.contains(cands, margin) & ~visited.is_visited(cands)
+        if feasible.any() or d >= diagonal:
+            return cands, feasible, d
+        d = min(d * params.growth, diagonal)
+
+
+def select_destination(
+    centre: FloatArray,
+    visited: VisitedMap,
+    margin: float,
+    params: DestinationParams,
+    rng: np.random.Generator,
+) -> DestinationChoice:
+    """Choose the next destination by Algorithm 1, with the fallbacks of the module doc.
+
+    Parameters
+    ----------
+    centre : ndarray, shape (2,)
+        Formation centre r_c, domain units.
+    visited : VisitedMap
+        Visited nodes (gives U and C_u).
+    margin : float
+        Destinations stay in Ω shrunk by this, domain units.
+    params : DestinationParams
+        d, K, T, similarity variant and growth factor.
+    rng : numpy.random.Generator
+        Source of the random draw (one uniform per selection by Algorithm 1).
+
+    Returns
+    -------
+    DestinationChoice
+        The destination and the intermediate quantities (for tests and plots).
+    """
+    c = np.asarray(centre, dtype=np.float64)
+    empty = np.empty(0)
+    centroid = visited.unvisited_centroid()
+    cands, feasible, d = _feasible_ring(c, visited, margin, params)
+    if centroid is None:
+        return DestinationChoice(None, cands, feasible, empty, empty, -1, d, "exhausted")
+    if not feasible.any():
+        nearest = nearest_unvisited(visited, c, margin)
+        kind: Fallback = "exhausted" if nearest is None else "nearest"
+        return DestinationChoice(nearest, cands, feasible, empty, empty, -1, d, kind)
+    kept = cands[feasible]
+    w = _weights(c, kept, centroid, visited, params.similarity)
+    p = softmax(w, params.temperature)
+    idx = _draw(p, rng)
+    kind = "none" if d == params.distance else "grown"
+    return DestinationChoice(kept[idx].copy(), cands, feasible, w, p, idx, d, kind)

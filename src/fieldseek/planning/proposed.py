@@ -1,0 +1,209 @@
+"""The ``proposed`` planner (seeking + destination selection) and the ``gradient`` ablation.
+
+``proposed`` alternates SEEK (the controller (5) until the source test fires) and EXPLORE
+(straight travel at v_c to a destination chosen by Algorithm 1), starting in SEEK. A seek
+leg ends on a new source (declared, then a destination is chosen), at a known source (local
+maximum within the duplicate radius, or, with ``stop_at_declared``, a gradient pointing at
+one), or after ``window`` steps without a significant gradient. The episode ends when
+``source_limit`` sources are declared or no unvisited node is left to go to.
+
+``gradient`` is seeking alone: it climbs until its first local maximum, declares it and then
+holds there (zero velocity; done if ``source_limit`` is reached). Holding rather than
+continuing to climb keeps one declaration per run and a reproducible end state; with a
+drifting (advected) plume, continuing to climb would track it instead.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+
+from fieldseek.field.grid import FloatArray
+from fieldseek.planning.base import (
+    Command,
+    DeclaredSource,
+    Observation,
+    PlanningContext,
+    travel_velocity,
+)
+from fieldseek.planning.destination import DestinationParams, select_destination
+from fieldseek.planning.seeking import SeekParams, SeekState, seek_step
+
+__all__ = ["GradientPlanner", "GradientState", "ProposedPlanner", "ProposedState"]
+
+ARRIVAL_STEPS = 1.0
+"""A destination is reached within this many step lengths (speed * dt)."""
+
+EXPLORE_BUDGET_FACTOR = 2.0
+"""An EXPLORE leg is abandoned (treated as arrived) after this many times its ideal steps."""
+
+
+def _limit_reached(count: int, ctx: PlanningContext) -> bool:
+    return ctx.source_limit is not None and count >= ctx.source_limit
+
+
+def _declare(peak: FloatArray, obs: Observation) -> DeclaredSource:
+    return DeclaredSource(position=np.asarray(peak, dtype=np.float64), step=obs.step,
+                          value=float(obs.value))
+
+
+@dataclass(frozen=True)
+class ProposedState:
+    """State of :class:`ProposedPlanner`.
+
+    Parameters
+    ----------
+    mode : {"seek", "explore"}
+        Current mode.
+    seek : SeekState
+        The current seek leg.
+    sources : tuple of DeclaredSource
+        Sources declared so far.
+    destination : ndarray, shape (2,) or None
+        Current destination while exploring, domain units.
+    explore_left : int
+        Steps left before the EXPLORE leg is abandoned.
+    done : bool
+        True once the planner has ended the episode.
+    """
+
+    mode: Literal["seek", "explore"] = "seek"
+    seek: SeekState = field(default_factory=SeekState)
+    sources: tuple[DeclaredSource, ...] = ()
+    destination: FloatArray | None = None
+    explore_left: int = 0
+    done: bool = False
+
+
+@dataclass(frozen=True)
+class ProposedPlanner:
+    """Gradient seeking (5) with destination selection (Algorithm 1) between sources.
+
+    Parameters
+    ----------
+    seek : SeekParams
+        Controller and source-test hyperparameters.
+    destination : DestinationParams
+        Algorithm 1 hyperparameters.
+    """
+
+    seek: SeekParams = field(default_factory=SeekParams)
+    destination: DestinationParams = field(default_factory=DestinationParams)
+    name: str = "proposed"
+
+    def init(self, ctx: PlanningContext, rng: np.random.Generator) -> ProposedState:
+        """Return the initial state (SEEK, nothing declared); ``rng`` is not used."""
+        return ProposedState()
+
+    def step(
+        self, state: ProposedState, obs: Observation, ctx: PlanningContext,
+        rng: np.random.Generator,
+    ) -> tuple[ProposedState, Command]:
+        """Advance one step; see the module docstring for the mode logic.
+
+        Returns
+        -------
+        state : ProposedState
+            The next state.
+        command : Command
+            Velocity (domain units / time), mode, and the destination / source set on the
+            step they are chosen / declared.
+        """
+        if state.done:
+            return state, Command(np.zeros(2), state.mode, done=True)
+        if state.mode == "explore" and state.destination is not None:
+            if not self._arrived(state, obs, ctx):
+                v = travel_velocity(obs.centre, state.destination, ctx)
+                return replace(state, explore_left=state.explore_left - 1), Command(v, "explore")
+            state = replace(state, mode="seek", seek=SeekState(), destination=None)
+        seek_state, v, event, peak = seek_step(state.seek, obs, state.sources, self.seek, ctx)
+        state = replace(state, seek=seek_state)
+        source = _declare(peak, obs) if event == "source" and peak is not None else None
+        if source is not None:
+            state = replace(state, sources=(*state.sources, source))
+            if _limit_reached(len(state.sources), ctx):
+                return replace(state, done=True), Command(np.zeros(2), "seek", True, None, source)
+        if event == "climb":
+            return state, Command(v, "seek", source=source)
+        return self._explore(state, obs, ctx, rng, source)
+
+    def _arrived(self, state: ProposedState, obs: Observation, ctx: PlanningContext) -> bool:
+        assert state.destination is not None
+        dist = float(np.linalg.norm(state.destination - obs.centre))
+        return dist <= ARRIVAL_STEPS * ctx.step_length or state.explore_left <= 0
+
+    def _explore(
+        self, state: ProposedState, obs: Observation, ctx: PlanningContext,
+        rng: np.random.Generator, source: DeclaredSource | None,
+    ) -> tuple[ProposedState, Command]:
+        choice = select_destination(obs.centre, obs.visited, ctx.margin, self.destination, rng)
+        if choice.destination is None:
+            return replace(state, done=True), Command(np.zeros(2), "seek", True, None, source)
+        dest = choice.destination
+        ideal = float(np.linalg.norm(dest - obs.centre)) / ctx.step_length
+        budget = math.ceil(EXPLORE_BUDGET_FACTOR * ideal) + 1
+        state = replace(state, mode="explore", destination=dest, explore_left=budget - 1)
+        v = travel_velocity(obs.centre, dest, ctx)
+        return state, Command(v, "explore", destination=dest.copy(), source=source)
+
+
+@dataclass(frozen=True)
+class GradientState:
+    """State of :class:`GradientPlanner`.
+
+    Parameters
+    ----------
+    seek : SeekState
+        The (single) seek leg.
+    sources : tuple of DeclaredSource
+        At most one declared source.
+    """
+
+    seek: SeekState = field(default_factory=SeekState)
+    sources: tuple[DeclaredSource, ...] = ()
+
+
+@dataclass(frozen=True)
+class GradientPlanner:
+    """Gradient seeking alone (the ablation): climb, declare the first maximum, hold.
+
+    Parameters
+    ----------
+    seek : SeekParams
+        Controller and source-test hyperparameters (``stop_at_declared`` is irrelevant).
+    """
+
+    seek: SeekParams = field(default_factory=SeekParams)
+    name: str = "gradient"
+
+    def init(self, ctx: PlanningContext, rng: np.random.Generator) -> GradientState:
+        """Return the initial state; ``rng`` is not used."""
+        return GradientState()
+
+    def step(
+        self, state: GradientState, obs: Observation, ctx: PlanningContext,
+        rng: np.random.Generator,
+    ) -> tuple[GradientState, Command]:
+        """Climb by (5) until the first source, then hold (zero velocity, mode "seek").
+
+        Returns
+        -------
+        state : GradientState
+            The next state.
+        command : Command
+            Velocity (domain units / time); ``done`` once ``source_limit`` is reached.
+        """
+        if state.sources:
+            done = _limit_reached(len(state.sources), ctx)
+            return state, Command(np.zeros(2), "seek", done=done)
+        seek_state, v, event, peak = seek_step(state.seek, obs, (), self.seek, ctx)
+        state = replace(state, seek=seek_state)
+        if event != "source" or peak is None:
+            return state, Command(v, "seek")
+        source = _declare(peak, obs)
+        state = replace(state, sources=(source,))
+        done = _limit_reached(1, ctx)
+        return state, Command(np.zeros(2), "seek", done=done, source=source)

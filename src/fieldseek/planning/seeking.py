@@ -1,0 +1,279 @@
+"""Gradient-based source seeking, Eq. (5), and the local-maximum (source) test.
+
+Controller. ṙ_c = v_c ∇ẑ/‖∇ẑ‖ while the gradient estimate is *significant*: its Mahalanobis
+norm ``sqrt(gᵀ Σ⁻¹ g)`` under the filter's covariance Σ is at least
+``gradient_significance`` (scale-free: a signal-to-noise ratio). Below that the direction is
+noise, and the centre coasts on its last significant heading (or holds if it never had
+one); coasting carries it through the flat top of a peak until the gradient turns round,
+which is what makes the oscillation test below fire. Every command is clamped so that one
+step keeps the centre in Ω shrunk by the margin.
+
+Source test. A source is declared when, over the last ``window`` steps of the current seek
+leg, both hold:
+
+* the path oscillates: the net displacement is at most ``oscillation_ratio`` times the path
+  length (a directed climb has ratio ≈ 1, a constant-speed controller dithering about a
+  maximum has ratio ≪ 1; a centre pinned at the boundary, path length 0, also counts, as a
+  maximum of the reachable region);
+* the concentration has stopped rising: the mean of ẑ over the window's second half exceeds
+  that over its first half by at most ``rise_tolerance`` times its magnitude.
+
+Both thresholds are relative (to the step length and to the current concentration), so the
+test keeps working as the field diffuses and flattens, where a fixed absolute threshold on ẑ
+or ‖∇ẑ‖ fails. Alternatives considered: ‖∇ẑ‖ small relative to its uncertainty alone (fires
+in every flat region far from any source); ‖∇ẑ‖·v_c·dt/ẑ small (ill-conditioned where ẑ≈0).
+The source position is the mean of the window's centres (the centre of the dither).
+
+Do not climb back. With ``stop_at_declared`` the ascent is abandoned as soon as a
+significant and steep gradient points (within ``revisit_angle``) at an already declared
+source, or the centre is within ``duplicate_radius`` of one: a diffusing source's basin grows
+over much of Ω, and a jump of d seldom leaves it, so without this rule the formation
+re-climbs the first source after every jump. A local maximum within ``duplicate_radius``
+of a declared source is never declared again.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+
+from fieldseek.field.grid import FloatArray
+from fieldseek.planning.base import DeclaredSource, Observation, PlanningContext, clamp_velocity
+
+__all__ = [
+    "SeekEvent",
+    "SeekParams",
+    "SeekState",
+    "gradient_significance",
+    "local_maximum",
+    "near_declared",
+    "points_at_declared",
+    "seek_step",
+]
+
+SeekEvent = Literal["climb", "source", "duplicate", "revisit", "stall"]
+"""What a seek step found: keep climbing, a new source, a known source (local maximum or
+gradient pointing at it), or ``window`` steps without a significant gradient."""
+
+DUPLICATE_SCOPE_WIDTHS = 2.0
+"""Default ``duplicate_radius`` in units of the view-scope width."""
+
+
+@dataclass(frozen=True)
+class SeekParams:
+    """Hyperparameters of the seeking controller and the source test.
+
+    Parameters
+    ----------
+    gradient_significance : float
+        Minimum Mahalanobis norm of ∇ẑ for its direction to be trusted (>= 0; 3.0).
+    window : int
+        Steps of the oscillation / rise test and of the stall rule (>= 4; 12).
+    oscillation_ratio : float
+        Largest net displacement / path length that counts as oscillating, in (0, 1); 0.35.
+    rise_tolerance : float
+        Largest relative rise of ẑ over the window that counts as not rising (>= 0; 0.02).
+    stop_at_declared : bool
+        Abandon the ascent when the gradient points at a declared source (True).
+    revisit_angle : float
+        Angle tolerance of that rule, degrees, in (0, 180); 20.
+    revisit_slope : float
+        That rule also needs a steep climb, ``‖∇ẑ‖ v_c dt >= revisit_slope |ẑ|`` (a relative
+        rise per step, >= 0; 0.05), so that it fires on a declared source's flank but not
+        while dithering on top of a new source, where ∇ẑ points every way.
+    duplicate_radius : float or None
+        Distance within which a maximum is the same source, domain units (> 0); None means
+        ``DUPLICATE_SCOPE_WIDTHS`` times the scope width.
+    """
+
+    gradient_significance: float = 3.0
+    window: int = 12
+    oscillation_ratio: float = 0.35
+    rise_tolerance: float = 0.02
+    stop_at_declared: bool = True
+    revisit_angle: float = 20.0
+    revisit_slope: float = 0.05
+    duplicate_radius: float | None = None
+
+    def __post_init__(self) -> None:
+        checks = {
+            "gradient_significance": self.gradient_significance >= 0,
+            "window": self.window >= 4,
+            "oscillation_ratio": 0 < self.oscillation_ratio < 1,
+            "rise_tolerance": self.rise_tolerance >= 0,
+            "revisit_angle": 0 < self.revisit_angle < 180,
+            "revisit_slope": self.revisit_slope >= 0,
+            "duplicate_radius": self.duplicate_radius is None or self.duplicate_radius > 0,
+        }
+        for key, ok in checks.items():
+            if not ok:
+                raise ValueError(f"planner option {key} out of range: {getattr(self, key)!r}")
+
+    def radius(self, ctx: PlanningContext) -> float:
+        """Return the duplicate radius for this episode, domain units."""
+        if self.duplicate_radius is not None:
+            return self.duplicate_radius
+        return DUPLICATE_SCOPE_WIDTHS * ctx.scope_width
+
+
+@dataclass(frozen=True)
+class SeekState:
+    """State of one seek leg.
+
+    Parameters
+    ----------
+    centres : ndarray, shape (n, 2)
+        The last n <= window+1 centres of this leg, domain units.
+    values : ndarray, shape (n,)
+        ẑ at those centres.
+    heading : ndarray, shape (2,)
+        Last significant gradient direction (unit vector) or zeros.
+    insignificant : int
+        Consecutive steps with an insignificant gradient.
+    """
+
+    centres: FloatArray = field(default_factory=lambda: np.empty((0, 2)))
+    values: FloatArray = field(default_factory=lambda: np.empty(0))
+    heading: FloatArray = field(default_factory=lambda: np.zeros(2))
+    insignificant: int = 0
+
+
+def gradient_significance(gradient: FloatArray, cov: FloatArray) -> float:
+    """Mahalanobis norm ``sqrt(gᵀ Σ⁻¹ g)`` of a gradient estimate.
+
+    Parameters
+    ----------
+    gradient : ndarray, shape (2,)
+        Gradient estimate.
+    cov : ndarray, shape (2, 2)
+        Its covariance; a zero matrix means exact (infinite significance unless g = 0).
+
+    Returns
+    -------
+    float
+        Dimensionless signal-to-noise ratio (inf for an exact non-zero gradient).
+    """
+    g = np.asarray(gradient, dtype=np.float64)
+    c = np.asarray(cov, dtype=np.float64)
+    scale = float(np.trace(c))
+    if not scale > 0:
+        return math.inf if np.any(g != 0) else 0.0
+    regular = c + np.eye(2) * (scale * np.finfo(np.float64).eps)
+    return math.sqrt(max(float(g @ np.linalg.solve(regular, g)), 0.0))
+
+
+def local_maximum(state: SeekState, params: SeekParams) -> FloatArray | None:
+    """Apply the oscillation and rise test to a seek leg's window.
+
+    Returns
+    -------
+    ndarray, shape (2,) or None
+        The mean centre of the window when it passes (the source position estimate).
+    """
+    if state.values.size <= params.window:
+        return None
+    c, v = state.centres, state.values
+    net = float(np.linalg.norm(c[-1] - c[0]))
+    path = float(np.sum(np.linalg.norm(np.diff(c, axis=0), axis=1)))
+    half = v.size // 2
+    early, late = float(v[:half].mean()), float(v[half:].mean())
+    rising = late - early > params.rise_tolerance * max(abs(late), abs(early))
+    if net <= params.oscillation_ratio * path and not rising:
+        return np.asarray(c.mean(axis=0))
+    return None
+
+
+def near_declared(point: FloatArray, sources: tuple[DeclaredSource, ...], radius: float) -> bool:
+    """Tell whether ``point`` is within ``radius`` (domain units) of a declared source."""
+    return any(float(np.linalg.norm(s.position - point)) <= radius for s in sources)
+
+
+def points_at_declared(
+    centre: FloatArray, gradient: FloatArray, sources: tuple[DeclaredSource, ...], angle: float
+) -> bool:
+    """Tell whether ``gradient`` points within ``angle`` degrees at a declared source."""
+    g_norm = float(np.linalg.norm(gradient))
+    cos_tol = math.cos(math.radians(angle))
+    for s in sources:
+        to_s = s.position - centre
+        dist = float(np.linalg.norm(to_s))
+        if dist > 0 and g_norm > 0 and float(gradient @ to_s) >= cos_tol * dist * g_norm:
+            return True
+    return False
+
+
+def _push(state: SeekState, obs: Observation, window: int) -> SeekState:
+    centres = np.vstack((state.centres, obs.centre[None, :]))[-(window + 1) :]
+    values = np.append(state.values, obs.value)[-(window + 1) :]
+    return replace(state, centres=centres, values=values)
+
+
+def _classify(
+    state: SeekState, obs: Observation, significant: bool, sources: tuple[DeclaredSource, ...],
+    params: SeekParams, ctx: PlanningContext,
+) -> tuple[SeekEvent, FloatArray | None]:
+    if params.stop_at_declared and sources:
+        near = near_declared(obs.centre, sources, params.radius(ctx))
+        steep = float(np.linalg.norm(obs.gradient)) * ctx.step_length >= (
+            params.revisit_slope * abs(obs.value)
+        )
+        aims = significant and steep and points_at_declared(
+            obs.centre, obs.gradient, sources, params.revisit_angle
+        )
+        if near or aims:
+            return "revisit", None
+    if state.insignificant >= params.window:
+        return "stall", None
+    peak = local_maximum(state, params)
+    if peak is None:
+        return "climb", None
+    if near_declared(peak, sources, params.radius(ctx)):
+        return "duplicate", None
+    return "source", peak
+
+
+def seek_step(
+    state: SeekState, obs: Observation, sources: tuple[DeclaredSource, ...],
+    params: SeekParams, ctx: PlanningContext,
+) -> tuple[SeekState, FloatArray, SeekEvent, FloatArray | None]:
+    """Advance one seek step: record, test for a source, and command the ascent (5).
+
+    Parameters
+    ----------
+    state : SeekState
+        The seek leg so far.
+    obs : Observation
+        This step's observation.
+    sources : tuple of DeclaredSource
+        Sources declared so far.
+    params : SeekParams
+        Controller and test hyperparameters.
+    ctx : PlanningContext
+        Speed, step and margin.
+
+    Returns
+    -------
+    state : SeekState
+        The leg with this step recorded.
+    velocity : ndarray, shape (2,)
+        Ascent velocity (norm <= speed, clamped to the shrunk domain), domain units / time.
+    event : SeekEvent
+        What the step found; anything but ``"climb"`` ends the leg for ``proposed``.
+    peak : ndarray, shape (2,) or None
+        Position of a new source when ``event == "source"``, domain units.
+    """
+    significant = gradient_significance(obs.gradient, obs.gradient_cov) >= (
+        params.gradient_significance
+    )
+    state = _push(state, obs, params.window)
+    if significant:
+        g = np.asarray(obs.gradient, dtype=np.float64)
+        state = replace(state, heading=g / float(np.linalg.norm(g)), insignificant=0)
+    else:
+        state = replace(state, insignificant=state.insignificant + 1)
+    event, peak = _classify(state, obs, significant, sources, params, ctx)
+    velocity = clamp_velocity(state.heading * ctx.speed, obs.centre, ctx)
+    return state, velocity, event, peak

@@ -1,0 +1,59 @@
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fieldseek.field.grid import Grid
+from fieldseek.planning._harness import diamond
+from fieldseek.planning.visited import VisitedMap
+
+GRID = Grid(40, 30, 0.5)
+coords = st.tuples(st.floats(-2.0, 22.0), st.floats(-2.0, 17.0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(coords, min_size=1, max_size=15), st.floats(0.2, 3.0))
+def test_incremental_counts_and_centroid_match_brute_force(centres, radius):
+    vm = VisitedMap(GRID)
+    reference = np.zeros(GRID.shape, dtype=bool)
+    x, y = GRID.coordinates()
+    for c in centres:
+        vm.mark_polygon(diamond(np.array(c), radius))
+        # brute force: nodes with |dx| + |dy| <= radius (the diamond), on the full grid
+        inside = np.abs(x[:, None] - c[0]) + np.abs(y[None, :] - c[1]) <= radius * (1 + 1e-9)
+        reference |= inside
+    assert vm.count == reference.sum()
+    assert vm.fraction == reference.sum() / GRID.node_count
+    i, j = np.nonzero(~reference)
+    got = vm.unvisited_centroid()
+    if i.size == 0:
+        assert got is None
+    else:
+        np.testing.assert_allclose(got, [x[i].mean(), y[j].mean()], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got, vm.centroid_reference(), rtol=1e-12)
+
+
+def test_marking_twice_adds_nothing_and_mask_is_read_only():
+    vm = VisitedMap(GRID)
+    square = np.array([[2.0, 2.0], [4.0, 2.0], [4.0, 4.0], [2.0, 4.0]])
+    added = vm.mark_polygon(square)
+    assert added == 25  # 5 x 5 nodes at spacing 0.5, edges included
+    assert vm.mark_polygon(square) == 0
+    assert vm.is_visited(np.array([[3.0, 3.0], [10.0, 10.0]])).tolist() == [True, False]
+    mask = vm.mask
+    assert not mask.flags.writeable
+
+
+def test_polygon_outside_grid_marks_nothing():
+    vm = VisitedMap(GRID)
+    assert vm.mark_polygon(diamond(np.array([-10.0, -10.0]), 1.0)) == 0
+    assert vm.count == 0
+    np.testing.assert_allclose(vm.unvisited_centroid(), [9.75, 7.25])
+
+
+def test_everything_visited_gives_no_centroid():
+    g = Grid(5, 5, 1.0)
+    vm = VisitedMap(g)
+    vm.mark_polygon(np.array([[-1.0, -1.0], [5.0, -1.0], [5.0, 5.0], [-1.0, 5.0]]))
+    assert vm.unvisited_count == 0
+    assert vm.unvisited_centroid() is None
+    assert vm.fraction == 1.0
