@@ -5,14 +5,19 @@ The public API::
     import fieldseek as fs
     sc = fs.load_scenario("paper")
     z = fs.simulate_field(sc, steps=200)
+    res = fs.run_episode(sc, strategy="proposed", seed=0)
+    res.save("run.nc")
 """
 
+from fieldseek._version import __version__
+from fieldseek.experiment.result import EpisodeResult
+from fieldseek.experiment.runner import run_episode
 from fieldseek.field.simulation import simulate_field
+from fieldseek.planning.registry import available_strategies, build_planner, register_strategy
 from fieldseek.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
 
-__version__ = "0.1.0"
-
 __all__ = [
-    "Scenario", "ScenarioError", "__version__", "builtin_scenarios", "load_scenario",
+    "EpisodeResult", "Scenario", "ScenarioError", "__version__", "available_strategies",
+    "build_planner", "builtin_scenarios", "load_scenario", "register_strategy", "run_episode",
     "simulate_field",
 ]

@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 import numpy as np
 
-from fieldseek import __version__
+from fieldseek._version import __version__
 from fieldseek.scenario import Scenario, ScenarioError, load_scenario
 
 #: Exit status for bad input (as argparse and click use).
@@ -62,6 +63,117 @@ def simulate(scenario: str, steps: int | None, record_every: int | None,
                         title=f"{sc.name}: true field")
     click.echo(f"wrote {out / 'field.nc'} and {out / 'figures' / 'snapshots.png'} "
                f"({len(times)} snapshots, scheme {stepper.scheme})")
+
+
+def _progress_bar(total: int, label: str) -> Any:
+    """A tqdm bar on stderr, shown only when stderr is a terminal."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=label, unit="step" if "episode" in label else "run",
+                disable=not sys.stderr.isatty(), leave=False)
+
+
+def _strategy_names(text: str) -> list[str]:
+    from fieldseek.planning.registry import available_strategies
+
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    known = available_strategies()
+    for name in names:
+        if name not in known:
+            raise click.BadParameter(f"unknown strategy {name!r}; known: {', '.join(known)}",
+                                     param_hint="--strategies")
+    if not names:
+        raise click.BadParameter("give at least one strategy", param_hint="--strategies")
+    return names
+
+
+@cli.command()
+@click.argument("scenario", default="paper")
+@click.option("--strategy", default=None, help="Strategy name (default: the scenario's).")
+@click.option("--seed", type=click.IntRange(min=0), default=None,
+              help="Seed (default: the scenario's run.seed).")
+@click.option("--steps", type=click.IntRange(min=1), default=None,
+              help="Step budget K (default: the scenario's run.steps).")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Output folder (default: runs/<scenario>-<strategy>-<seed>).")
+@click.option("--no-animation", is_flag=True, help="Skip the GIF (it takes a few seconds).")
+def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None,
+        out: Path | None, no_animation: bool) -> None:
+    """Run one episode on SCENARIO; write summary.json, result.nc and figures."""
+    from fieldseek.experiment.io import write_json
+    from fieldseek.experiment.runner import run_episode
+    from fieldseek.plotting import save_run_figures
+
+    sc = _scenario(scenario)
+    strategy = sc.planner.strategy if strategy is None else _strategy_names(strategy)[0]
+    seed = sc.run.seed if seed is None else seed
+    out = Path("runs") / f"{sc.name}-{strategy}-{seed}" if out is None else out
+    budget = sc.run.steps if steps is None else steps
+    with _progress_bar(budget, "episode") as bar:
+        res = run_episode(sc, strategy=strategy, seed=seed, steps=budget,
+                          progress=lambda done, total: bar.update(1))
+    summary = {**res.summary(), "scenario_source": scenario}
+    res.save(out / "result.nc")
+    if no_animation:
+        from fieldseek import plotting
+
+        figs = [plotting.plot_trajectory(res, out / "figures" / "trajectory.png"),
+                plotting.plot_concentration(res, out / "figures" / "concentration.png"),
+                plotting.plot_mapping_error({res.strategy: res.mapping_error},
+                                            out / "figures" / "mapping_error.png")]
+    else:
+        figs = save_run_figures(res, out / "figures")
+    write_json(out / "summary.json", summary)
+    click.echo(f"{sc.name} / {strategy} / seed {seed}: {res.steps} steps, final mapping error "
+               f"{summary['final_mapping_error']:.1f} (normalised "
+               f"{summary['final_normalized_error']:.3f}), coverage {summary['coverage']:.3f}, "
+               f"{summary['sources_found']} sources declared, "
+               f"{summary['steps_per_second']:.0f} steps/s")
+    click.echo(f"wrote {out / 'summary.json'}, {out / 'result.nc'} and "
+               f"{len(figs)} figures in {out / 'figures'}")
+
+
+@cli.command()
+@click.argument("scenario", default="paper")
+@click.option("--strategies", default="proposed,lawnmower,random", show_default=True,
+              help="Comma-separated strategy names; the first is compared with each other.")
+@click.option("--seeds", type=click.IntRange(min=1), default=20, show_default=True,
+              help="Number of seeds (0..N-1), the same for every strategy.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Worker processes (default: the number of CPUs).")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Output folder (default: runs/<scenario>-compare).")
+def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
+            out: Path | None) -> None:
+    """Compare strategies over many seeds on SCENARIO (the paper's Fig. 5 with statistics)."""
+    import os
+
+    from fieldseek.experiment.compare import compare_strategies
+    from fieldseek.experiment.io import write_json
+    from fieldseek.plotting import plot_mapping_error
+
+    sc = _scenario(scenario)
+    names = _strategy_names(strategies)
+    seed_list = list(range(seeds))
+    workers = workers or os.cpu_count() or 1
+    out = Path("runs") / f"{sc.name}-compare" if out is None else out
+    with _progress_bar(len(names) * seeds, "episodes") as bar:
+        doc = compare_strategies(sc, names, seed_list, workers,
+                                 on_outcome=lambda _: bar.update(1))
+    curves = {n: np.array(doc["strategies"][n]["mean_curve"]) for n in names}
+    bands = {n: (np.array(doc["strategies"][n]["band95"][0]),
+                 np.array(doc["strategies"][n]["band95"][1])) for n in names}
+    plot_mapping_error(curves, out / "figures" / "mapping_error.png", sc.field.dt, bands,
+                       title=f"{sc.name}: mean mapping error over {seeds} seeds (95% band)")
+    write_json(out / "comparison.json", doc)
+    for n in names:
+        f = doc["strategies"][n]["final_mapping_error"]
+        click.echo(f"{n:>10s}: final mapping error {f['mean']:8.1f} ± {f['std']:6.1f}  "
+                   f"95% CI [{f['ci95'][0]:.1f}, {f['ci95'][1]:.1f}]")
+    for pair, p in doc["paired"].items():
+        click.echo(f"  {pair}: mean {p['mean_difference']:.1f}, 95% CI "
+                   f"[{p['ci95'][0]:.1f}, {p['ci95'][1]:.1f}], paired t p = {p['t_pvalue']:.2g}")
+    click.echo(f"wrote {out / 'comparison.json'} and {out / 'figures' / 'mapping_error.png'}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,6 +7,7 @@ Every figure is written atomically.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -17,6 +18,9 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from fieldseek.experiment.io import write_atomic  # noqa: E402
 from fieldseek.field.grid import FloatArray, Grid  # noqa: E402
+
+if TYPE_CHECKING:
+    from fieldseek.experiment.result import EpisodeResult
 
 #: Resolution of saved figures, dots per inch.
 FIGURE_DPI = 110
@@ -81,3 +85,162 @@ def save_snapshot_strip(grid: Grid, times: FloatArray, frames: FloatArray, path:
         fig.suptitle(title)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+#: Colours of the planner modes in trajectory plots (the paper's Fig. 3: seek black, explore red).
+MODE_COLOURS = {"seek": "black", "explore": "red"}
+#: Colour of any other mode (baselines).
+OTHER_MODE_COLOUR = "white"
+
+
+def _mode_colours(modes: np.ndarray) -> list[str]:
+    return [MODE_COLOURS.get(str(m), OTHER_MODE_COLOUR) for m in modes]
+
+
+def plot_trajectory(result: EpisodeResult, path: str | Path, panels: int = 3) -> Path:
+    """The paper's Fig. 3: the centre's path over the truth, beside reconstruction snapshots.
+
+    Parameters
+    ----------
+    result : EpisodeResult
+        A finished episode.
+    path : str or Path
+        PNG to write.
+    panels : int, optional
+        Number of reconstruction snapshots (spread over the run, the last included).
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    grid = result.grid
+    picks = np.unique(np.linspace(0, len(result.snapshot_steps) - 1,
+                                  min(panels, len(result.snapshot_steps))).round().astype(int))
+    fig, axes = plt.subplots(1, 1 + len(picks), figsize=(4.2 * (1 + len(picks)), 4.2),
+                             squeeze=False)
+    ax = axes[0, 0]
+    show_field(ax, grid, result.truth_final)
+    ax.scatter(result.center[:, 0], result.center[:, 1], s=4, c=_mode_colours(result.mode))
+    ax.scatter(*result.center[0], marker="o", s=50, facecolors="none", edgecolors="cyan",
+               label="start")
+    if len(result.sources_found):
+        ax.scatter(result.sources_found[:, 0], result.sources_found[:, 1], marker="*", s=160,
+                   c="gold", edgecolors="black", label="declared source")
+    if len(result.destinations):
+        ax.scatter(result.destinations[:, 0], result.destinations[:, 1], marker="x", s=40,
+                   c="magenta", label="destination")
+    ax.legend(loc="upper left", fontsize=7)
+    ax.set_title(f"{result.strategy}: path (seek black, explore red)")
+    vmax = float(result.truth_snapshots.max()) or 1.0
+    for a, k in zip(axes[0, 1:], picks, strict=True):
+        show_field(a, grid, result.estimate_snapshots[k], vmax)
+        step = int(result.snapshot_steps[k])
+        a.plot(result.center[: step + 1, 0], result.center[: step + 1, 1], lw=0.6, c="white")
+        a.set_title(f"reconstruction, k = {step}")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_concentration(result: EpisodeResult, path: str | Path) -> Path:
+    """The paper's Fig. 4: concentration at the formation centre along the trajectory."""
+    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    steps = np.arange(result.steps + 1)
+    ax.plot(steps, result.value_true, c="black", lw=1.2, label="true z(r_c)")
+    ax.plot(steps, result.value_estimate, c="tab:blue", lw=0.8, label="filter estimate")
+    for k in result.source_steps:
+        ax.axvline(int(k), c="gold", lw=1.0, ls="--")
+    ax.set_xlabel("step k")
+    ax.set_ylabel("concentration at r_c")
+    ax.set_title(f"{result.scenario} / {result.strategy}: dashed lines mark declared sources")
+    ax.legend()
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_mapping_error(curves: dict[str, FloatArray], path: str | Path, dt: float = 1.0,
+                       bands: dict[str, tuple[FloatArray, FloatArray]] | None = None,
+                       title: str = "mapping error e_M(k), eq. (11)") -> Path:
+    """The paper's Fig. 5: mapping error over time, one line per strategy.
+
+    Parameters
+    ----------
+    curves : dict of str to ndarray, shape (K+1,)
+        Mapping error per strategy (a mean curve in comparisons).
+    path : str or Path
+        PNG to write.
+    dt : float, optional
+        Step length, to label the axis in steps.
+    bands : dict of str to (lo, hi), optional
+        95% bands per strategy.
+    title : str, optional
+        Axes title.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    colours = {"proposed": "red", "lawnmower": "green", "random": "black", "gradient": "orange"}
+    fig, ax = plt.subplots(figsize=(7.0, 4.0))
+    for name, curve in curves.items():
+        steps = np.arange(len(curve))
+        colour = colours.get(name)
+        ax.plot(steps, curve, label=name, c=colour, lw=1.4)
+        if bands and name in bands:
+            lo, hi = bands[name]
+            ax.fill_between(steps, lo, hi, color=colour, alpha=0.2, lw=0)
+    ax.set_xlabel("step k")
+    ax.set_ylabel("e_M = Σ |z − ẑ|")
+    ax.set_title(title)
+    ax.legend()
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def save_animation(result: EpisodeResult, path: str | Path, fps: int = 8) -> Path:
+    """Animated GIF of truth, reconstruction and robots at every snapshot."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    grid = result.grid
+    vmax = float(result.truth_snapshots.max()) or 1.0
+    fig, (left, right) = plt.subplots(1, 2, figsize=(8.4, 4.2))
+    images = []
+    dots = []
+    for ax, frames, label in ((left, result.truth_snapshots, "truth"),
+                              (right, result.estimate_snapshots, "reconstruction")):
+        show_field(ax, grid, frames[0], vmax)
+        images.append(ax.images[0])
+        (dot,) = ax.plot([], [], "o", ms=3, c="red")
+        dots.append(dot)
+        ax.set_title(label)
+    (trail,) = right.plot([], [], lw=0.6, c="white")
+
+    def draw(n: int) -> list[Any]:
+        step = int(result.snapshot_steps[n])
+        for img, frames, dot in zip(images, (result.truth_snapshots, result.estimate_snapshots),
+                                    dots, strict=True):
+            img.set_data(frames[n].T)
+            dot.set_data(result.robots[step, :, 0], result.robots[step, :, 1])
+        trail.set_data(result.center[: step + 1, 0], result.center[: step + 1, 1])
+        fig.suptitle(f"{result.scenario} / {result.strategy}, k = {step}")
+        return [*images, *dots, trail]
+
+    anim = FuncAnimation(fig, draw, frames=len(result.snapshot_steps), blit=False)
+    try:
+        return write_atomic(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps),
+                                                        dpi=72))
+    finally:
+        plt.close(fig)
+
+
+def save_run_figures(result: EpisodeResult, folder: str | Path) -> list[Path]:
+    """Every figure of ``fieldseek run``: trajectory, concentration, mapping error, GIF."""
+    folder = Path(folder)
+    return [
+        plot_trajectory(result, folder / "trajectory.png"),
+        plot_concentration(result, folder / "concentration.png"),
+        plot_mapping_error({result.strategy: result.mapping_error}, folder / "mapping_error.png",
+                           result.dt),
+        save_animation(result, folder / "animation.gif"),
+    ]

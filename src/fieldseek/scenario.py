@@ -15,7 +15,7 @@ import copy
 import math
 import tomllib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 from importlib import resources
 from pathlib import Path
@@ -72,7 +72,13 @@ class FieldConfig:
 
 @dataclass(frozen=True)
 class RobotsConfig:
-    """The team: count, start, formation, speed and sensing."""
+    """The team: count, start, formation, speed, sensing and faults.
+
+    ``speed`` is the formation centre's v_c; each robot may go ``max_speed_ratio`` times
+    faster, so that the shape can be corrected while the centre moves. ``dropout`` is the
+    per-reading probability of a missing reading; ``failure_step`` > 0 is the step at which
+    the last robot stops reporting for good (0: never).
+    """
 
     count: int = 4
     start: tuple[float, float] = (10.0, 10.0)
@@ -82,25 +88,26 @@ class RobotsConfig:
     sensing: str = "point"
     footprint_half_width: float = 0.0
     formation_gain: float = 0.5
+    max_speed_ratio: float = 2.0
     dropout: float = 0.0
+    failure_step: int = 0
 
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """The strategy and its options (keys not used by a strategy are ignored by it)."""
+    """The strategy, the episode's source limit, and the strategy's own options.
+
+    Only the option keys the file gives are stored; each planner supplies its own defaults
+    (see :mod:`fieldseek.planning.registry`), so a default lives in one place.
+    """
 
     strategy: str = "proposed"
-    destination_distance: float = 30.0
-    candidates: int = 36
-    temperature: float = 1.0
-    similarity: str = "printed"
-    stop_on_declared: bool = True
-    lawnmower_direction: str = "x"
     source_limit: int = 0
+    given: tuple[tuple[str, Any], ...] = ()
 
     def options(self) -> dict[str, Any]:
-        """The options as a plain dict, without ``strategy``."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "strategy"}
+        """The strategy options given in the scenario, as a plain dict."""
+        return dict(self.given)
 
 
 @dataclass(frozen=True)
@@ -263,12 +270,18 @@ _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
                "formation_radius": real(0.0, strict=True), "speed": real(0.0, strict=True),
                "noise_std": real(0.0), "sensing": choice("point", "footprint"),
                "footprint_half_width": real(0.0), "formation_gain": real(0.0, strict=True),
-               "dropout": real(0.0)},
-    "planner": {"strategy": text(), "destination_distance": real(0.0, strict=True),
-                "candidates": integer(1), "temperature": real(0.0, strict=True),
-                "similarity": choice("printed", "centre"), "stop_on_declared": boolean(),
-                "lawnmower_direction": choice("x", "y"), "source_limit": integer(0)},
-    "estimation": {"fill": choice("interpolate", "local-model")},
+               "max_speed_ratio": real(1.0, strict=True), "dropout": real(0.0),
+               "failure_step": integer(0)},
+    "planner": {"strategy": text(), "source_limit": integer(0),
+                "destination_distance": real(0.0, strict=True), "candidates": integer(1),
+                "temperature": real(0.0, strict=True), "similarity": choice("printed", "centre"),
+                "distance_growth": real(1.0, strict=True), "stop_at_declared": boolean(),
+                "revisit_angle": real(0.0, strict=True), "revisit_slope": real(0.0),
+                "duplicate_radius": real(0.0, strict=True),
+                "gradient_significance": real(0.0), "window": integer(4),
+                "oscillation_ratio": real(0.0, strict=True), "rise_tolerance": real(0.0),
+                "lawnmower_direction": choice("x", "y"), "lawnmower_repeat": boolean()},
+    "estimation": {"fill": choice("interpolate", "local-model", "truth")},
     "run": {"steps": integer(1), "seed": integer(0), "record_every": integer(1)},
 }
 
@@ -332,6 +345,16 @@ def _check_geometry(sc: Scenario) -> None:
         raise ScenarioError("field.sources: initial = 'sources' needs at least one source")
 
 
+def _check_planner(sc: Scenario) -> None:
+    from fieldseek.planning.registry import build_planner
+
+    try:
+        build_planner(sc.planner.strategy, sc.planner.options())
+    except ValueError as err:
+        key = "planner.strategy" if "strategy" in str(err) else "planner"
+        raise ScenarioError(f"{key}: {err}") from None
+
+
 def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None) -> Scenario:
     """Validate a key tree (as parsed from TOML) into a :class:`Scenario`.
 
@@ -367,12 +390,17 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
         values = _check_table(table, section)
         if section == "field":
             values["sources"] = _sources(table)
+        if section == "planner":
+            own = {"strategy", "source_limit"}
+            values = {**{k: v for k, v in values.items() if k in own},
+                      "given": tuple(sorted((k, v) for k, v in values.items() if k not in own))}
         sections[section] = cls(**values)
     sc = Scenario(name=name, raw=copy.deepcopy(dict(tree)), base_dir=base_dir, **sections)
     _check_geometry(sc)
     from fieldseek.field.simulation import initial_field, make_truth_stepper
 
     make_truth_stepper(sc)  # raises ScenarioError when no stable step exists
+    _check_planner(sc)
     if sc.field.initial != "sources":
         initial_field(sc)  # raises ScenarioError naming field.initial when the array is bad
     return sc

@@ -1,0 +1,172 @@
+"""Real-time field reconstruction (Section III-C): PDE propagation plus view-scope fill.
+
+The estimate ẑ starts from zero. Each step it is propagated with the same finite-difference
+stepper as the truth (θ and v from the scenario; the reconstruction knows no source terms), and
+the nodes inside the current view-scope Γ(k), the polygon of the robots' positions, are
+overwritten with values derived from the robots' measurements. Only Γ's bounding box is
+touched by the fill.
+
+Fill modes (``estimation.fill``)
+--------------------------------
+``"interpolate"`` (default)
+    Piecewise-linear interpolation over the fan of triangles (r_c, r_i, r_{i+1}): the robots'
+    readings at the corners and the filter's value estimate ẑ_c at the centre. A missing
+    reading is replaced by the filter's local model at that robot.
+``"local-model"``
+    The filter's local quadratic model ẑ_c + ∇ẑ_c·d + ½ dᵀĤd (d = r − r_c): smoother (the
+    filter averages over time) but biased where the field is not locally quadratic.
+``"truth"``
+    An oracle that copies the true field into Γ: the best any fill can do, for studies.
+
+Measured on ``paper`` (20 seeds, ``fieldseek compare``): see docs/architecture.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from fieldseek.field.grid import FloatArray, Grid, order_polygon, polygon_mask
+
+FILL_MODES = ("interpolate", "local-model", "truth")
+
+
+@numba.njit(cache=True)
+def _fan_fill_kernel(est: FloatArray, i0: int, j0: int, mask: np.ndarray, spacing: float,
+                     centre: FloatArray, centre_value: float, corners: FloatArray,
+                     corner_values: FloatArray) -> None:
+    n = corners.shape[0]
+    cx, cy = centre[0], centre[1]
+    for a in range(mask.shape[0]):
+        x = (i0 + a) * spacing
+        for b in range(mask.shape[1]):
+            if not mask[a, b]:
+                continue
+            y = (j0 + b) * spacing
+            px, py = x - cx, y - cy
+            value = centre_value
+            for e in range(n):
+                ax, ay = corners[e, 0] - cx, corners[e, 1] - cy
+                bx, by = corners[(e + 1) % n, 0] - cx, corners[(e + 1) % n, 1] - cy
+                det = ax * by - ay * bx
+                if det <= 0.0:
+                    continue
+                # Barycentric weights of p in the triangle (c, a, b): p = u a + w b.
+                u = (px * by - py * bx) / det
+                w = (ax * py - ay * px) / det
+                if u >= -1e-9 and w >= -1e-9 and u + w <= 1.0 + 1e-9:
+                    value = (centre_value * (1.0 - u - w) + corner_values[e] * u
+                             + corner_values[(e + 1) % n] * w)
+                    break
+            est[i0 + a, j0 + b] = value
+
+
+@numba.njit(cache=True)
+def _model_fill_kernel(est: FloatArray, i0: int, j0: int, mask: np.ndarray, spacing: float,
+                       centre: FloatArray, mean: FloatArray) -> None:
+    for a in range(mask.shape[0]):
+        dx = (i0 + a) * spacing - centre[0]
+        for b in range(mask.shape[1]):
+            if mask[a, b]:
+                dy = (j0 + b) * spacing - centre[1]
+                est[i0 + a, j0 + b] = (mean[0] + mean[1] * dx + mean[2] * dy
+                                       + 0.5 * (mean[3] * dx * dx + 2.0 * mean[4] * dx * dy
+                                                + mean[5] * dy * dy))
+
+
+def local_model(mean: FloatArray, centre: FloatArray, points: FloatArray) -> FloatArray:
+    """The filter's local quadratic model at some points.
+
+    Parameters
+    ----------
+    mean : ndarray, shape (6,)
+        ``[z, z_x, z_y, z_xx, z_xy, z_yy]`` at ``centre``.
+    centre : ndarray, shape (2,)
+        Expansion point, domain units.
+    points : ndarray, shape (M, 2)
+        Where to evaluate, domain units.
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        Model values, concentration units.
+    """
+    d = np.asarray(points, dtype=np.float64).reshape(-1, 2) - centre
+    return (mean[0] + d @ mean[1:3]
+            + 0.5 * (mean[3] * d[:, 0] ** 2 + 2 * mean[4] * d[:, 0] * d[:, 1]
+                     + mean[5] * d[:, 1] ** 2))
+
+
+@dataclass(frozen=True)
+class ViewScopeFill:
+    """How the view-scope is filled from the measurements (a small dataclass of options).
+
+    Parameters
+    ----------
+    mode : {"interpolate", "local-model", "truth"}
+        See the module docstring.
+    """
+
+    mode: str = "interpolate"
+
+    def __post_init__(self) -> None:
+        if self.mode not in FILL_MODES:
+            raise ValueError(f"estimation.fill must be one of {FILL_MODES}, got {self.mode!r}")
+
+    def apply(self, estimate: FloatArray, grid: Grid, positions: FloatArray,
+              readings: FloatArray, filter_mean: FloatArray, centre: FloatArray,
+              truth: FloatArray | None = None) -> tuple[int, int, np.ndarray]:
+        """Overwrite the nodes of Γ in ``estimate``.
+
+        Parameters
+        ----------
+        estimate : ndarray, shape (nx, ny)
+            The reconstruction ẑ, modified in place (only Γ's bounding box).
+        grid : Grid
+            The node grid.
+        positions : ndarray, shape (N, 2)
+            Positions of the reporting robots (the corners of Γ), domain units.
+        readings : ndarray, shape (N,)
+            Their readings (NaN where missing), concentration units.
+        filter_mean : ndarray, shape (6,)
+            The filter's ``[z, ∇z, H]`` at ``centre``.
+        centre : ndarray, shape (2,)
+            Formation centre r_c, domain units.
+        truth : ndarray, shape (nx, ny), optional
+            The true field; needed by the ``"truth"`` oracle only.
+
+        Returns
+        -------
+        i0, j0 : int
+            Lower-left node of Γ's bounding box.
+        mask : ndarray of bool, shape (bi, bj)
+            The nodes of the box that were filled.
+        """
+        i0, j0, mask = polygon_mask(grid, positions)
+        if mask.size == 0:
+            return i0, j0, mask
+        if self.mode == "truth":
+            if truth is None:
+                raise ValueError("the 'truth' fill needs the true field")
+            box = (slice(i0, i0 + mask.shape[0]), slice(j0, j0 + mask.shape[1]))
+            estimate[box][mask] = truth[box][mask]
+        elif self.mode == "local-model":
+            _model_fill_kernel(estimate, i0, j0, mask, grid.spacing, centre, filter_mean)
+        else:
+            corners = order_polygon(positions)
+            order = _ccw_order(positions)
+            values = np.asarray(readings, dtype=np.float64)[order]
+            missing = ~np.isfinite(values)
+            if missing.any():
+                values[missing] = local_model(filter_mean, centre, corners[missing])
+            _fan_fill_kernel(estimate, i0, j0, mask, grid.spacing, centre,
+                             float(filter_mean[0]), corners, values)
+        return i0, j0, mask
+
+
+def _ccw_order(positions: FloatArray) -> np.ndarray:
+    """Indices that order the positions counter-clockwise (as :func:`order_polygon`)."""
+    c = positions.mean(axis=0)
+    return np.argsort(np.arctan2(positions[:, 1] - c[1], positions[:, 0] - c[0]), kind="stable")

@@ -1,0 +1,223 @@
+"""EpisodeResult: every array an episode records, its summary, and netCDF I/O.
+
+The netCDF layout (CF-1.8 style) has dimensions ``step`` (K+1), ``robot`` (N), ``xy`` (2),
+``snapshot`` (T), ``x`` and ``y`` (the grid), ``destination`` (M), ``source`` (S) and
+``true_source`` (Q). The mode is stored as a byte flag with CF ``flag_values`` and
+``flag_meanings``; global attributes name the scenario, strategy, seed and version, and carry the
+scenario's key tree as JSON.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from fieldseek._version import __version__
+from fieldseek.experiment.metrics import match_sources, path_length
+from fieldseek.experiment.netcdf import NETCDF_ENGINE, grid_coords, save_dataset
+from fieldseek.field.grid import FloatArray, Grid
+
+#: (name, dims, units, long name) of every array variable.
+_VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
+    ("mapping_error", ("step",), "1", "mapping error e_M of eq. (11)"),
+    ("normalized_error", ("step",), "1", "mapping error over sum of |z|"),
+    ("rmse", ("step",), "1", "root-mean-square reconstruction error"),
+    ("center", ("step", "xy"), "1", "formation centre r_c"),
+    ("robots", ("step", "robot", "xy"), "1", "robot positions"),
+    ("value_estimate", ("step",), "1", "filter estimate of z at r_c"),
+    ("value_true", ("step",), "1", "true z at r_c"),
+    ("gradient_estimate", ("step", "xy"), "1", "filter estimate of grad z at r_c"),
+    ("gradient_true", ("step", "xy"), "1", "true grad z at r_c"),
+    ("coverage", ("step",), "1", "visited fraction of the domain"),
+    ("destinations", ("destination", "xy"), "1", "chosen destinations"),
+    ("destination_steps", ("destination",), "1", "step each destination was chosen"),
+    ("sources_found", ("source", "xy"), "1", "declared source positions"),
+    ("source_steps", ("source",), "1", "step each source was declared"),
+    ("source_values", ("source",), "1", "estimated concentration at declaration"),
+    ("true_sources", ("true_source", "xy"), "1", "true source positions (plume centres)"),
+    ("snapshot_steps", ("snapshot",), "1", "step of each snapshot"),
+    ("truth_snapshots", ("snapshot", "x", "y"), "1", "true field"),
+    ("estimate_snapshots", ("snapshot", "x", "y"), "1", "reconstructed field"),
+)
+_MODES_ATTR = "mode_names"
+
+
+@dataclass
+class EpisodeResult:
+    """Everything one episode recorded (DESIGN.md §4); arrays are indexed by step 0..K.
+
+    Attributes
+    ----------
+    scenario, strategy : str
+        Scenario name and strategy name.
+    seed : int
+        The seed of the episode's generator.
+    dt : float
+        Step length, time units.
+    grid : Grid
+        The node grid.
+    mapping_error, normalized_error, rmse : ndarray, shape (K+1,)
+        e_M(k) of (11), e_M / Σ|z|, and the RMSE.
+    center : ndarray, shape (K+1, 2)
+        Formation centre r_c, domain units.
+    robots : ndarray, shape (K+1, N, 2)
+        Robot positions, domain units.
+    mode : ndarray of str, shape (K+1,)
+        "seek" | "explore" | the baseline's name, per step.
+    value_estimate, value_true : ndarray, shape (K+1,)
+        z at r_c: filter estimate and truth.
+    gradient_estimate, gradient_true : ndarray, shape (K+1, 2)
+        ∇z at r_c: filter estimate and truth.
+    coverage : ndarray, shape (K+1,)
+        Visited fraction of Ω.
+    destinations : ndarray, shape (M, 2); destination_steps : ndarray, shape (M,)
+        Chosen destinations and when.
+    sources_found : ndarray, shape (S, 2); source_steps, source_values : ndarray, shape (S,)
+        Declared sources, when, and the estimated concentration there.
+    true_sources : ndarray, shape (Q, 2)
+        True plume centres at the end of the run (drifted by the wind for initial plumes).
+    snapshot_steps : ndarray, shape (T,)
+        Steps of the snapshots.
+    truth_snapshots, estimate_snapshots : ndarray, shape (T, nx, ny)
+        Truth and reconstruction every ``record_every`` steps and at the last step.
+    wall_seconds : float
+        Wall time of the loop, seconds.
+    scenario_tree : dict
+        The scenario's key tree, for provenance.
+    """
+
+    scenario: str
+    strategy: str
+    seed: int
+    dt: float
+    grid: Grid
+    mapping_error: FloatArray
+    normalized_error: FloatArray
+    rmse: FloatArray
+    center: FloatArray
+    robots: FloatArray
+    mode: np.ndarray
+    value_estimate: FloatArray
+    value_true: FloatArray
+    gradient_estimate: FloatArray
+    gradient_true: FloatArray
+    coverage: FloatArray
+    destinations: FloatArray
+    destination_steps: np.ndarray
+    sources_found: FloatArray
+    source_steps: np.ndarray
+    source_values: FloatArray
+    true_sources: FloatArray
+    snapshot_steps: np.ndarray
+    truth_snapshots: FloatArray
+    estimate_snapshots: FloatArray
+    wall_seconds: float
+    scenario_tree: dict[str, Any]
+
+    @property
+    def steps(self) -> int:
+        """Number of steps K the episode ran."""
+        return len(self.mapping_error) - 1
+
+    @property
+    def truth_final(self) -> FloatArray:
+        """True field at the last step, shape (nx, ny)."""
+        return self.truth_snapshots[-1]
+
+    @property
+    def estimate_final(self) -> FloatArray:
+        """Reconstruction at the last step, shape (nx, ny)."""
+        return self.estimate_snapshots[-1]
+
+    @property
+    def source_errors(self) -> FloatArray:
+        """Distances of the declared sources to the true ones (optimal matching), shape (S',)."""
+        return match_sources(self.sources_found, self.true_sources)
+
+    @property
+    def path_length(self) -> float:
+        """Length of the centre's path, domain units."""
+        return path_length(self.center)
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON-ready summary (the keys of ``summary.json``, DESIGN.md §4)."""
+        wall = float(self.wall_seconds)
+        return {
+            "scenario": self.scenario,
+            "strategy": self.strategy,
+            "seed": int(self.seed),
+            "steps": self.steps,
+            "final_mapping_error": float(self.mapping_error[-1]),
+            "final_normalized_error": float(self.normalized_error[-1]),
+            "final_rmse": float(self.rmse[-1]),
+            "coverage": float(self.coverage[-1]),
+            "sources_found": int(len(self.sources_found)),
+            "source_positions": self.sources_found.tolist(),
+            "source_errors": [float(e) for e in self.source_errors],
+            "path_length": self.path_length,
+            "wall_seconds": wall,
+            "steps_per_second": self.steps / wall if wall > 0 else float("inf"),
+        }
+
+    def to_dataset(self) -> xr.Dataset:
+        """The result as an xarray dataset (see the module docstring for the layout)."""
+        data: dict[str, Any] = {
+            name: xr.DataArray(np.asarray(getattr(self, name)), dims=dims,
+                               attrs={"units": units, "long_name": long})
+            for name, dims, units, long in _VARIABLES
+        }
+        names = sorted(set(self.mode.tolist()))
+        codes = np.array([names.index(m) for m in self.mode.tolist()], dtype=np.int8)
+        data["mode"] = xr.DataArray(codes, dims="step", attrs={
+            "long_name": "planner mode", "flag_values": np.arange(len(names), dtype=np.int8),
+            "flag_meanings": " ".join(names)})
+        coords: dict[str, Any] = dict(grid_coords(self.grid))
+        coords["step"] = xr.DataArray(np.arange(self.steps + 1), dims="step",
+                                      attrs={"long_name": "time step k"})
+        coords["time"] = xr.DataArray(np.arange(self.steps + 1) * self.dt, dims="step",
+                                      attrs={"units": "1", "long_name": "simulation time"})
+        attrs = {"Conventions": "CF-1.8", "title": "fieldseek episode",
+                 "scenario": self.scenario, "strategy": self.strategy, "seed": int(self.seed),
+                 "dt": float(self.dt), "spacing": float(self.grid.spacing),
+                 "wall_seconds": float(self.wall_seconds), "fieldseek_version": __version__,
+                 "scenario_toml_json": json.dumps(self.scenario_tree), _MODES_ATTR: names}
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the result to netCDF atomically; return the path."""
+        return save_dataset(self.to_dataset(), path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> EpisodeResult:
+        """Read a result written by :meth:`save`."""
+        with xr.open_dataset(path, engine=NETCDF_ENGINE) as ds:
+            ds = ds.load()
+        meanings = str(ds["mode"].attrs["flag_meanings"]).split(" ")
+        mode = np.array([meanings[int(c)] for c in ds["mode"].values])
+        x = ds["x"].values
+        grid = Grid(int(ds.sizes["x"]), int(ds.sizes["y"]), float(ds.attrs["spacing"]))
+        if len(x) > 1 and not np.isclose(x[1] - x[0], grid.spacing):
+            raise ValueError(f"{path}: x coordinates do not match the stored spacing")
+        arrays = {name: ds[name].values for name, *_ in _VARIABLES}
+        return cls(scenario=str(ds.attrs["scenario"]), strategy=str(ds.attrs["strategy"]),
+                   seed=int(ds.attrs["seed"]), dt=float(ds.attrs["dt"]), grid=grid,
+                   mode=mode, wall_seconds=float(ds.attrs["wall_seconds"]),
+                   scenario_tree=json.loads(str(ds.attrs["scenario_toml_json"])), **arrays)
+
+    def equals(self, other: EpisodeResult, *, ignore_wall_time: bool = True) -> bool:
+        """True when every recorded array and attribute is identical, bit for bit."""
+        for f in fields(self):
+            if ignore_wall_time and f.name == "wall_seconds":
+                continue
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray):
+                if a.shape != b.shape or not np.array_equal(a, b):
+                    return False
+            elif a != b:
+                return False
+        return True

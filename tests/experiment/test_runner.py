@@ -1,0 +1,133 @@
+import numpy as np
+import pytest
+
+import fieldseek as fs
+from fieldseek.planning.base import Command
+
+
+def test_result_has_every_array_with_the_contract_shapes(small_scenario):
+    res = fs.run_episode(small_scenario, strategy="proposed", seed=1)
+    k1, n = res.steps + 1, small_scenario.robots.count
+    assert res.steps == small_scenario.run.steps
+    for name in ("mapping_error", "normalized_error", "rmse", "value_estimate", "value_true",
+                 "coverage", "mode"):
+        assert getattr(res, name).shape == (k1,), name
+    for name in ("center", "gradient_estimate", "gradient_true"):
+        assert getattr(res, name).shape == (k1, 2), name
+    assert res.robots.shape == (k1, n, 2)
+    assert res.truth_final.shape == res.estimate_final.shape == small_scenario.grid.shape
+    assert res.destinations.shape[1] == 2 and len(res.destination_steps) == len(res.destinations)
+    assert set(res.mode) <= {"seek", "explore"}
+    np.testing.assert_allclose(res.center, res.robots.mean(axis=1), atol=1e-12)
+    assert np.all(np.diff(res.coverage) >= 0)
+    assert list(res.snapshot_steps) == [0, 20, 40, 60, 80]
+    # The reconstruction starts from zero: e_M(0) is nearly the whole mass of the truth.
+    assert res.normalized_error[0] > 0.95
+    assert res.mapping_error[-1] < res.mapping_error[0]
+
+
+def test_every_robot_stays_inside_the_domain(small_scenario):
+    for strategy in fs.available_strategies():
+        res = fs.run_episode(small_scenario, strategy=strategy, seed=2)
+        assert np.all(small_scenario.grid.contains(res.robots)), strategy
+
+
+def test_same_seed_gives_identical_results_and_another_seed_does_not(small_scenario):
+    a = fs.run_episode(small_scenario, strategy="random", seed=3)
+    b = fs.run_episode(small_scenario, strategy="random", seed=3)
+    c = fs.run_episode(small_scenario, strategy="random", seed=4)
+    assert a.equals(b)
+    assert not a.equals(c)
+
+
+def test_observing_the_run_does_not_change_it(small_scenario):
+    seen = []
+    quiet = fs.run_episode(small_scenario, seed=5)
+    watched = fs.run_episode(small_scenario, seed=5, progress=lambda k, n: seen.append(k))
+    assert quiet.equals(watched)
+    assert seen == list(range(1, small_scenario.run.steps + 1))
+
+
+def test_netcdf_round_trip_is_exact(small_scenario, tmp_path):
+    res = fs.run_episode(small_scenario, seed=6)
+    path = res.save(tmp_path / "run.nc")
+    back = fs.EpisodeResult.load(path)
+    assert back.equals(res, ignore_wall_time=False)
+    assert back.summary() == res.summary()
+
+    import xarray as xr
+    with xr.open_dataset(path) as ds:
+        assert ds.attrs["strategy"] == "proposed" and ds.attrs["seed"] == 6
+        assert ds["truth_snapshots"].dims == ("snapshot", "x", "y")
+        assert "flag_meanings" in ds["mode"].attrs
+
+
+def test_the_filter_tracks_the_truth_along_the_path(small_scenario):
+    res = fs.run_episode(small_scenario, seed=7)
+    err = np.abs(res.value_estimate - res.value_true)[10:]
+    assert np.median(err) < 2 * small_scenario.robots.noise_std
+    g, gt = res.gradient_estimate[10:], res.gradient_true[10:]
+    strong = np.linalg.norm(gt, axis=1) > 0.05
+    cos = np.sum(g[strong] * gt[strong], axis=1) / (
+        np.linalg.norm(g[strong], axis=1) * np.linalg.norm(gt[strong], axis=1))
+    assert np.median(np.degrees(np.arccos(np.clip(cos, -1, 1)))) < 10.0
+
+
+def test_source_limit_ends_the_episode(small_scenario):
+    sc = small_scenario.with_overrides({"planner.source_limit": 1, "run.steps": 300})
+    res = fs.run_episode(sc, seed=0)
+    assert len(res.sources_found) == 1
+    assert res.steps < 300
+    assert res.snapshot_steps[-1] == res.steps
+
+
+def test_faults_do_not_stop_the_run(small_scenario):
+    sc = small_scenario.with_overrides({"robots.dropout": 0.2, "robots.failure_step": 30})
+    res = fs.run_episode(sc, seed=8)
+    assert res.steps == sc.run.steps
+    assert np.all(np.isfinite(res.value_estimate))
+    lost = res.robots[30:, -1]
+    np.testing.assert_array_equal(lost, np.broadcast_to(lost[0], lost.shape))
+    err = np.abs(res.value_estimate - res.value_true)[40:]
+    assert np.median(err) < 0.5
+
+
+def test_a_user_planner_plugs_in(small_scenario):
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class Eastward:
+        name: str = "eastward"
+
+        def init(self, ctx, rng):
+            return 0
+
+        def step(self, state, obs, ctx, rng):
+            return state + 1, Command(velocity=np.array([ctx.speed, 0.0]), mode="east",
+                                      done=state >= 9)
+
+    res = fs.run_episode(small_scenario, planner=Eastward())
+    assert res.strategy == "eastward" and res.steps == 9
+    np.testing.assert_allclose(res.center[-1] - res.center[0], [9.0, 0.0], atol=1e-9)
+
+
+def test_unknown_strategy_is_refused(small_scenario):
+    with pytest.raises(ValueError, match="known strategies"):
+        fs.run_episode(small_scenario, strategy="teleport")
+
+
+@pytest.mark.slow
+def test_paper_proposed_finds_both_sources_and_gradient_finds_one():
+    sc = fs.load_scenario("paper")
+    truth = sc.source_positions()
+    both = 0
+    for seed in range(20):
+        res = fs.run_episode(sc, strategy="proposed", seed=seed)
+        errors = res.source_errors
+        if len(errors) >= 2 and np.all(np.sort(errors)[:2] <= 3.0):
+            both += 1
+    assert both >= 18
+    for seed in range(3):
+        res = fs.run_episode(sc, strategy="gradient", seed=seed)
+        assert len(res.sources_found) == 1
+        assert np.min(np.linalg.norm(truth - res.sources_found[0], axis=1)) <= 3.0
