@@ -7,7 +7,7 @@ Every figure is written atomically.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -198,40 +198,59 @@ def plot_mapping_error(curves: dict[str, FloatArray], path: str | Path, dt: floa
     return save_figure(fig, path)
 
 
+#: Resolution of animation frames, dots per inch.
+ANIMATION_DPI = 72
+
+
 def save_animation(result: EpisodeResult, path: str | Path, fps: int = 8) -> Path:
-    """Animated GIF of truth, reconstruction and robots at every snapshot."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    """Animated GIF of truth, reconstruction and robots at every snapshot.
+
+    Frames are drawn once each on one figure and quantised with Pillow's fast octree
+    (a few ms per frame; matplotlib's own GIF writer spends ~150 ms per frame on quantising).
+
+    Parameters
+    ----------
+    result : EpisodeResult
+        A finished episode.
+    path : str or Path
+        GIF to write.
+    fps : int, optional
+        Frames per second.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    from PIL import Image
 
     grid = result.grid
     vmax = float(result.truth_snapshots.max()) or 1.0
-    fig, (left, right) = plt.subplots(1, 2, figsize=(8.4, 4.2))
-    images = []
-    dots = []
+    fig, (left, right) = plt.subplots(1, 2, figsize=(8.4, 4.2), dpi=ANIMATION_DPI)
+    panels = []
     for ax, frames, label in ((left, result.truth_snapshots, "truth"),
                               (right, result.estimate_snapshots, "reconstruction")):
         show_field(ax, grid, frames[0], vmax)
-        images.append(ax.images[0])
         (dot,) = ax.plot([], [], "o", ms=3, c="red")
-        dots.append(dot)
+        panels.append((ax.images[0], frames, dot))
         ax.set_title(label)
     (trail,) = right.plot([], [], lw=0.6, c="white")
-
-    def draw(n: int) -> list[Any]:
-        step = int(result.snapshot_steps[n])
-        for img, frames, dot in zip(images, (result.truth_snapshots, result.estimate_snapshots),
-                                    dots, strict=True):
-            img.set_data(frames[n].T)
-            dot.set_data(result.robots[step, :, 0], result.robots[step, :, 1])
-        trail.set_data(result.center[: step + 1, 0], result.center[: step + 1, 1])
-        fig.suptitle(f"{result.scenario} / {result.strategy}, k = {step}")
-        return [*images, *dots, trail]
-
-    anim = FuncAnimation(fig, draw, frames=len(result.snapshot_steps), blit=False)
+    images = []
     try:
-        return write_atomic(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps),
-                                                        dpi=72))
+        for n, step in enumerate(result.snapshot_steps.tolist()):
+            for img, frames, dot in panels:
+                img.set_data(frames[n].T)
+                dot.set_data(result.robots[step, :, 0], result.robots[step, :, 1])
+            trail.set_data(result.center[: step + 1, 0], result.center[: step + 1, 1])
+            fig.suptitle(f"{result.scenario} / {result.strategy}, k = {step}")
+            fig.canvas.draw()
+            rgb = np.asarray(fig.canvas.buffer_rgba())[..., :3]  # type: ignore[attr-defined]
+            images.append(Image.fromarray(rgb).quantize(method=Image.Quantize.FASTOCTREE))
     finally:
         plt.close(fig)
+    return write_atomic(path, lambda tmp: images[0].save(
+        tmp, format="GIF", save_all=True, append_images=images[1:],
+        duration=int(1000 / fps), loop=0))
 
 
 def save_run_figures(result: EpisodeResult, folder: str | Path) -> list[Path]:

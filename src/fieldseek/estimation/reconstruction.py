@@ -117,7 +117,8 @@ class ViewScopeFill:
 
     def apply(self, estimate: FloatArray, grid: Grid, positions: FloatArray,
               readings: FloatArray, filter_mean: FloatArray, centre: FloatArray,
-              truth: FloatArray | None = None) -> tuple[int, int, np.ndarray]:
+              truth: FloatArray | None = None,
+              gamma: tuple[int, int, np.ndarray] | None = None) -> tuple[int, int, np.ndarray]:
         """Overwrite the nodes of Γ in ``estimate``.
 
         Parameters
@@ -136,6 +137,9 @@ class ViewScopeFill:
             Formation centre r_c, domain units.
         truth : ndarray, shape (nx, ny), optional
             The true field; needed by the ``"truth"`` oracle only.
+        gamma : tuple, optional
+            Γ already rasterised by :func:`~fieldseek.field.grid.polygon_mask` for these
+            positions (saves a second rasterisation per step).
 
         Returns
         -------
@@ -144,7 +148,7 @@ class ViewScopeFill:
         mask : ndarray of bool, shape (bi, bj)
             The nodes of the box that were filled.
         """
-        i0, j0, mask = polygon_mask(grid, positions)
+        i0, j0, mask = polygon_mask(grid, positions) if gamma is None else gamma
         if mask.size == 0:
             return i0, j0, mask
         if self.mode == "truth":

@@ -27,7 +27,7 @@ from fieldseek.estimation.kalman import update as kf_update
 from fieldseek.estimation.reconstruction import ViewScopeFill
 from fieldseek.experiment.metrics import mapping_errors
 from fieldseek.experiment.result import EpisodeResult
-from fieldseek.field.grid import FloatArray, sample_bilinear
+from fieldseek.field.grid import FloatArray, polygon_mask, sample_bilinear
 from fieldseek.field.simulation import initial_field, make_truth_stepper, snapshot_steps
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
 from fieldseek.planning.registry import build_planner
@@ -188,11 +188,12 @@ class _EpisodeLoop:
         readings = self.sensor.read(self.truth, sc.grid, self.positions, self.sensor_rng,
                                     active=self.active)
         alive = self.positions[self.active]
-        centre = alive.mean(axis=0)
+        centre = alive.sum(axis=0) / len(alive)
         state = kf_update(state, self.kf, centre, self.positions, readings)
-        self.visited.mark_polygon(alive)
+        gamma = polygon_mask(sc.grid, alive)
+        self.visited.mark_mask(*gamma)
         self.fill.apply(self.estimate, sc.grid, alive, readings[self.active], state.mean,
-                        centre, self.truth)
+                        centre, self.truth, gamma)
         rec.mapping_error[k], rec.normalized_error[k], rec.rmse[k] = mapping_errors(
             self.truth, self.estimate)
         rec.center[k] = centre
@@ -238,7 +239,7 @@ class _EpisodeLoop:
                 return k
             u = self.controller.control(self.positions, self.offsets, cmd.velocity)
             self.positions = self.dynamics.step(self.positions, u, f.dt, sc.grid, self.active)
-            moved = self.positions[self.active].mean(axis=0) - centre
+            moved = self.positions[self.active].sum(axis=0) / self.active.sum() - centre
             state = kf_predict(state, self.kf, moved, f.dt, f.diffusion, advection)
             self.truth_stepper.advance(self.truth)
             self.estimate_stepper.advance(self.estimate)

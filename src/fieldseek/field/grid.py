@@ -225,6 +225,27 @@ def _convex_mask_kernel(
             mask[a, b] = inside
 
 
+@numba.njit(cache=True)
+def _polygon_mask_kernel(vertices: FloatArray, spacing: float, nx: int,
+                         ny: int) -> tuple[int, int, BoolArray]:
+    n = vertices.shape[0]
+    cx = vertices[:, 0].sum() / n
+    cy = vertices[:, 1].sum() / n
+    angle = np.arctan2(vertices[:, 1] - cy, vertices[:, 0] - cx)
+    poly = vertices[np.argsort(angle, kind="mergesort")]
+    lo_x = int(np.ceil(poly[:, 0].min() / spacing - 1e-9))
+    lo_y = int(np.ceil(poly[:, 1].min() / spacing - 1e-9))
+    hi_x = int(np.floor(poly[:, 0].max() / spacing + 1e-9))
+    hi_y = int(np.floor(poly[:, 1].max() / spacing + 1e-9))
+    i0, j0 = max(lo_x, 0), max(lo_y, 0)
+    i1, j1 = min(hi_x, nx - 1), min(hi_y, ny - 1)
+    if i1 < i0 or j1 < j0:
+        return i0, j0, np.zeros((0, 0), dtype=np.bool_)
+    mask = np.empty((i1 - i0 + 1, j1 - j0 + 1), dtype=np.bool_)
+    _convex_mask_kernel(poly, i0, j0, spacing, mask)
+    return i0, j0, mask
+
+
 def polygon_mask(grid: Grid, vertices: FloatArray) -> tuple[int, int, BoolArray]:
     """Rasterise the convex view-scope polygon Γ onto the nodes of its bounding box.
 
@@ -244,13 +265,5 @@ def polygon_mask(grid: Grid, vertices: FloatArray) -> tuple[int, int, BoolArray]
         True for the nodes of the box ``[i0:i0+bi, j0:j0+bj]`` that lie inside or on Γ.
         The box is empty (shape (0, 0)) when Γ lies outside the grid.
     """
-    poly = np.ascontiguousarray(order_polygon(vertices))
-    lo = np.ceil(poly.min(axis=0) / grid.spacing - 1e-9).astype(np.int64)
-    hi = np.floor(poly.max(axis=0) / grid.spacing + 1e-9).astype(np.int64)
-    i0, j0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
-    i1, j1 = min(int(hi[0]), grid.nx - 1), min(int(hi[1]), grid.ny - 1)
-    if i1 < i0 or j1 < j0:
-        return i0, j0, np.zeros((0, 0), dtype=np.bool_)
-    mask = np.empty((i1 - i0 + 1, j1 - j0 + 1), dtype=np.bool_)
-    _convex_mask_kernel(poly, i0, j0, float(grid.spacing), mask)
-    return i0, j0, mask
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    return _polygon_mask_kernel(v, float(grid.spacing), grid.nx, grid.ny)

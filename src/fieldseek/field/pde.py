@@ -31,6 +31,7 @@ The time step is split into ``substeps`` equal substeps when ``dt`` exceeds the 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -195,6 +196,14 @@ def stable_dt(diffusion: float, advection: FloatArray, spacing: float, scheme: s
     float
         The limit, time units (``inf`` when there is nothing to step).
     """
+    adv = np.asarray(advection, dtype=np.float64).reshape(2)
+    return _stable_dt(float(diffusion), float(adv[0]), float(adv[1]), float(spacing), scheme)
+
+
+@functools.lru_cache(maxsize=256)
+def _stable_dt(diffusion: float, vx: float, vy: float, spacing: float, scheme: str) -> float:
+    # Cached: the bisection costs ~50 ms and every episode of a study asks the same question.
+    advection = np.array([vx, vy])
     adv = np.abs(np.asarray(advection, dtype=np.float64))
     rate = 4.0 * diffusion / spacing**2 + float(adv.sum()) / spacing
     if rate == 0.0:

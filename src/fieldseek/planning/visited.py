@@ -115,6 +115,23 @@ class VisitedMap:
             Number of nodes newly visited.
         """
         i0, j0, inside = polygon_mask(self._grid, np.asarray(vertices, dtype=np.float64))
+        return self.mark_mask(i0, j0, inside)
+
+    def mark_mask(self, i0: int, j0: int, inside: BoolArray) -> int:
+        """Mark the nodes of a rasterised view-scope (as :func:`polygon_mask` returns it).
+
+        Parameters
+        ----------
+        i0, j0 : int
+            Lower-left node of the bounding box.
+        inside : ndarray of bool, shape (bi, bj)
+            The nodes of the box ``[i0:i0+bi, j0:j0+bj]`` to mark.
+
+        Returns
+        -------
+        int
+            Number of nodes newly visited.
+        """
         if inside.size == 0:
             return 0
         box = self._mask[i0 : i0 + inside.shape[0], j0 : j0 + inside.shape[1]]
