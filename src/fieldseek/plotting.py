@@ -36,7 +36,19 @@ def field_extent(grid: Grid) -> tuple[float, float, float, float]:
 
 
 def show_field(ax: plt.Axes, grid: Grid, z: FloatArray, vmax: float | None = None) -> None:
-    """Draw a field on ``ax`` with x right and y up."""
+    """Draw a field on ``ax`` with x right and y up.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    grid : Grid
+        The field's grid.
+    z : ndarray, shape (nx, ny)
+        The field.
+    vmax : float, optional
+        Top of the colour scale (default: the field's maximum).
+    """
     ax.imshow(z.T, origin="lower", extent=field_extent(grid), cmap=FIELD_CMAP, vmin=0.0,
               vmax=vmax if vmax is not None else max(float(z.max()), 1e-12))
     ax.set_xlabel("x")

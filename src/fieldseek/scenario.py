@@ -114,7 +114,7 @@ class PlannerConfig:
 class EstimationConfig:
     """Reconstruction settings."""
 
-    fill: str = "interpolate"
+    fill: str = "local-model"
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,22 @@ class EpisodeOutcome:
 
 
 def run_one(scenario: Scenario, strategy: str, seed: int) -> EpisodeOutcome:
-    """Run one episode and keep its outcome (top-level, so worker processes can pickle it)."""
+    """Run one episode and keep its outcome (top-level, so worker processes can pickle it).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    strategy : str
+        A registered strategy name.
+    seed : int
+        The episode's seed.
+
+    Returns
+    -------
+    EpisodeOutcome
+        Its summary and mapping-error curve.
+    """
     res = run_episode(scenario, strategy=strategy, seed=seed)
     return EpisodeOutcome(strategy, seed, res.summary(), res.mapping_error.tolist())
 

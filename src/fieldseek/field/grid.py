@@ -171,7 +171,22 @@ def sample_bilinear(
 
 
 def sample_bilinear_reference(field: FloatArray, grid: Grid, points: FloatArray) -> FloatArray:
-    """Readable numpy version of :func:`sample_bilinear`, used by the tests."""
+    """Readable numpy version of :func:`sample_bilinear`, used by the tests.
+
+    Parameters
+    ----------
+    field : ndarray, shape (nx, ny)
+        Node values.
+    grid : Grid
+        The grid of ``field``.
+    points : ndarray, shape (M, 2)
+        Positions, domain units.
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        Interpolated values.
+    """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     gx = np.clip(pts[:, 0] / grid.spacing, 0.0, grid.nx - 1.0)
     gy = np.clip(pts[:, 1] / grid.spacing, 0.0, grid.ny - 1.0)

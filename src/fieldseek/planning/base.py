@@ -158,7 +158,28 @@ class Planner(Protocol):
     def step(
         self, state: Any, obs: Observation, ctx: PlanningContext, rng: np.random.Generator
     ) -> tuple[Any, Command]:
-        """Return the next state and the command for this step."""
+        """Return the next state and the command for this step.
+
+        Parameters
+        ----------
+        state : Any
+            The planner's state after the previous step (from :meth:`init` on step 0);
+            never modified in place.
+        obs : Observation
+            What the planner sees at this step (centre, filter estimates, visited map).
+        ctx : PlanningContext
+            Static facts of the episode (grid, speed, step duration, margin, source limit).
+        rng : numpy.random.Generator
+            Injected source of randomness; planners that draw nothing ignore it.
+
+        Returns
+        -------
+        state : Any
+            The next state.
+        command : Command
+            Velocity (domain units / time), mode, and ``done`` / destination / source when
+            they apply at this step.
+        """
         ...
 
 

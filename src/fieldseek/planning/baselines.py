@@ -159,6 +159,18 @@ class LawnmowerPlanner:
     ) -> tuple[LawnmowerState, Command]:
         """Advance the reference one step along the sweep and command it.
 
+        Parameters
+        ----------
+        state : LawnmowerState
+            Sweep waypoints, index of the waypoint being travelled to and reference point.
+        obs : Observation
+            This step's observation; only ``obs.centre`` (domain units) is used.
+        ctx : PlanningContext
+            Speed and step duration (the reference advances at most ``speed * dt``, domain
+            units) and the margin the command is clamped to.
+        rng : numpy.random.Generator
+            Not used (the sweep is deterministic).
+
         Returns
         -------
         state : LawnmowerState
@@ -215,6 +227,19 @@ class RandomPlanner:
         rng: np.random.Generator,
     ) -> tuple[RandomState, Command]:
         """Advance toward the waypoint; draw the next one on arrival.
+
+        Parameters
+        ----------
+        state : RandomState
+            Current waypoint and reference point.
+        obs : Observation
+            This step's observation; only ``obs.centre`` (domain units) is used.
+        ctx : PlanningContext
+            Grid and margin (where waypoints are drawn), speed and step duration (the
+            reference advances at most ``speed * dt``, domain units).
+        rng : numpy.random.Generator
+            Source of the next waypoint: two uniforms, drawn only on the step after the
+            reference reached the current waypoint.
 
         Returns
         -------

@@ -128,6 +128,15 @@ class DestinationChoice:
 def candidate_ring(centre: FloatArray, distance: float, count: int) -> FloatArray:
     """Candidate set D: ``count`` points at ``distance`` from ``centre``.
 
+    Parameters
+    ----------
+    centre : ndarray, shape (2,)
+        Formation centre r_c, domain units.
+    distance : float
+        Candidate distance d from the centre, domain units.
+    count : int
+        Number K of candidates, evenly spaced in angle (>= 1).
+
     Returns
     -------
     ndarray, shape (count, 2)
@@ -160,6 +169,14 @@ def cosine_similarity(a: FloatArray, b: FloatArray) -> FloatArray:
 
 def softmax(weights: FloatArray, temperature: float) -> FloatArray:
     """Numerically stable softmax of ``weights / temperature`` (Eq. (8)).
+
+    Parameters
+    ----------
+    weights : ndarray, shape (M,)
+        Weights w_i of Eq. (6), domain units (M >= 1; the maximum is subtracted before
+        exponentiating, so large weights do not overflow).
+    temperature : float
+        Softmax temperature T, in the units of the weights (> 0).
 
     Returns
     -------

@@ -104,6 +104,19 @@ class ProposedPlanner:
     ) -> tuple[ProposedState, Command]:
         """Advance one step; see the module docstring for the mode logic.
 
+        Parameters
+        ----------
+        state : ProposedState
+            Mode, seek leg, declared sources, destination and EXPLORE budget so far.
+        obs : Observation
+            This step's observation: centre (domain units), filter estimates ẑ, ∇ẑ and
+            its covariance (for seeking) and the visited map (for destination selection).
+        ctx : PlanningContext
+            Speed, step duration, margin, scope width and source limit.
+        rng : numpy.random.Generator
+            Source of the destination draw of Algorithm 1 (one uniform per selection);
+            not used on steps that choose no destination.
+
         Returns
         -------
         state : ProposedState
@@ -188,6 +201,18 @@ class GradientPlanner:
         rng: np.random.Generator,
     ) -> tuple[GradientState, Command]:
         """Climb by (5) until the first source, then hold (zero velocity, mode "seek").
+
+        Parameters
+        ----------
+        state : GradientState
+            The seek leg and the (at most one) declared source.
+        obs : Observation
+            This step's observation: centre (domain units) and filter estimates ẑ, ∇ẑ and
+            its covariance.
+        ctx : PlanningContext
+            Speed, step duration, margin, scope width and source limit.
+        rng : numpy.random.Generator
+            Not used (seeking is deterministic).
 
         Returns
         -------

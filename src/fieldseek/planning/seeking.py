@@ -168,10 +168,19 @@ def gradient_significance(gradient: FloatArray, cov: FloatArray) -> float:
 def local_maximum(state: SeekState, params: SeekParams) -> FloatArray | None:
     """Apply the oscillation and rise test to a seek leg's window.
 
+    Parameters
+    ----------
+    state : SeekState
+        The seek leg; its recorded centres (shape (n, 2), domain units) and values ẑ
+        (shape (n,), concentration units) form the window.
+    params : SeekParams
+        ``window``, ``oscillation_ratio`` and ``rise_tolerance`` of the test.
+
     Returns
     -------
     ndarray, shape (2,) or None
-        The mean centre of the window when it passes (the source position estimate).
+        The mean centre of the window when it passes (the source position estimate),
+        domain units; None when it fails or fewer than ``window + 1`` steps are recorded.
     """
     if state.values.size <= params.window:
         return None
@@ -187,14 +196,48 @@ def local_maximum(state: SeekState, params: SeekParams) -> FloatArray | None:
 
 
 def near_declared(point: FloatArray, sources: tuple[DeclaredSource, ...], radius: float) -> bool:
-    """Tell whether ``point`` is within ``radius`` (domain units) of a declared source."""
+    """Tell whether ``point`` is within ``radius`` of a declared source.
+
+    Parameters
+    ----------
+    point : ndarray, shape (2,)
+        Position to test (a centre or a candidate peak), domain units.
+    sources : tuple of DeclaredSource
+        Sources declared so far (may be empty).
+    radius : float
+        Duplicate radius, domain units.
+
+    Returns
+    -------
+    bool
+        True when the Euclidean distance to some source's position is at most ``radius``.
+    """
     return any(float(np.linalg.norm(s.position - point)) <= radius for s in sources)
 
 
 def points_at_declared(
     centre: FloatArray, gradient: FloatArray, sources: tuple[DeclaredSource, ...], angle: float
 ) -> bool:
-    """Tell whether ``gradient`` points within ``angle`` degrees at a declared source."""
+    """Tell whether ``gradient`` points within ``angle`` degrees at a declared source.
+
+    Parameters
+    ----------
+    centre : ndarray, shape (2,)
+        Formation centre r_c the gradient is taken at, domain units.
+    gradient : ndarray, shape (2,)
+        Gradient estimate ∇ẑ(r_c), concentration units per domain unit (only its direction
+        matters).
+    sources : tuple of DeclaredSource
+        Sources declared so far (may be empty).
+    angle : float
+        Angle tolerance, degrees.
+
+    Returns
+    -------
+    bool
+        True when the angle between ``gradient`` and ``source.position - centre`` is at
+        most ``angle`` for some source; False for a zero gradient or a source at the centre.
+    """
     g_norm = float(np.linalg.norm(gradient))
     cos_tol = math.cos(math.radians(angle))
     for s in sources:
