@@ -9,7 +9,7 @@ from scipy.optimize import linear_sum_assignment
 from fieldseek.field.grid import FloatArray
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath={"reassoc"})
 def _error_sums(truth: FloatArray, estimate: FloatArray) -> tuple[float, float, float]:
     abs_err = 0.0
     sq_err = 0.0

@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from fieldseek.estimation.kalman import CooperativeKF, KFState
@@ -27,7 +28,7 @@ from fieldseek.estimation.kalman import update as kf_update
 from fieldseek.estimation.reconstruction import ViewScopeFill
 from fieldseek.experiment.metrics import mapping_errors
 from fieldseek.experiment.result import EpisodeResult
-from fieldseek.field.grid import FloatArray, polygon_mask, sample_bilinear
+from fieldseek.field.grid import FloatArray, bilinear_kernel, polygon_mask
 from fieldseek.field.simulation import initial_field, make_truth_stepper, snapshot_steps
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
 from fieldseek.planning.registry import build_planner
@@ -81,13 +82,25 @@ class _Recorder:
         self.snapshots_taken += 1
 
 
+@numba.njit(cache=True)
+def _value_and_gradient_kernel(truth: FloatArray, spacing: float, cx: float,
+                               cy: float) -> tuple[float, float, float]:
+    pts = np.empty((5, 2))
+    offsets = ((0.0, 0.0), (spacing, 0.0), (-spacing, 0.0), (0.0, spacing), (0.0, -spacing))
+    for n in range(5):
+        pts[n, 0] = cx + offsets[n][0]
+        pts[n, 1] = cy + offsets[n][1]
+    v = np.empty(5)
+    bilinear_kernel(truth, pts, spacing, v)
+    return v[0], (v[1] - v[2]) / (2.0 * spacing), (v[3] - v[4]) / (2.0 * spacing)
+
+
 def _true_value_and_gradient(truth: FloatArray, scenario: Scenario,
                              centre: FloatArray) -> tuple[float, FloatArray]:
     """True value and gradient at ``centre`` (central differences of width 2Δ, bilinear)."""
-    h = scenario.grid.spacing
-    pts = centre + np.array([[0.0, 0.0], [h, 0.0], [-h, 0.0], [0.0, h], [0.0, -h]])
-    v = sample_bilinear(truth, scenario.grid, pts)
-    return float(v[0]), np.array([v[1] - v[2], v[3] - v[4]]) / (2.0 * h)
+    value, gx, gy = _value_and_gradient_kernel(truth, float(scenario.grid.spacing),
+                                               float(centre[0]), float(centre[1]))
+    return value, np.array([gx, gy])
 
 
 def _true_sources(scenario: Scenario, elapsed: float) -> FloatArray:

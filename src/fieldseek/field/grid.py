@@ -119,9 +119,22 @@ class Grid:
 
 
 @numba.njit(cache=True)
-def _bilinear_kernel(
+def bilinear_kernel(
     field: FloatArray, points: FloatArray, spacing: float, out: FloatArray
 ) -> None:
+    """Compiled core of :func:`sample_bilinear` (points outside Ω are clamped onto it).
+
+    Parameters
+    ----------
+    field : ndarray, shape (nx, ny)
+        Node values.
+    points : ndarray, shape (M, 2)
+        Positions, domain units.
+    spacing : float
+        Node spacing, domain units.
+    out : ndarray, shape (M,)
+        Receives the interpolated values.
+    """
     nx, ny = field.shape
     for k in range(points.shape[0]):
         gx = points[k, 0] / spacing
@@ -166,7 +179,7 @@ def sample_bilinear(
     pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
     if out is None:
         out = np.empty(pts.shape[0], dtype=np.float64)
-    _bilinear_kernel(field, pts, float(grid.spacing), out)
+    bilinear_kernel(field, pts, float(grid.spacing), out)
     return out
 
 

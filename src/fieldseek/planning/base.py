@@ -8,6 +8,7 @@ changes, and the same state, observation and generator give the same command.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -201,14 +202,17 @@ def clamp_velocity(velocity: FloatArray, centre: FloatArray, ctx: PlanningContex
         The velocity after projecting ``centre + velocity * dt`` onto the shrunk domain and
         scaling its norm down to at most ``ctx.speed``.
     """
-    v = np.asarray(velocity, dtype=np.float64)
-    c = np.asarray(centre, dtype=np.float64)
-    target = ctx.grid.clip(c + v * ctx.dt, ctx.margin)
-    out = (target - c) / ctx.dt
-    norm = float(np.hypot(out[0], out[1]))
+    # Scalar arithmetic: this runs every step, where numpy's per-call overhead dominates.
+    lx, ly = ctx.grid.extent
+    m, dt = ctx.margin, ctx.dt
+    cx, cy = float(centre[0]), float(centre[1])
+    tx = min(max(cx + float(velocity[0]) * dt, m), lx - m)
+    ty = min(max(cy + float(velocity[1]) * dt, m), ly - m)
+    ux, uy = (tx - cx) / dt, (ty - cy) / dt
+    norm = math.hypot(ux, uy)
     if norm > ctx.speed:
-        out = out * (ctx.speed / norm)
-    return out
+        ux, uy = ux * (ctx.speed / norm), uy * (ctx.speed / norm)
+    return np.array([ux, uy])
 
 
 def travel_velocity(centre: FloatArray, target: FloatArray, ctx: PlanningContext) -> FloatArray:

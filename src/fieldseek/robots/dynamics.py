@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -19,6 +20,27 @@ BoolArray = NDArray[np.bool_]
 
 #: Speeds below this (domain units per unit time) are treated as zero when limiting.
 SPEED_EPSILON = 1e-12
+
+
+@numba.njit(cache=True)
+def limit_speed_kernel(u: FloatArray, max_speed: float, out: FloatArray) -> None:
+    """Compiled core of :func:`limit_speed`.
+
+    Parameters
+    ----------
+    u : ndarray, shape (N, 2)
+        Velocities, domain units per unit time.
+    max_speed : float
+        Largest allowed speed, domain units per unit time.
+    out : ndarray, shape (N, 2)
+        Receives the limited velocities (may not alias ``u``).
+    """
+    limit = max(max_speed, SPEED_EPSILON)
+    for i in range(u.shape[0]):
+        speed = np.hypot(u[i, 0], u[i, 1])
+        scale = max_speed / speed if speed > limit else 1.0
+        out[i, 0] = u[i, 0] * scale
+        out[i, 1] = u[i, 1] * scale
 
 
 def limit_speed(velocities: FloatArray, max_speed: float) -> FloatArray:
@@ -36,13 +58,23 @@ def limit_speed(velocities: FloatArray, max_speed: float) -> FloatArray:
     ndarray, shape (N, 2)
         The limited velocities (a new array).
     """
-    u = np.array(velocities, dtype=np.float64, copy=True).reshape(-1, 2)
-    speed = np.hypot(u[:, 0], u[:, 1])
-    scale = np.ones_like(speed)
-    fast = speed > max(max_speed, SPEED_EPSILON)
-    scale[fast] = max_speed / speed[fast]
-    u *= scale[:, None]
-    return u
+    u = np.ascontiguousarray(velocities, dtype=np.float64).reshape(-1, 2)
+    out = np.empty_like(u)
+    limit_speed_kernel(u, float(max_speed), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _euler_kernel(pos: FloatArray, u: FloatArray, dt: float, max_speed: float,
+                  active: BoolArray, lx: float, ly: float, out: FloatArray) -> None:
+    limit_speed_kernel(u, max_speed, out)
+    for i in range(pos.shape[0]):
+        if not active[i]:
+            out[i, 0] = pos[i, 0]
+            out[i, 1] = pos[i, 1]
+            continue
+        out[i, 0] = min(max(pos[i, 0] + dt * out[i, 0], 0.0), lx)
+        out[i, 1] = min(max(pos[i, 1] + dt * out[i, 1], 0.0), ly)
 
 
 @dataclass(frozen=True)
@@ -122,8 +154,11 @@ def step_positions(
     ndarray, shape (N, 2)
         New positions, domain units.
     """
-    u = limit_speed(velocities, max_speed)
-    if active is not None:
-        u[~np.asarray(active, dtype=bool)] = 0.0
-    moved = np.asarray(positions, dtype=np.float64).reshape(-1, 2) + dt * u
-    return grid.clip(moved)
+    pos = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
+    u = np.ascontiguousarray(velocities, dtype=np.float64).reshape(-1, 2)
+    moving = (np.ones(len(pos), dtype=np.bool_) if active is None
+              else np.ascontiguousarray(active, dtype=np.bool_))
+    out = np.empty_like(pos)
+    lx, ly = grid.extent
+    _euler_kernel(pos, u, float(dt), float(max_speed), moving, lx, ly, out)
+    return out

@@ -24,10 +24,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fieldseek.robots.dynamics import limit_speed
+from fieldseek.robots.dynamics import limit_speed_kernel
 
 FloatArray = NDArray[np.float64]
 
@@ -132,6 +133,20 @@ def shape_error(positions: FloatArray, offsets: FloatArray) -> float:
     return float(np.max(np.hypot(e[:, 0], e[:, 1])))
 
 
+@numba.njit(cache=True)
+def _control_kernel(p: FloatArray, offsets: FloatArray, v_c: FloatArray, ref: FloatArray,
+                    gain: float, max_speed: float, out: FloatArray) -> None:
+    # u_i = limit(v_c + K (r_ref + q_i − r_i)); r_ref = mean position when ref is NaN.
+    rx, ry = ref[0], ref[1]
+    if np.isnan(rx):
+        rx, ry = p[:, 0].sum() / p.shape[0], p[:, 1].sum() / p.shape[0]
+    u = np.empty_like(p)
+    for i in range(p.shape[0]):
+        u[i, 0] = v_c[0] + gain * (rx + offsets[i, 0] - p[i, 0])
+        u[i, 1] = v_c[1] + gain * (ry + offsets[i, 1] - p[i, 1])
+    limit_speed_kernel(u, max_speed, out)
+
+
 @dataclass(frozen=True)
 class FormationController:
     """Proportional formation controller with a per-robot speed limit.
@@ -181,7 +196,11 @@ class FormationController:
         ndarray, shape (N, 2)
             ``u_i = limit(v_c + K (r_ref + q_i − r_i))``, domain units per unit time.
         """
-        p = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
-        ref = p.mean(axis=0) if slots_centre is None else np.asarray(slots_centre, float)
-        u = np.asarray(centre_velocity, dtype=np.float64) + self.gain * (ref + offsets - p)
-        return limit_speed(u, self.max_speed)
+        p = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
+        ref = (np.full(2, np.nan) if slots_centre is None
+               else np.asarray(slots_centre, dtype=np.float64).reshape(2))
+        out = np.empty_like(p)
+        _control_kernel(p, np.ascontiguousarray(offsets, dtype=np.float64),
+                        np.asarray(centre_velocity, dtype=np.float64).reshape(2), ref,
+                        float(self.gain), float(self.max_speed), out)
+        return out
