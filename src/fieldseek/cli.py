@@ -176,6 +176,16 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
     click.echo(f"wrote {out / 'comparison.json'} and {out / 'figures' / 'mapping_error.png'}")
 
 
+def _register_study_commands() -> None:
+    from fieldseek.experiment.sweep_cli import report, sweep
+
+    cli.add_command(sweep)
+    cli.add_command(report)
+
+
+_register_study_commands()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status (2 on bad input, with one line)."""
     try:

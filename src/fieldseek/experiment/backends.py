@@ -1,0 +1,337 @@
+"""Execution back-ends behind one interface: in-process, a process pool, and Dask.
+
+Every back-end maps a function over an iterable of items and yields ``(item, result, error)``
+as results complete (not in submission order). Items are pulled lazily and at most a few per
+worker are in flight, so the driver's memory stays flat however long the iterable is.
+
+``error`` is not None only when the back-end itself lost the item (a Dask task that killed its
+workers, or a task that could not be unpickled on a worker); exceptions raised inside a run are
+caught by :func:`fieldseek.experiment.sweep.execute_run` and come back as ordinary results. A
+failure that loses every pending item (a process pool whose worker died, a scheduler that went
+away) raises :class:`BackendError`.
+
+Randomness comes from each run's own seed, so every back-end gives the same results bit for bit.
+
+Examples
+--------
+>>> with make_backend(workers=2) as backend:                       # doctest: +SKIP
+...     for item, result, error in backend.imap_unordered(fn, items):
+...         ...
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from types import TracebackType
+from typing import Any, TypeVar
+
+__all__ = [
+    "Backend",
+    "BackendError",
+    "DaskBackend",
+    "InProcessBackend",
+    "ProcessPoolBackend",
+    "make_backend",
+]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+#: Items kept in flight per worker (enough to hide the driver's latency, few enough to stay flat).
+IN_FLIGHT_PER_WORKER = 2
+
+
+class BackendError(RuntimeError):
+    """The back-end failed as a whole (workers or scheduler lost); pending items are lost."""
+
+
+class Backend(ABC):
+    """Runs a function over items somewhere and streams the results back as they complete.
+
+    Use as a context manager, or call :meth:`close`.
+    """
+
+    #: Short description for messages, e.g. ``"process pool (2 workers)"``.
+    description: str = "backend"
+
+    @abstractmethod
+    def imap_unordered(self, fn: Callable[[T], R],
+                       items: Iterable[T]) -> Iterator[tuple[T, R | None, BaseException | None]]:
+        """Apply ``fn`` to every item; yield ``(item, fn(item), None)`` as each completes.
+
+        Parameters
+        ----------
+        fn : callable
+            A module-level (picklable) function of one item.
+        items : iterable
+            Pulled lazily; each item must be picklable for out-of-process back-ends.
+
+        Yields
+        ------
+        tuple of (item, result or None, exception or None)
+            ``(item, None, exc)`` when the back-end lost that item.
+
+        Raises
+        ------
+        BackendError
+            When the back-end failed as a whole.
+        """
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release the workers (idempotent)."""
+
+    def __enter__(self) -> Backend:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+class InProcessBackend(Backend):
+    """Run every item in the calling process, one after another."""
+
+    description = "in-process"
+
+    def imap_unordered(self, fn: Callable[[T], R],
+                       items: Iterable[T]) -> Iterator[tuple[T, R | None, BaseException | None]]:
+        """Apply ``fn`` to each item in turn (see :meth:`Backend.imap_unordered`)."""
+        for item in items:
+            yield item, fn(item), None
+
+
+class ProcessPoolBackend(Backend):
+    """A local pool of worker processes (``concurrent.futures``).
+
+    Parameters
+    ----------
+    workers : int
+        Number of worker processes, >= 1.
+    context : {"spawn", "forkserver"}, optional
+        Start method (default ``"spawn"``: no state is inherited from the driver). Scripts using
+        it need the ``if __name__ == "__main__":`` guard.
+    initializer : callable, optional
+        Called once in each worker at start (e.g. to warm caches).
+    """
+
+    def __init__(self, workers: int, context: str = "spawn",
+                 initializer: Callable[[], object] | None = None) -> None:
+        if workers < 1:
+            raise ValueError(f"workers = {workers}: must be >= 1")
+        if context not in ("spawn", "forkserver"):
+            raise ValueError(f"context = {context!r}: must be 'spawn' or 'forkserver'")
+        self.workers = workers
+        self.description = f"process pool ({workers} worker{'s' * (workers > 1)}, {context})"
+        self._executor: ProcessPoolExecutor | None = ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context(context),
+            initializer=initializer)
+
+    def imap_unordered(self, fn: Callable[[T], R],
+                       items: Iterable[T]) -> Iterator[tuple[T, R | None, BaseException | None]]:
+        """Apply ``fn`` in the pool (see :meth:`Backend.imap_unordered`)."""
+        if self._executor is None:
+            raise BackendError("the process pool is closed")
+        executor = self._executor
+        source = iter(items)
+        limit = IN_FLIGHT_PER_WORKER * self.workers
+        pending: dict[Future[R], T] = {}
+
+        def fill() -> None:
+            while len(pending) < limit:
+                try:
+                    item = next(source)
+                except StopIteration:
+                    return
+                try:
+                    pending[executor.submit(fn, item)] = item
+                except BrokenProcessPool as err:
+                    raise BackendError(f"a worker process died ({err})") from None
+
+        fill()
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            finished = [(future, pending.pop(future)) for future in done]
+            for future, _item in finished:
+                if isinstance(future.exception(), BrokenProcessPool):
+                    raise BackendError("a worker process died (killed, or out of memory)")
+            fill()
+            for future, item in finished:
+                error = future.exception()
+                if error is None:
+                    yield item, future.result(), None
+                else:
+                    yield item, None, error
+
+    def close(self) -> None:
+        """Shut the pool down, cancelling items not yet started."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
+
+
+#: Dask settings for the workers of a ``LocalCluster`` this module starts (the dashboard is off,
+#: so the statistical profiler and the frequent monitors only take the GIL from the runs).
+LOCAL_WORKER_CONFIG: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.gil.enabled": False,
+}
+
+
+class DaskBackend(Backend):
+    """A Dask ``distributed`` cluster: a new local one, or an existing one by address.
+
+    Parameters
+    ----------
+    local : int, optional
+        Start a ``LocalCluster`` of this many single-threaded worker processes on loopback
+        (host 127.0.0.1, dashboard off, :data:`LOCAL_WORKER_CONFIG`); it is shut down by
+        :meth:`close`.
+    scheduler : str, optional
+        Address of a running scheduler, e.g. ``"tcp://127.0.0.1:8786"``. Its workers must be
+        able to import fieldseek (and the run function), and share the output folder's file
+        system when results are saved.
+    timeout : float, optional
+        Seconds to wait for the connection, s.
+
+    Raises
+    ------
+    BackendError
+        When the cluster cannot be started or reached.
+    """
+
+    def __init__(self, *, local: int | None = None, scheduler: str | None = None,
+                 timeout: float = 30.0) -> None:
+        if (local is None) == (scheduler is None):
+            raise ValueError("give exactly one of local= and scheduler=")
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:  # pragma: no cover - dask is in the dev and dask extras
+            raise BackendError("the Dask back-end needs dask[distributed] "
+                               "(pip install 'fieldseek[dask]')") from None
+        self._cluster: Any = None
+        self._client: Any = None
+        try:
+            if local is not None:
+                if local < 1:
+                    raise ValueError(f"local = {local}: must be >= 1")
+                import dask
+
+                with dask.config.set(LOCAL_WORKER_CONFIG):  # the nannies pass it on
+                    self._cluster = LocalCluster(n_workers=local, threads_per_worker=1,
+                                                 processes=True, host="127.0.0.1",
+                                                 dashboard_address=None, scheduler_port=0)
+                self._client = Client(self._cluster, timeout=timeout)
+                self.description = f"dask LocalCluster ({local} workers)"
+            else:
+                self._client = Client(scheduler, timeout=timeout)
+                self.description = f"dask scheduler {scheduler}"
+        except (OSError, TimeoutError) as err:
+            self.close()
+            where = scheduler if scheduler is not None else "a LocalCluster"
+            raise BackendError(f"cannot reach {where}: {err}") from None
+
+    @property
+    def client(self) -> Any:
+        """The ``distributed.Client``."""
+        return self._client
+
+    def _threads(self) -> int:
+        try:
+            return max(1, sum(self._client.nthreads().values()))
+        except Exception:  # noqa: BLE001 - only sizes the in-flight window
+            return os.cpu_count() or 1
+
+    def imap_unordered(self, fn: Callable[[T], R],
+                       items: Iterable[T]) -> Iterator[tuple[T, R | None, BaseException | None]]:
+        """Submit items to the cluster (see :meth:`Backend.imap_unordered`)."""
+        from concurrent.futures import CancelledError
+
+        from distributed import as_completed
+        from distributed.comm.core import CommClosedError
+
+        client = self._client
+        source = iter(items)
+        pending: dict[Any, T] = {}
+        futures = as_completed()
+
+        def submit_next() -> None:
+            try:
+                item = next(source)
+            except StopIteration:
+                return
+            future = client.submit(fn, item, pure=False)
+            pending[future.key] = item
+            futures.add(future)
+
+        for _ in range(max(4, IN_FLIGHT_PER_WORKER * self._threads())):
+            submit_next()
+        for future in futures:
+            item = pending.pop(future.key)
+            submit_next()
+            try:
+                result = future.result()
+            except (CancelledError, CommClosedError, OSError) as err:
+                raise BackendError(f"lost the Dask cluster ({type(err).__name__}: {err})") from None
+            except Exception as err:  # noqa: BLE001 - the cluster lost this one item
+                yield item, None, err
+            else:
+                yield item, result, None
+            finally:
+                future.release()
+
+    def close(self) -> None:
+        """Close the client, and the local cluster if this back-end started it."""
+        client = getattr(self, "_client", None)
+        if client is not None:
+            client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+
+def make_backend(*, workers: int | None = None, dask_local: int | None = None,
+                 scheduler: str | None = None) -> Backend:
+    """The back-end chosen by at most one of the options (in-process when none is given).
+
+    Parameters
+    ----------
+    workers : int, optional
+        A local process pool of this many workers (1: in-process).
+    dask_local : int, optional
+        A new Dask ``LocalCluster`` of this many workers.
+    scheduler : str, optional
+        An existing Dask scheduler's address, ``tcp://HOST:PORT``.
+
+    Returns
+    -------
+    Backend
+        The back-end (close it, or use it as a context manager).
+
+    Raises
+    ------
+    ValueError
+        When more than one option is given, or a count is below 1.
+    BackendError
+        When a Dask cluster cannot be started or reached.
+    """
+    given = [name for name, value in (("workers", workers), ("dask_local", dask_local),
+                                      ("scheduler", scheduler)) if value is not None]
+    if len(given) > 1:
+        raise ValueError(f"choose one back-end, not {' and '.join(given)}")
+    if dask_local is not None:
+        return DaskBackend(local=dask_local)
+    if scheduler is not None:
+        return DaskBackend(scheduler=scheduler)
+    if workers is not None and workers > 1:
+        return ProcessPoolBackend(workers)
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers = {workers}: must be >= 1")
+    return InProcessBackend()

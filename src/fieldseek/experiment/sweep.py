@@ -1,0 +1,805 @@
+"""Parameter sweeps: a grid of scenario overrides x seeds, run resumably on any back-end.
+
+A sweep file is TOML::
+
+    name = "team-size"                 # optional; default: the file's stem
+    scenario = "paper"                 # a built-in name, or a path relative to this file
+    seeds = 10                         # a count (seeds 0..9) or a list [0, 5, 7]
+
+    [overrides]                        # optional: fixed changes to the base scenario
+    "run.steps" = 150
+
+    [axes]                             # any scenario key by its dotted path
+    "robots.count" = [3, 4, 6]
+    "planner.strategy" = ["proposed", "lawnmower", "random"]
+
+The grid is the cartesian product of the axes (in file order, the last varying fastest) times the
+seeds. Every value is validated through :meth:`Scenario.with_overrides` before any run starts;
+a bad axis raises :class:`~fieldseek.scenario.ScenarioError` naming it.
+
+Each run is keyed by :func:`run_key`, the SHA-256 of the canonical JSON of the base scenario's
+key tree, the run's overrides and its seed (not of the fieldseek version), and its record goes to
+``DIR/runs/<key>.json`` (written atomically). Re-running skips the runs whose record is complete,
+so a killed sweep resumes where it stopped, and extending an axis reuses the runs already done.
+
+A record is the run's summary (the keys of ``summary.json``) plus ``status`` (``"ok"``),
+``key``, ``params`` (the cell's axis values) and ``seed``; a run that raised is recorded as
+``{"status": "error", "error": "...", "traceback": "...", "key", "params", "seed"}`` and does
+not stop the others.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import gc
+import hashlib
+import itertools
+import json
+import math
+import os
+import sys
+import time
+import tomllib
+import traceback
+from collections import OrderedDict
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from fieldseek.experiment.io import write_json
+from fieldseek.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
+
+__all__ = [
+    "MANIFEST",
+    "RUNS",
+    "RunFunction",
+    "RunSpec",
+    "RunTask",
+    "Sweep",
+    "SweepError",
+    "SweepOutcome",
+    "execute_run",
+    "load_sweep",
+    "read_record",
+    "run_key",
+    "run_sweep",
+    "sweep_from_dict",
+    "value_label",
+]
+
+#: The sweep definition written into the output folder (read back by ``fieldseek report``).
+MANIFEST = "sweep.json"
+#: Sub-folder holding one ``<key>.json`` record (and optionally ``<key>.nc``) per run.
+RUNS = "runs"
+#: Full garbage collection every this many records: ``json.dumps(indent=2)`` (inside
+#: ``io.write_json``) leaves reference cycles that otherwise pile up in the oldest generation,
+#: so the driver's memory would grow with the number of runs. One collection costs ~60 ms.
+GC_EVERY = 500
+#: Lock file guarding an output folder against two concurrent sweeps.
+LOCK = ".sweep.lock"
+
+_SWEEP_KEYS = ("name", "scenario", "seeds", "overrides", "axes")
+
+RunFunction = Callable[[Scenario, str, int], Any]
+"""``run(scenario, strategy, seed)``: a summary dict, or an object with ``summary()`` (and
+``save(path)`` for ``--save-results``) such as an ``EpisodeResult``."""
+
+
+class SweepError(RuntimeError):
+    """A sweep could not run (folder locked, back-end lost); completed runs are kept."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Keys and labels
+
+
+def canonical_json(data: Any) -> str:
+    """Canonical JSON text: sorted keys, no whitespace, NaN refused.
+
+    Parameters
+    ----------
+    data : JSON-ready object
+        Dicts, lists, strings, numbers, booleans and None.
+
+    Returns
+    -------
+    str
+        The text hashed by :func:`run_key`.
+    """
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
+                      allow_nan=False)
+
+
+def run_key(base_tree: Mapping[str, Any], overrides: Mapping[str, Any], seed: int) -> str:
+    """The stable key of one run: hex SHA-256 of its full parameter set.
+
+    Parameters
+    ----------
+    base_tree : mapping
+        The base scenario's raw key tree (``Scenario.raw``).
+    overrides : mapping
+        Dotted key paths to values (fixed overrides and the cell's axis values).
+    seed : int
+        The run's seed.
+
+    Returns
+    -------
+    str
+        64 hex digits; independent of the fieldseek version and of dict order.
+    """
+    text = canonical_json({"scenario": dict(base_tree), "overrides": dict(overrides),
+                           "seed": int(seed)})
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def value_label(value: Any) -> str:
+    """How an axis value is shown in tables and figures (strings bare, others as JSON)."""
+    return value if isinstance(value, str) else json.dumps(value)
+
+
+# ---------------------------------------------------------------------------------------------
+# The sweep definition
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the grid.
+
+    Attributes
+    ----------
+    key : str
+        :func:`run_key` of the run.
+    cell : dict
+        The cell's axis values, dotted key -> value (no seed).
+    cell_index : int
+        Position of the cell in the grid, 0-based.
+    seed : int
+        The run's seed.
+    """
+
+    key: str
+    cell: dict[str, Any]
+    cell_index: int
+    seed: int
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: a base scenario, fixed overrides, axes and seeds.
+
+    Attributes
+    ----------
+    name : str
+        Sweep name.
+    base : Scenario
+        The base scenario (before the fixed overrides).
+    base_ref : str
+        How the base was named: a built-in name or a resolved path.
+    overrides : dict
+        Fixed dotted-key overrides applied to every run.
+    axes : tuple of (str, tuple)
+        Each axis' dotted key and its values, in grid order (the last varies fastest).
+    seeds : tuple of int
+        The seeds every cell is run with.
+    """
+
+    name: str
+    base: Scenario
+    base_ref: str
+    overrides: dict[str, Any] = field(default_factory=dict)
+    axes: tuple[tuple[str, tuple[Any, ...]], ...] = ()
+    seeds: tuple[int, ...] = (0,)
+
+    @property
+    def axis_names(self) -> list[str]:
+        """The dotted keys of the axes, in grid order."""
+        return [name for name, _ in self.axes]
+
+    @property
+    def n_cells(self) -> int:
+        """Number of parameter cells (product of the axis lengths; 1 without axes)."""
+        return math.prod(len(values) for _, values in self.axes)
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs: cells x seeds."""
+        return self.n_cells * len(self.seeds)
+
+    def cells(self) -> Iterator[dict[str, Any]]:
+        """Yield every cell's axis values, dotted key -> value, in grid order (lazily)."""
+        names = self.axis_names
+        for combo in itertools.product(*(values for _, values in self.axes)):
+            yield dict(zip(names, combo, strict=True))
+
+    def run_overrides(self, cell: Mapping[str, Any]) -> dict[str, Any]:
+        """The overrides of a run of ``cell``: the fixed ones, then the cell's."""
+        return {**self.overrides, **cell}
+
+    def specs(self) -> Iterator[RunSpec]:
+        """Yield every run, cell-major and seed-minor, lazily (memory stays flat)."""
+        for index, cell in enumerate(self.cells()):
+            overrides = self.run_overrides(cell)
+            for seed in self.seeds:
+                yield RunSpec(run_key(self.base.raw, overrides, seed), cell, index, seed)
+
+    def scenario(self, cell: Mapping[str, Any]) -> Scenario:
+        """The validated scenario of ``cell`` (raises :class:`ScenarioError`)."""
+        return cell_scenario(self.base, self.run_overrides(cell))
+
+    def to_manifest(self) -> dict[str, Any]:
+        """JSON-ready definition, enough to rebuild the sweep without its file."""
+        return {
+            "format": 1,
+            "name": self.name,
+            "scenario": self.base_ref,
+            "scenario_tree": self.base.raw,
+            "base_dir": None if self.base.base_dir is None else str(self.base.base_dir),
+            "overrides": self.overrides,
+            "axes": [[name, list(values)] for name, values in self.axes],
+            "seeds": list(self.seeds),
+            "runs": self.n_runs,
+        }
+
+    @classmethod
+    def from_manifest(cls, data: Mapping[str, Any]) -> Sweep:
+        """Rebuild a sweep from :meth:`to_manifest` output (cells are not re-validated)."""
+        from fieldseek.scenario import scenario_from_dict
+
+        base_dir = None if data.get("base_dir") is None else Path(data["base_dir"])
+        base = scenario_from_dict(data["scenario_tree"], base_dir=base_dir)
+        return cls(name=str(data["name"]), base=base, base_ref=str(data["scenario"]),
+                   overrides=dict(data.get("overrides", {})),
+                   axes=tuple((str(n), tuple(v)) for n, v in data.get("axes", [])),
+                   seeds=tuple(int(s) for s in data["seeds"]))
+
+
+#: Cell scenarios kept per process by :func:`cell_scenario` (validation costs ~50 ms each).
+CELL_CACHE_SIZE = 16
+_CELL_CACHE: OrderedDict[str, Scenario] = OrderedDict()
+
+
+def cell_scenario(base: Scenario, overrides: Mapping[str, Any]) -> Scenario:
+    """``base.with_overrides(overrides)``, memoised for the last :data:`CELL_CACHE_SIZE` cells.
+
+    Every seed of a cell shares one scenario, so a worker validates each cell once.
+
+    Parameters
+    ----------
+    base : Scenario
+        The base scenario.
+    overrides : mapping
+        Dotted key paths to values.
+
+    Returns
+    -------
+    Scenario
+        The validated (frozen, shared) scenario.
+    """
+    key = canonical_json({"scenario": base.raw, "base_dir": str(base.base_dir),
+                          "overrides": dict(overrides)})
+    scenario = _CELL_CACHE.get(key)
+    if scenario is None:
+        scenario = base.with_overrides(overrides)
+        _CELL_CACHE[key] = scenario
+        while len(_CELL_CACHE) > CELL_CACHE_SIZE:
+            _CELL_CACHE.popitem(last=False)
+    else:
+        _CELL_CACHE.move_to_end(key)
+    return scenario
+
+
+def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"robots": {"count": [...]}}`` and ``{"robots.count": [...]}`` both -> dotted keys."""
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        dotted = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_flatten(value, dotted + "."))
+        else:
+            out[dotted] = value
+    return out
+
+
+def _seeds(value: Any, where: str) -> tuple[int, ...]:
+    if isinstance(value, int) and not isinstance(value, bool):
+        if value < 1:
+            raise ScenarioError(f"{where}seeds = {value}: a count must be an integer >= 1")
+        return tuple(range(value))
+    if isinstance(value, list) and value and all(
+            isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value):
+        if len(set(value)) != len(value):
+            raise ScenarioError(f"{where}seeds = {value}: repeated seed")
+        return tuple(value)
+    raise ScenarioError(f"{where}seeds = {value!r}: must be a count >= 1 or a non-empty list "
+                        "of distinct integers >= 0")
+
+
+def _json_ready(value: Any, where: str) -> None:
+    try:
+        canonical_json(value)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{where} = {value!r}: not representable in a run key "
+                            "(dates and non-finite numbers are not allowed)") from None
+
+
+def _blame(fixed: Scenario, cell: Mapping[str, Any], message: str) -> str:
+    """The message for a cell that failed: name the axis whose value alone gives the error."""
+    for key, value in cell.items():
+        try:
+            fixed.with_overrides({key: value})
+        except ScenarioError as err:
+            if str(err) == message:
+                return f'sweep: axes."{key}" = {value!r}: {message}'
+    shown = ", ".join(f"{k} = {value_label(v)}" for k, v in cell.items())
+    return f"sweep: cell ({shown}): {message}"
+
+
+def sweep_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None,
+                    name: str = "sweep", check_strategies: bool = True) -> Sweep:
+    """Validate a sweep key tree (as parsed from TOML) into a :class:`Sweep`.
+
+    Parameters
+    ----------
+    tree : mapping
+        ``scenario``, ``seeds``, ``[axes]`` and optionally ``name`` and ``[overrides]``.
+    base_dir : Path, optional
+        Folder a relative ``scenario`` path is resolved against (default: the working folder).
+    name : str, optional
+        Name used when the tree has none.
+    check_strategies : bool, optional
+        Refuse ``planner.strategy`` values that are not registered strategies (default True;
+        turn off for a custom run function with its own strategy names).
+
+    Returns
+    -------
+    Sweep
+        The validated sweep; every cell's scenario has been built once.
+
+    Raises
+    ------
+    ScenarioError
+        On the first bad key or value, naming it (``axes."robots.count" = 2: ...``).
+    """
+    unknown = sorted(set(tree) - set(_SWEEP_KEYS))
+    if unknown:
+        raise ScenarioError(f"sweep: {unknown[0]}: unknown key (known: {', '.join(_SWEEP_KEYS)})")
+    sweep_name = tree.get("name", name)
+    if not isinstance(sweep_name, str) or not sweep_name:
+        raise ScenarioError(f"sweep: name = {sweep_name!r}: must be a non-empty string")
+    ref = tree.get("scenario")
+    if not isinstance(ref, str) or not ref:
+        raise ScenarioError("sweep: scenario: missing (a built-in name or a path to a .toml)")
+    if ref not in builtin_scenarios():
+        path = Path(ref)
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        ref = str(path.resolve()) if path.is_file() else str(path)
+    base = load_scenario(ref)
+    seeds = _seeds(tree.get("seeds", 1), "sweep: ")
+
+    overrides_table = tree.get("overrides", {})
+    axes_table = tree.get("axes", {})
+    for section, table in (("overrides", overrides_table), ("axes", axes_table)):
+        if not isinstance(table, dict):
+            raise ScenarioError(f"sweep: {section}: must be a table ([{section}])")
+    overrides = _flatten(overrides_table)
+    for key, value in overrides.items():
+        _json_ready(value, f"sweep: overrides.{key}")
+    try:
+        fixed = cell_scenario(base, overrides)
+    except ScenarioError as err:
+        raise ScenarioError(f"sweep: overrides: {err}") from None
+
+    axes: list[tuple[str, tuple[Any, ...]]] = []
+    for key, values in _flatten(axes_table).items():
+        where = f'sweep: axes."{key}"'
+        if key == "run.seed":
+            raise ScenarioError(f"{where}: not sweepable (use seeds = ... for the seeds)")
+        if key in overrides:
+            raise ScenarioError(f"{where}: also set in [overrides]; keep one")
+        if not isinstance(values, list) or not values:
+            raise ScenarioError(f"{where} = {values!r}: must be a non-empty list of values")
+        for value in values:
+            _json_ready(value, where)
+        if len({canonical_json(v) for v in values}) != len(values):
+            raise ScenarioError(f"{where} = {values!r}: repeated value")
+        if key == "planner.strategy" and check_strategies:
+            from fieldseek.planning.registry import available_strategies
+
+            known = available_strategies()
+            for value in values:
+                if value not in known:
+                    raise ScenarioError(f"{where} = {value!r}: unknown strategy "
+                                        f"(known: {', '.join(known)})")
+        axes.append((key, tuple(values)))
+
+    sweep = Sweep(name=sweep_name, base=base, base_ref=ref, overrides=overrides,
+                  axes=tuple(axes), seeds=seeds)
+    for cell in sweep.cells():  # every cell, since values may be valid alone but not together
+        try:
+            sweep.scenario(cell)
+        except ScenarioError as err:
+            raise ScenarioError(_blame(fixed, cell, str(err))) from None
+    if (check_strategies and "planner.strategy" not in sweep.axis_names):
+        from fieldseek.planning.registry import available_strategies
+
+        if fixed.planner.strategy not in available_strategies():
+            raise ScenarioError(f"sweep: planner.strategy = {fixed.planner.strategy!r}: unknown "
+                                f"strategy (known: {', '.join(available_strategies())})")
+    return sweep
+
+
+def load_sweep(path: str | Path, *, check_strategies: bool = True) -> Sweep:
+    """Read and validate a sweep TOML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The sweep file; a relative ``scenario`` path in it is relative to the file's folder.
+    check_strategies : bool, optional
+        See :func:`sweep_from_dict`.
+
+    Returns
+    -------
+    Sweep
+        The validated sweep.
+
+    Raises
+    ------
+    ScenarioError
+        When the file is missing or not TOML, or a key or value is bad (one line naming it).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"sweep {str(path)!r}: no such file")
+    try:
+        tree = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"sweep {path}: invalid TOML: {err}") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ScenarioError(f"sweep {path}: unreadable: {err}") from None
+    return sweep_from_dict(tree, base_dir=path.resolve().parent, name=path.stem,
+                           check_strategies=check_strategies)
+
+
+# ---------------------------------------------------------------------------------------------
+# One run, executed wherever the back-end puts it
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """Everything a worker needs for one run (picklable, a few kB).
+
+    Attributes
+    ----------
+    spec : RunSpec
+        The run.
+    base : Scenario
+        The base scenario.
+    overrides : dict
+        The run's dotted overrides (fixed + cell).
+    run_fn : callable or None
+        The run function; None for :func:`fieldseek.experiment.runner.run_episode`.
+    save_path : str or None
+        Where to write the run's netCDF result (``--save-results``), or None.
+    """
+
+    spec: RunSpec
+    base: Scenario
+    overrides: dict[str, Any]
+    run_fn: RunFunction | None = None
+    save_path: str | None = None
+
+
+def _plain(value: Any) -> Any:
+    """Numpy scalars and arrays, tuples -> plain JSON types."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if hasattr(value, "tolist"):
+        return _plain(value.tolist())
+    return value
+
+
+def _default_run(scenario: Scenario, strategy: str, seed: int) -> Any:
+    from fieldseek.experiment.runner import run_episode
+
+    return run_episode(scenario, strategy=strategy, seed=seed)
+
+
+def execute_run(task: RunTask) -> dict[str, Any]:
+    """Run one task and return its record; an exception inside the run becomes the record.
+
+    Parameters
+    ----------
+    task : RunTask
+        The run.
+
+    Returns
+    -------
+    dict
+        ``{"status": "ok", "key", "params", "seed", **summary}`` or
+        ``{"status": "error", "key", "params", "seed", "error", "traceback"}``; JSON-ready.
+        With ``task.save_path`` the netCDF is written (atomically) before returning.
+    """
+    spec = task.spec
+    head = {"key": spec.key, "params": _plain(spec.cell), "seed": spec.seed}
+    start = time.perf_counter()
+    try:
+        scenario = cell_scenario(task.base, task.overrides)
+        fn = task.run_fn if task.run_fn is not None else _default_run
+        out = fn(scenario, scenario.planner.strategy, spec.seed)
+        if hasattr(out, "summary"):
+            if task.save_path is not None:
+                out.save(task.save_path)
+            summary = out.summary()
+        else:
+            if task.save_path is not None:
+                raise TypeError("saving results needs a run function returning an object "
+                                "with summary() and save(path), such as an EpisodeResult")
+            summary = out
+        if not isinstance(summary, Mapping):
+            raise TypeError(f"the run function returned {type(summary).__name__}, not a dict")
+        body = {k: v for k, v in _plain(dict(summary)).items() if k not in head}
+        return {"status": "ok", **head, **body,
+                "task_seconds": time.perf_counter() - start}
+    except Exception as err:  # noqa: BLE001 - recorded, the sweep goes on
+        return {"status": "error", **head, "scenario": task.base.name,
+                "error": f"{type(err).__name__}: {err}", "traceback": traceback.format_exc(),
+                "task_seconds": time.perf_counter() - start}
+
+
+# ---------------------------------------------------------------------------------------------
+# The driver
+
+
+def record_path(out_dir: str | Path, key: str, suffix: str = ".json") -> Path:
+    """Where a run's record lives: ``DIR/runs/<key><suffix>``.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The sweep's output folder.
+    key : str
+        The run's stable hash.
+    suffix : str, optional
+        ``.json`` for the summary record, ``.nc`` for the saved result.
+
+    Returns
+    -------
+    Path
+        The record's path.
+    """
+    return Path(out_dir) / RUNS / f"{key}{suffix}"
+
+
+def read_record(path: str | Path, key: str | None = None) -> dict[str, Any] | None:
+    """A run record, or None when it is absent, unreadable, or not a complete record.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``<key>.json`` file.
+    key : str, optional
+        The key it must carry.
+
+    Returns
+    -------
+    dict or None
+        The record when it parses and has a ``status`` of ``"ok"`` or ``"error"``.
+    """
+    try:
+        with open(path, encoding="utf-8") as fh:
+            record = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or record.get("status") not in ("ok", "error"):
+        return None
+    if key is not None and record.get("key") != key:
+        return None
+    return record
+
+
+def _is_done(out_dir: Path, key: str, save_results: bool, retry_failed: bool) -> bool:
+    # plain strings, not Path: pathlib interns every path component (sys.intern), and checking
+    # thousands of runs would churn the interpreter's interned-string table
+    stem = os.path.join(out_dir, RUNS, key)
+    record = read_record(stem + ".json", key)
+    if record is None:
+        return False
+    if record["status"] == "error":
+        return not retry_failed
+    return not save_results or os.path.isfile(stem + ".nc")
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """What a sweep did.
+
+    Attributes
+    ----------
+    total : int
+        Runs in the grid.
+    skipped : int
+        Runs already complete before this call.
+    completed : int
+        Runs finished by this call (ok or error).
+    failed : int
+        Of those, runs recorded with ``status = "error"``.
+    seconds : float
+        Wall time of the call, s.
+    """
+
+    total: int
+    skipped: int
+    completed: int
+    failed: int
+    seconds: float
+
+
+@contextlib.contextmanager
+def _locked(out_dir: Path) -> Iterator[None]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with open(out_dir / LOCK, "a+") as fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise SweepError(f"{out_dir}: another sweep is running in this folder") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
+def _clean_temporaries(runs: Path) -> int:
+    """Remove temporaries left by a killed sweep (``.<name>.<random>.tmp``); return how many."""
+    removed = 0
+    for tmp in runs.glob(".*.tmp"):
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+            removed += 1
+    return removed
+
+
+def _progress(total: int, initial: int, enabled: bool | None, stream: IO[str]) -> Any:
+    from tqdm import tqdm
+
+    show = stream.isatty() if enabled is None else enabled
+    return tqdm(total=total, initial=initial, disable=not show, file=stream, unit="run",
+                dynamic_ncols=True, smoothing=0.1)
+
+
+def run_sweep(sweep: Sweep, out_dir: str | Path, backend: Any = None, *,
+              run_fn: RunFunction | None = None, save_results: bool = False,
+              retry_failed: bool = False, progress: bool | None = None,
+              on_record: Callable[[dict[str, Any]], None] | None = None) -> SweepOutcome:
+    """Run every incomplete run of ``sweep``, writing each record as it arrives.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        The validated sweep.
+    out_dir : str or Path
+        Output folder: ``sweep.json`` and ``runs/<key>.json`` (``runs/<key>.nc`` with
+        ``save_results``) go there.
+    backend : Backend, optional
+        Where runs execute (:mod:`fieldseek.experiment.backends`); default in-process.
+    run_fn : callable, optional
+        ``run(scenario, strategy, seed)``; default ``run_episode``. Must be importable by the
+        workers (a module-level function) for process and Dask back-ends.
+    save_results : bool, optional
+        Also save each run's netCDF result (the run function must return an ``EpisodeResult``).
+        The workers write it, so they must share the output folder's file system.
+    retry_failed : bool, optional
+        Run again the runs recorded as errors (default: keep their records).
+    progress : bool, optional
+        Show a tqdm bar on stderr; default: when stderr is a terminal.
+    on_record : callable, optional
+        Called with each new record after it is written.
+
+    Returns
+    -------
+    SweepOutcome
+        Counts of skipped, completed and failed runs.
+
+    Raises
+    ------
+    SweepError
+        When the folder is locked by another sweep or the back-end lost its workers; every run
+        recorded so far is kept, and re-running resumes.
+    """
+    from fieldseek.experiment.backends import BackendError, InProcessBackend
+
+    start = time.perf_counter()
+    out = Path(out_dir)
+    runs = out / RUNS
+    backend = InProcessBackend() if backend is None else backend
+    with _locked(out):
+        runs.mkdir(parents=True, exist_ok=True)
+        _clean_temporaries(runs)
+        write_json(out / MANIFEST, sweep.to_manifest())
+        skipped = sum(_is_done(out, s.key, save_results, retry_failed) for s in sweep.specs())
+
+        def tasks() -> Iterator[RunTask]:
+            for spec in sweep.specs():
+                if _is_done(out, spec.key, save_results, retry_failed):
+                    continue
+                save = str(record_path(out.resolve(), spec.key, ".nc")) if save_results else None
+                yield RunTask(spec, sweep.base, sweep.run_overrides(spec.cell), run_fn, save)
+
+        completed = failed = 0
+        bar = _progress(sweep.n_runs, skipped, progress, sys.stderr)
+        try:
+            for task, record, error in backend.imap_unordered(execute_run, tasks()):
+                if error is not None:  # the back-end lost this run (e.g. it killed workers)
+                    record = {"status": "error", "key": task.spec.key,
+                              "params": _plain(task.spec.cell), "seed": task.spec.seed,
+                              "scenario": sweep.base.name,
+                              "error": f"{type(error).__name__}: {error}"}
+                write_json(record_path(out, task.spec.key), record)
+                completed += 1
+                if completed % GC_EVERY == 0:
+                    gc.collect()
+                failed += record["status"] == "error"
+                bar.update(1)
+                if failed:
+                    bar.set_postfix(failed=failed, refresh=False)
+                if on_record is not None:
+                    on_record(record)
+        except BackendError as err:
+            raise SweepError(f"{err}; {completed} runs of this call are saved, re-run to "
+                             "resume") from None
+        finally:
+            bar.close()
+    return SweepOutcome(sweep.n_runs, skipped, completed, failed, time.perf_counter() - start)
+
+
+def iter_records(out_dir: str | Path,
+                 sweep: Sweep) -> Iterator[tuple[RunSpec, dict[str, Any] | None]]:
+    """Yield each run of ``sweep`` in grid order with its record (None when missing).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The sweep's output folder.
+    sweep : Sweep
+        The sweep (e.g. ``Sweep.from_manifest`` of ``DIR/sweep.json``).
+
+    Yields
+    ------
+    tuple of (RunSpec, dict or None)
+        One record at a time, read from disk; nothing is accumulated.
+    """
+    for spec in sweep.specs():
+        yield spec, read_record(record_path(out_dir, spec.key), spec.key)
+
+
+def read_manifest(out_dir: str | Path) -> Sweep:
+    """The sweep whose runs are in ``out_dir`` (from ``DIR/sweep.json``).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        A sweep's output folder.
+
+    Returns
+    -------
+    Sweep
+        The sweep definition, with its grid rebuilt.
+
+    Raises
+    ------
+    ScenarioError
+        When the folder holds no sweep manifest.
+    """
+    path = Path(out_dir) / MANIFEST
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(f"{out_dir}: not a sweep folder (no {MANIFEST})") from None
+    except (OSError, ValueError) as err:
+        raise ScenarioError(f"{path}: unreadable sweep manifest: {err}") from None
+    return Sweep.from_manifest(data)
