@@ -34,7 +34,8 @@ from fieldseek.experiment.backends import (
     InProcessBackend,
     ProcessPoolBackend,
 )
-from fieldseek.experiment.sweep import RUNS, read_record, run_sweep, sweep_from_dict
+from fieldseek.experiment.sweep import sweep_from_dict
+from fieldseek.experiment.sweep_runs import RUNS, read_record, run_sweep
 from fieldseek.scenario import Scenario
 
 SPEEDUP_TARGET = 1.8

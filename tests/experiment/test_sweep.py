@@ -31,15 +31,12 @@ from fieldseek.experiment.report import COLUMNS, TIMING_COLUMNS, build_table  # 
 from fieldseek.experiment.stats import summarize  # noqa: E402
 from fieldseek.experiment.sweep import (  # noqa: E402
     MANIFEST,
-    RUNS,
     SweepError,
-    _locked,
     load_sweep,
-    read_record,
     run_key,
-    run_sweep,
     sweep_from_dict,
 )
+from fieldseek.experiment.sweep_runs import RUNS, _locked, read_record, run_sweep  # noqa: E402
 from fieldseek.scenario import ScenarioError, load_scenario  # noqa: E402
 
 #: A 40 x 40 scenario whose real episodes take ~50 ms.
@@ -381,7 +378,8 @@ def test_sigkill_mid_sweep_then_rerun_leaves_every_run_once(tmp_path):
         sys.path.insert(0, {str(HERE)!r})
         from sweep_fakes import slow_fake_run
         from fieldseek.experiment.backends import make_backend
-        from fieldseek.experiment.sweep import load_sweep, run_sweep
+        from fieldseek.experiment.sweep import load_sweep
+        from fieldseek.experiment.sweep_runs import run_sweep
         with make_backend(workers=int(sys.argv[1])) as backend:
             run_sweep(load_sweep({str(sweep_file)!r}), {str(out)!r}, backend,
                       run_fn=slow_fake_run, progress=False)

@@ -23,7 +23,8 @@ from sweep_fakes import FAILING_COUNT, fake_run  # noqa: E402
 from test_sweep import SMALL, cli_main, records_by_key, table_values  # noqa: E402
 
 from fieldseek.experiment.backends import BackendError, DaskBackend  # noqa: E402
-from fieldseek.experiment.sweep import RUNS, load_sweep, run_sweep, sweep_from_dict  # noqa: E402
+from fieldseek.experiment.sweep import load_sweep, sweep_from_dict  # noqa: E402
+from fieldseek.experiment.sweep_runs import RUNS, run_sweep  # noqa: E402
 
 DASK = Path(sys.executable).with_name("dask")
 

@@ -6,7 +6,7 @@ worker are in flight, so the driver's memory stays flat however long the iterabl
 
 ``error`` is not None only when the back-end itself lost the item (a Dask task that killed its
 workers, or a task that could not be unpickled on a worker); exceptions raised inside a run are
-caught by :func:`fieldseek.experiment.sweep.execute_run` and come back as ordinary results. A
+caught by :func:`fieldseek.experiment.sweep_runs.execute_run` and come back as ordinary results. A
 failure that loses every pending item (a process pool whose worker died, a scheduler that went
 away) raises :class:`BackendError`.
 

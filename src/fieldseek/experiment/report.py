@@ -37,7 +37,8 @@ from typing import Any
 
 from fieldseek.experiment.io import write_atomic
 from fieldseek.experiment.stats import summarize
-from fieldseek.experiment.sweep import Sweep, iter_records, read_manifest, value_label
+from fieldseek.experiment.sweep import Sweep, value_label
+from fieldseek.experiment.sweep_runs import iter_records, read_manifest
 
 __all__ = [
     "COLUMNS",

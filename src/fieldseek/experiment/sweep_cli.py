@@ -13,7 +13,8 @@ import click
 
 from fieldseek.experiment.backends import BackendError, make_backend
 from fieldseek.experiment.report import build_table, draw_figures, render_markdown, write_tables
-from fieldseek.experiment.sweep import SweepError, load_sweep, read_manifest, run_sweep
+from fieldseek.experiment.sweep import SweepError, load_sweep
+from fieldseek.experiment.sweep_runs import read_manifest, run_sweep
 
 __all__ = ["report", "sweep"]
 
