@@ -65,12 +65,4 @@ setsid "$VENV/bin/dask" worker "$ADDRESS" --nworkers "$WORKERS" --nthreads 1 --n
 PIDS+=($!)
 
 echo "scheduler $ADDRESS with $WORKERS workers; sweep $SWEEP -> $OUT" >&2
-time "$VENV/bin/python" -c '
-import sys
-from fieldseek.cli import cli, main
-from fieldseek.experiment.sweep_cli import report, sweep
-for command in (sweep, report):
-    if command.name not in cli.commands:
-        cli.add_command(command)
-sys.exit(main(sys.argv[1:]))
-' sweep "$SWEEP" --out "$OUT" --scheduler "$ADDRESS"
+time "$VENV/bin/fieldseek" sweep "$SWEEP" --out "$OUT" --scheduler "$ADDRESS"
