@@ -23,20 +23,29 @@ THETA, WIND, DT = 0.1, (0.1, 0.05), 1.0
 SIZES = (256, 1024)
 
 
-def per_step_seconds(step: Callable[[], object], min_seconds: float = 0.4) -> float:
-    """Best of several timed batches: seconds per call."""
-    step()
-    best = np.inf
-    for _ in range(5):
-        n, start = 0, time.perf_counter()
-        while True:
+def interleaved_seconds(steps: dict[str, Callable[[], object]], rounds: int = 15,
+                        batch_seconds: float = 0.05) -> dict[str, float]:
+    """Seconds per call of each candidate: the best batch over rounds taken in turn.
+
+    Interleaving puts every candidate under the same machine conditions (frequency, other
+    load), so the printed ratios are measured side by side rather than minutes apart.
+    """
+    calls: dict[str, int] = {}
+    for name, step in steps.items():  # warm up and size each batch to ~batch_seconds
+        step()
+        start, n = time.perf_counter(), 0
+        while time.perf_counter() - start < batch_seconds:
             step()
             n += 1
-            elapsed = time.perf_counter() - start
-            if elapsed > min_seconds / 5:
-                break
-        best = min(best, elapsed / n)
-    return float(best)
+        calls[name] = max(n, 1)
+    best = dict.fromkeys(steps, np.inf)
+    for _ in range(rounds):
+        for name, step in steps.items():
+            start = time.perf_counter()
+            for _ in range(calls[name]):
+                step()
+            best[name] = min(best[name], (time.perf_counter() - start) / calls[name])
+    return {k: float(v) for k, v in best.items()}
 
 
 def pypde_step(n: int) -> Callable[[], object] | None:
@@ -68,14 +77,15 @@ def main() -> None:
         z = np.random.default_rng(0).random(grid.shape)
         out = np.empty_like(z)
         stepper = make_stepper(grid, THETA, WIND, DT)
-        timings = {
-            "fieldseek": per_step_seconds(lambda s=stepper, z=z, o=out: s.substep(z, o)),
-            "numpy reference": per_step_seconds(lambda s=stepper, z=z: substep_reference(z, s)),
-            "np.copyto": per_step_seconds(lambda z=z, o=out: np.copyto(o, z)),
+        candidates: dict[str, Callable[[], object]] = {
+            "fieldseek": lambda s=stepper, z=z, o=out: s.substep(z, o),
+            "numpy reference": lambda s=stepper, z=z: substep_reference(z, s),
+            "np.copyto": lambda z=z, o=out: np.copyto(o, z),
         }
         other = pypde_step(n)
         if other is not None:
-            timings["py-pde numba"] = per_step_seconds(other)
+            candidates["py-pde numba"] = other
+        timings = interleaved_seconds(candidates)
         rows[n] = {k: v / grid.node_count * 1e9 for k, v in timings.items()}
         print(f"\n{n}x{n} grid, scheme {stepper.scheme}: ns per node per step")
         base = rows[n]["fieldseek"]
