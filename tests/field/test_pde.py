@@ -7,14 +7,15 @@ from hypothesis import strategies as st
 
 import fieldseek as fs
 from fieldseek.field.grid import Grid
-from fieldseek.field.pde import (
+from fieldseek.field.pde import make_stepper, substep_reference
+from fieldseek.field.sources import gaussian_sources
+from fieldseek.field.stencil import (
+    Coefficients,
+    amplification_max,
     interior_stencil,
-    make_stepper,
     resolve_scheme,
     stable_dt,
-    substep_reference,
 )
-from fieldseek.field.sources import gaussian_sources
 
 SCHEMES = ["upwind", "central", "lax-wendroff"]
 
@@ -164,7 +165,6 @@ def test_subnormals_are_flushed():
 
 
 def test_stencil_weights_sum_to_one():
-    from fieldseek.field.pde import Coefficients
     for scheme in SCHEMES:
         w = interior_stencil(Coefficients(0.1, 0.3, -0.2, scheme))
         assert w.sum() == pytest.approx(1.0, abs=1e-15)
@@ -189,7 +189,6 @@ def test_emission_adds_mass_at_the_given_rate():
 
 
 def test_the_stability_limit_is_sharp():
-    from fieldseek.field.pde import Coefficients, amplification_max
     for scheme in SCHEMES:
         v = np.array([0.3, 0.2])
         limit = stable_dt(0.2, v, 1.0, scheme)
