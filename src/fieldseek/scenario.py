@@ -12,6 +12,7 @@ Built-in scenarios live in ``fieldseek/scenarios/*.toml`` and are loaded by name
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import tomllib
 from collections.abc import Callable, Mapping
@@ -52,9 +53,9 @@ class DomainConfig:
     spacing: float = 1.0
     boundary: str = "dirichlet"
 
-    @property
+    @functools.cached_property
     def grid(self) -> Grid:
-        """The :class:`~fieldseek.field.grid.Grid` of this domain."""
+        """The :class:`~fieldseek.field.grid.Grid` of this domain (built once)."""
         return Grid(self.size[0], self.size[1], self.spacing)
 
 

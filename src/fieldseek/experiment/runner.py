@@ -193,6 +193,7 @@ class _EpisodeLoop:
                                    scope_width=2.0 * robots.formation_radius,
                                    source_limit=limit if limit > 0 else None)
         self.rec = _Recorder.allocate(budget, robots.count, grid.shape, sc.run.record_every)
+        self.snapshot_set = frozenset(self.rec.snapshot_marks)
         self.events: list[tuple[int, Command]] = []
 
     def _sense_and_record(self, k: int, state: KFState) -> KFState:
@@ -216,7 +217,7 @@ class _EpisodeLoop:
         rec.value_true[k], rec.gradient_true[k] = _true_value_and_gradient(
             self.truth, sc, centre)
         rec.coverage[k] = self.visited.fraction
-        if k in rec.snapshot_marks:
+        if k in self.snapshot_set:
             rec.snapshot(self.truth, self.estimate)
         return state
 
