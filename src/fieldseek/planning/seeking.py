@@ -249,8 +249,16 @@ def points_at_declared(
 
 
 def _push(state: SeekState, obs: Observation, window: int) -> SeekState:
-    centres = np.vstack((state.centres, obs.centre[None, :]))[-(window + 1) :]
-    values = np.append(state.values, obs.value)[-(window + 1) :]
+    # A sliding window of at most window+1 entries, copied into a new buffer of fixed size
+    # (the state is immutable); nothing grows with the length of the leg.
+    old = state.values.size
+    keep = min(old, window)
+    centres = np.empty((keep + 1, 2))
+    values = np.empty(keep + 1)
+    centres[:keep] = state.centres[old - keep :]
+    values[:keep] = state.values[old - keep :]
+    centres[keep] = obs.centre
+    values[keep] = obs.value
     return replace(state, centres=centres, values=values)
 
 
