@@ -55,7 +55,7 @@ class _Recorder:
     rmse: FloatArray
     center: FloatArray
     robots: FloatArray
-    mode: list[str]
+    mode: np.ndarray  # dtype object: a planner's mode names are free strings
     value_estimate: FloatArray
     value_true: FloatArray
     gradient_estimate: FloatArray
@@ -72,7 +72,8 @@ class _Recorder:
         n = steps + 1
         marks = snapshot_steps(steps, record_every)
         return cls(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 2)),
-                   np.zeros((n, robots, 2)), [], np.zeros(n), np.zeros(n), np.zeros((n, 2)),
+                   np.zeros((n, robots, 2)), np.empty(n, dtype=object), np.zeros(n),
+                   np.zeros(n), np.zeros((n, 2)),
                    np.zeros((n, 2)), np.zeros(n), marks,
                    np.zeros((len(marks) + 1, *shape)), np.zeros((len(marks) + 1, *shape)))
 
@@ -236,17 +237,15 @@ class _EpisodeLoop:
         centre = self.positions.mean(axis=0)
         state = kf_init(self.kf, centre)
         plan_state = self.planner.init(self.ctx, self.planner_rng)
-        mode = "seek"
         for k in range(self.budget + 1):
             self._fail_robot_if_due(k)
             state = self._sense_and_record(k, state)
-            centre = self.rec.center[k]
+            centre = self.rec.center[k].copy()  # the recorder's arrays are never handed out
             obs = Observation(step=k, centre=centre, value=state.value,
                               gradient=state.gradient, gradient_cov=state.gradient_cov,
                               visited=self.visited)
             plan_state, cmd = self.planner.step(plan_state, obs, self.ctx, self.planner_rng)
-            mode = cmd.mode
-            self.rec.mode.append(mode)
+            self.rec.mode[k] = cmd.mode
             if cmd.destination is not None or cmd.source is not None:
                 self.events.append((k, cmd))
             if k == self.budget or cmd.done:
@@ -277,7 +276,7 @@ class _EpisodeLoop:
             scenario=sc.name, strategy=strategy, seed=seed, dt=sc.field.dt, grid=sc.grid,
             mapping_error=rec.mapping_error[:n], normalized_error=rec.normalized_error[:n],
             rmse=rec.rmse[:n], center=rec.center[:n], robots=rec.robots[:n],
-            mode=np.array(rec.mode[:n]), value_estimate=rec.value_estimate[:n],
+            mode=rec.mode[:n].astype(str), value_estimate=rec.value_estimate[:n],
             value_true=rec.value_true[:n], gradient_estimate=rec.gradient_estimate[:n],
             gradient_true=rec.gradient_true[:n], coverage=rec.coverage[:n],
             destinations=np.array([d for _, d in dests], dtype=np.float64).reshape(-1, 2),
