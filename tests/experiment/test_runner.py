@@ -131,3 +131,17 @@ def test_paper_proposed_finds_both_sources_and_gradient_finds_one():
         res = fs.run_episode(sc, strategy="gradient", seed=seed)
         assert len(res.sources_found) == 1
         assert np.min(np.linalg.norm(truth - res.sources_found[0], axis=1)) <= 3.0
+
+
+def test_sources_in_a_wind_are_matched_where_the_plume_was_when_declared():
+    sc = fs.load_scenario("advection")
+    for seed in range(3):
+        res = fs.run_episode(sc, seed=seed)
+        v = np.array(sc.field.advection)
+        np.testing.assert_allclose(res.true_sources_at(100),
+                                   sc.source_positions() + v * 100 * sc.field.dt)
+        assert len(res.sources_found) >= 1
+        # Matched against the drifted plumes, every declaration is close to one; the planner
+        # tracks declared plumes with the wind, so no plume is declared twice.
+        assert np.all(res.source_errors <= 3.0)
+        assert len(res.sources_found) <= len(sc.field.sources)

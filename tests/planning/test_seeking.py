@@ -153,3 +153,18 @@ def test_paper_field_proposed_finds_both_gradient_finds_one():
         assert len(g.sources) == 1
         assert np.min(np.linalg.norm(TRUTH - g.sources[0], axis=1)) <= 3.0
     assert both >= 18
+
+
+def test_declared_sources_drift_with_the_wind():
+    from fieldseek.field.grid import Grid
+    from fieldseek.planning.base import DeclaredSource, PlanningContext, drifted
+
+    ctx = PlanningContext(grid=Grid(50, 50, 1.0), speed=1.0, dt=0.5, margin=3.0,
+                          start=np.array([5.0, 5.0]), scope_width=6.0, source_limit=None,
+                          advection=np.array([0.2, -0.1]))
+    src = (DeclaredSource(np.array([10.0, 20.0]), step=4, value=3.0),)
+    moved = drifted(src, 14, ctx)
+    np.testing.assert_allclose(moved[0].position, [10.0 + 0.2 * 5, 20.0 - 0.1 * 5])
+    assert moved[0].step == 4 and moved[0].value == 3.0
+    still = PlanningContext(**{**ctx.__dict__, "advection": np.zeros(2)})
+    assert drifted(src, 14, still) is src

@@ -55,8 +55,9 @@ def match_sources(declared: FloatArray, true: FloatArray) -> FloatArray:
     ----------
     declared : ndarray, shape (S, 2)
         Declared source positions, domain units.
-    true : ndarray, shape (Q, 2)
-        True source positions, domain units.
+    true : ndarray, shape (Q, 2) or (S, Q, 2)
+        True source positions, domain units; with three dimensions, ``true[i]`` are the
+        positions to compare declaration ``i`` with (e.g. the plumes at its declaration time).
 
     Returns
     -------
@@ -65,10 +66,11 @@ def match_sources(declared: FloatArray, true: FloatArray) -> FloatArray:
         the declared sources that were matched; unmatched declarations have no entry.
     """
     d = np.asarray(declared, dtype=np.float64).reshape(-1, 2)
-    t = np.asarray(true, dtype=np.float64).reshape(-1, 2)
+    t = np.asarray(true, dtype=np.float64)
     if d.size == 0 or t.size == 0:
         return np.zeros(0)
-    cost = np.linalg.norm(d[:, None, :] - t[None, :, :], axis=2)
+    t = t.reshape(-1, 2)[None, :, :] if t.ndim < 3 else t
+    cost = np.linalg.norm(d[:, None, :] - t, axis=2)
     rows, cols = linear_sum_assignment(cost)
     return cost[rows, cols]
 

@@ -39,7 +39,8 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("sources_found", ("source", "xy"), "1", "declared source positions"),
     ("source_steps", ("source",), "1", "step each source was declared"),
     ("source_values", ("source",), "1", "estimated concentration at declaration"),
-    ("true_sources", ("true_source", "xy"), "1", "true source positions (plume centres)"),
+    ("true_sources", ("true_source", "xy"), "1", "true plume centres at step 0"),
+    ("true_source_velocity", ("true_source", "xy"), "1", "velocity of each true plume centre"),
     ("snapshot_steps", ("snapshot",), "1", "step of each snapshot"),
     ("truth_snapshots", ("snapshot", "x", "y"), "1", "true field"),
     ("estimate_snapshots", ("snapshot", "x", "y"), "1", "reconstructed field"),
@@ -80,7 +81,9 @@ class EpisodeResult:
     sources_found : ndarray, shape (S, 2); source_steps, source_values : ndarray, shape (S,)
         Declared sources, when, and the estimated concentration there.
     true_sources : ndarray, shape (Q, 2)
-        True plume centres at the end of the run (drifted by the wind for initial plumes).
+        True plume centres at step 0, domain units.
+    true_source_velocity : ndarray, shape (Q, 2)
+        Their velocities: the wind for an initial plume, zero for an emitting source.
     snapshot_steps : ndarray, shape (T,)
         Steps of the snapshots.
     truth_snapshots, estimate_snapshots : ndarray, shape (T, nx, ny)
@@ -113,6 +116,7 @@ class EpisodeResult:
     source_steps: np.ndarray
     source_values: FloatArray
     true_sources: FloatArray
+    true_source_velocity: FloatArray
     snapshot_steps: np.ndarray
     truth_snapshots: FloatArray
     estimate_snapshots: FloatArray
@@ -134,10 +138,20 @@ class EpisodeResult:
         """Reconstruction at the last step, shape (nx, ny)."""
         return self.estimate_snapshots[-1]
 
+    def true_sources_at(self, step: int | np.ndarray) -> FloatArray:
+        """True plume centres at ``step`` (shape (Q, 2)), or at each of several steps."""
+        t = np.asarray(step, dtype=np.float64)[..., None, None] * self.dt
+        return self.true_sources + self.true_source_velocity * t
+
     @property
     def source_errors(self) -> FloatArray:
-        """Distances of the declared sources to the true ones (optimal matching), shape (S',)."""
-        return match_sources(self.sources_found, self.true_sources)
+        """Distance of each declared source to a true plume centre *when it was declared*.
+
+        One-to-one optimal matching (Hungarian) of declarations to true sources; shape (S',)
+        with S' = min(S, Q).
+        """
+        where = self.true_sources_at(self.source_steps)  # (S, Q, 2)
+        return match_sources(self.sources_found, where)
 
     @property
     def path_length(self) -> float:

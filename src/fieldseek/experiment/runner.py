@@ -104,14 +104,17 @@ def _true_value_and_gradient(truth: FloatArray, scenario: Scenario,
     return value, np.array([gx, gy])
 
 
-def _true_sources(scenario: Scenario, elapsed: float) -> FloatArray:
-    """Plume centres at time ``elapsed``: initial plumes drift with the wind; emitters stay."""
-    drift = np.asarray(scenario.field.advection) * elapsed
+def _true_source_motion(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
+    """True plume centres at step 0 and their velocities.
+
+    An initial plume (no emission) drifts with the wind; an emitting source stays put.
+    """
     pos = scenario.source_positions().copy()
+    velocity = np.zeros_like(pos)
     for n, src in enumerate(scenario.field.sources):
         if src.emission == 0.0:
-            pos[n] += drift
-    return pos
+            velocity[n] = scenario.field.advection
+    return pos, velocity
 
 
 def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | None = None,
@@ -192,7 +195,8 @@ class _EpisodeLoop:
                                    margin=robots.formation_radius,
                                    start=np.asarray(robots.start, dtype=np.float64),
                                    scope_width=2.0 * robots.formation_radius,
-                                   source_limit=limit if limit > 0 else None)
+                                   source_limit=limit if limit > 0 else None,
+                                   advection=np.asarray(sc.field.advection, dtype=np.float64))
         self.rec = _Recorder.allocate(budget, robots.count, grid.shape, sc.run.record_every)
         self.snapshot_set = frozenset(self.rec.snapshot_marks)
         self.events: list[tuple[int, Command]] = []
@@ -270,6 +274,7 @@ class _EpisodeLoop:
         else:
             marks = rec.snapshot_marks[: rec.snapshots_taken]
         t = rec.snapshots_taken
+        true_pos, true_vel = _true_source_motion(sc)
         dests = [(k, c.destination) for k, c in self.events if c.destination is not None]
         found = [c.source for _, c in self.events if c.source is not None]
         return EpisodeResult(
@@ -284,7 +289,7 @@ class _EpisodeLoop:
             sources_found=np.array([s.position for s in found], dtype=np.float64).reshape(-1, 2),
             source_steps=np.array([s.step for s in found], dtype=np.int64),
             source_values=np.array([s.value for s in found], dtype=np.float64),
-            true_sources=_true_sources(sc, last * sc.field.dt),
+            true_sources=true_pos, true_source_velocity=true_vel,
             snapshot_steps=np.array(marks, dtype=np.int64),
             truth_snapshots=rec.truth_snapshots[:t].copy(),
             estimate_snapshots=rec.estimate_snapshots[:t].copy(),

@@ -9,7 +9,7 @@ changes, and the same state, observation and generator give the same command.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
@@ -52,6 +52,9 @@ class PlanningContext:
         lawn-mower lane spacing).
     source_limit : int or None
         Stop once this many sources are declared (None: never).
+    advection : ndarray, shape (2,), optional
+        The field's wind v, domain units per unit time (zero by default). Plumes drift with
+        it, so a declared source is looked for at ``position + v (t - t_declared)``.
     """
 
     grid: Grid
@@ -61,6 +64,7 @@ class PlanningContext:
     start: FloatArray
     scope_width: float
     source_limit: int | None
+    advection: FloatArray = field(default_factory=lambda: np.zeros(2))
 
     @property
     def step_length(self) -> float:
@@ -113,6 +117,32 @@ class DeclaredSource:
     position: FloatArray
     step: int
     value: float
+
+
+def drifted(sources: tuple[DeclaredSource, ...], step: int,
+            ctx: PlanningContext) -> tuple[DeclaredSource, ...]:
+    """Declared sources moved with the wind to where their plumes are at ``step``.
+
+    Parameters
+    ----------
+    sources : tuple of DeclaredSource
+        Sources as declared.
+    step : int
+        The current step.
+    ctx : PlanningContext
+        Supplies the wind ``advection`` and ``dt``.
+
+    Returns
+    -------
+    tuple of DeclaredSource
+        The same sources, each at ``position + v (step - s.step) dt`` (the input itself when
+        there is no wind).
+    """
+    v = np.asarray(ctx.advection, dtype=np.float64)
+    if not sources or not np.any(v):
+        return sources
+    return tuple(DeclaredSource(s.position + v * ((step - s.step) * ctx.dt), s.step, s.value)
+                 for s in sources)
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ from fieldseek.planning.base import (
     DeclaredSource,
     Observation,
     PlanningContext,
+    drifted,
     travel_velocity,
 )
 from fieldseek.planning.destination import DestinationParams, select_destination
@@ -132,7 +133,8 @@ class ProposedPlanner:
                 v = travel_velocity(obs.centre, state.destination, ctx)
                 return replace(state, explore_left=state.explore_left - 1), Command(v, "explore")
             state = replace(state, mode="seek", seek=SeekState(), destination=None)
-        seek_state, v, event, peak = seek_step(state.seek, obs, state.sources, self.seek, ctx)
+        here = drifted(state.sources, obs.step, ctx)
+        seek_state, v, event, peak = seek_step(state.seek, obs, here, self.seek, ctx)
         state = replace(state, seek=seek_state)
         source = _declare(peak, obs) if event == "source" and peak is not None else None
         if source is not None:
