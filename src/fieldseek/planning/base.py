@@ -214,12 +214,13 @@ class Planner(Protocol):
         ...
 
 
-def clamp_velocity(velocity: FloatArray, centre: FloatArray, ctx: PlanningContext) -> FloatArray:
+def clamp_velocity(velocity: FloatArray | tuple[float, float], centre: FloatArray,
+                   ctx: PlanningContext) -> FloatArray:
     """Limit a velocity to the speed and to one step that stays in Ω shrunk by the margin.
 
     Parameters
     ----------
-    velocity : ndarray, shape (2,)
+    velocity : ndarray, shape (2,), or a pair of floats
         Desired velocity, domain units per unit time.
     centre : ndarray, shape (2,)
         Current centre, domain units.
@@ -261,7 +262,7 @@ def travel_velocity(centre: FloatArray, target: FloatArray, ctx: PlanningContext
         Velocity of norm ``ctx.speed``, or less on the last step so that the centre lands
         on the target, clamped by :func:`clamp_velocity`.
     """
-    delta = np.asarray(target, dtype=np.float64) - np.asarray(centre, dtype=np.float64)
-    dist = float(np.hypot(delta[0], delta[1]))
-    v = delta / ctx.dt if dist <= ctx.step_length else delta * (ctx.speed / dist)
-    return clamp_velocity(v, centre, ctx)
+    dx, dy = float(target[0]) - float(centre[0]), float(target[1]) - float(centre[1])
+    dist = math.hypot(dx, dy)
+    scale = 1.0 / ctx.dt if dist <= ctx.step_length else ctx.speed / dist
+    return clamp_velocity((dx * scale, dy * scale), centre, ctx)

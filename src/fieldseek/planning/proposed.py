@@ -147,7 +147,8 @@ class ProposedPlanner:
 
     def _arrived(self, state: ProposedState, obs: Observation, ctx: PlanningContext) -> bool:
         assert state.destination is not None
-        dist = float(np.linalg.norm(state.destination - obs.centre))
+        dest, c = state.destination, obs.centre
+        dist = math.hypot(dest[0] - c[0], dest[1] - c[1])
         return dist <= ARRIVAL_STEPS * ctx.step_length or state.explore_left <= 0
 
     def _explore(

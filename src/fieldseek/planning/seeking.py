@@ -62,6 +62,10 @@ DUPLICATE_SCOPE_WIDTHS = 2.0
 """Default ``duplicate_radius`` in units of the view-scope width."""
 
 
+#: Relative regularisation of a gradient covariance before inverting it.
+_EPS = float(np.finfo(np.float64).eps)
+
+
 @dataclass(frozen=True)
 class SeekParams:
     """Hyperparameters of the seeking controller and the source test.
@@ -156,13 +160,18 @@ def gradient_significance(gradient: FloatArray, cov: FloatArray) -> float:
     float
         Dimensionless signal-to-noise ratio (inf for an exact non-zero gradient).
     """
-    g = np.asarray(gradient, dtype=np.float64)
-    c = np.asarray(cov, dtype=np.float64)
-    scale = float(np.trace(c))
+    # Closed-form 2×2 algebra: this runs every seek step, where numpy's per-call overhead
+    # (trace, eye, solve) cost ~20 µs.
+    gx, gy = float(gradient[0]), float(gradient[1])
+    a, b, d = float(cov[0][0]), 0.5 * (float(cov[0][1]) + float(cov[1][0])), float(cov[1][1])
+    scale = a + d
     if not scale > 0:
-        return math.inf if np.any(g != 0) else 0.0
-    regular = c + np.eye(2) * (scale * np.finfo(np.float64).eps)
-    return math.sqrt(max(float(g @ np.linalg.solve(regular, g)), 0.0))
+        return math.inf if (gx != 0.0 or gy != 0.0) else 0.0
+    a, d = a + scale * _EPS, d + scale * _EPS  # regularised as Σ + tr(Σ)·eps·I
+    det = a * d - b * b
+    if not det > 0:
+        return math.inf if (gx != 0.0 or gy != 0.0) else 0.0
+    return math.sqrt(max((d * gx * gx - 2.0 * b * gx * gy + a * gy * gy) / det, 0.0))
 
 
 def local_maximum(state: SeekState, params: SeekParams) -> FloatArray | None:
@@ -185,8 +194,9 @@ def local_maximum(state: SeekState, params: SeekParams) -> FloatArray | None:
     if state.values.size <= params.window:
         return None
     c, v = state.centres, state.values
-    net = float(np.linalg.norm(c[-1] - c[0]))
-    path = float(np.sum(np.linalg.norm(np.diff(c, axis=0), axis=1)))
+    net = math.hypot(c[-1, 0] - c[0, 0], c[-1, 1] - c[0, 1])
+    steps = np.diff(c, axis=0)
+    path = float(np.sqrt(steps[:, 0] ** 2 + steps[:, 1] ** 2).sum())
     half = v.size // 2
     early, late = float(v[:half].mean()), float(v[half:].mean())
     rising = late - early > params.rise_tolerance * max(abs(late), abs(early))
@@ -212,7 +222,8 @@ def near_declared(point: FloatArray, sources: tuple[DeclaredSource, ...], radius
     bool
         True when the Euclidean distance to some source's position is at most ``radius``.
     """
-    return any(float(np.linalg.norm(s.position - point)) <= radius for s in sources)
+    px, py = float(point[0]), float(point[1])
+    return any(math.hypot(s.position[0] - px, s.position[1] - py) <= radius for s in sources)
 
 
 def points_at_declared(
@@ -322,7 +333,7 @@ def seek_step(
     state = _push(state, obs, params.window)
     if significant:
         g = np.asarray(obs.gradient, dtype=np.float64)
-        state = replace(state, heading=g / float(np.linalg.norm(g)), insignificant=0)
+        state = replace(state, heading=g / math.hypot(g[0], g[1]), insignificant=0)
     else:
         state = replace(state, insignificant=state.insignificant + 1)
     event, peak = _classify(state, obs, significant, sources, params, ctx)
