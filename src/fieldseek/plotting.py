@@ -160,6 +160,9 @@ def plot_concentration(result: EpisodeResult, path: str | Path) -> Path:
     steps = np.arange(result.steps + 1)
     ax.plot(steps, result.value_true, c="black", lw=1.2, label="true z(r_c)")
     ax.plot(steps, result.value_estimate, c="tab:blue", lw=0.8, label="filter estimate")
+    ax.fill_between(steps, result.value_estimate - 2 * result.value_std,
+                    result.value_estimate + 2 * result.value_std, color="tab:blue", alpha=0.25,
+                    lw=0, label="± 2σ (filter)")
     for k in result.source_steps:
         ax.axvline(int(k), c="gold", lw=1.0, ls="--")
     ax.set_xlabel("step k")

@@ -145,3 +145,15 @@ def test_sources_in_a_wind_are_matched_where_the_plume_was_when_declared():
         # tracks declared plumes with the wind, so no plume is declared twice.
         assert np.all(res.source_errors <= 3.0)
         assert len(res.sources_found) <= len(sc.field.sources)
+
+
+def test_the_filter_uncertainty_is_recorded_and_roughly_calibrated_on_paper():
+    # The filter's process noise is tuned to the paper's plume scale (width 8): there the error
+    # lies within 2σ on 85-90% of the steps (95% would be exact calibration). On narrower
+    # plumes (width 5) it is over-confident (~30-50%); see the issue notes.
+    res = fs.run_episode(fs.load_scenario("paper"), seed=0)
+    assert res.value_std.shape == (res.steps + 1,) and res.gradient_std.shape == (res.steps + 1, 2)
+    assert np.all(res.value_std > 0) and np.all(res.gradient_std > 0)
+    assert res.value_std[-1] < res.value_std[0]  # the prior is wide; readings shrink it
+    z = (res.value_estimate - res.value_true)[10:] / res.value_std[10:]
+    assert np.mean(np.abs(z) <= 2.0) >= 0.8

@@ -31,6 +31,8 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("robots", ("step", "robot", "xy"), "1", "robot positions"),
     ("value_estimate", ("step",), "1", "filter estimate of z at r_c"),
     ("value_true", ("step",), "1", "true z at r_c"),
+    ("value_std", ("step",), "1", "filter standard deviation of z at r_c"),
+    ("gradient_std", ("step", "xy"), "1", "filter standard deviation of grad z at r_c"),
     ("gradient_estimate", ("step", "xy"), "1", "filter estimate of grad z at r_c"),
     ("gradient_true", ("step", "xy"), "1", "true grad z at r_c"),
     ("coverage", ("step",), "1", "visited fraction of the domain"),
@@ -74,6 +76,8 @@ class EpisodeResult:
         z at r_c: filter estimate and truth.
     gradient_estimate, gradient_true : ndarray, shape (K+1, 2)
         ∇z at r_c: filter estimate and truth.
+    value_std : ndarray, shape (K+1,); gradient_std : ndarray, shape (K+1, 2)
+        The filter's standard deviations of the value and of each gradient component.
     coverage : ndarray, shape (K+1,)
         Visited fraction of Ω.
     destinations : ndarray, shape (M, 2); destination_steps : ndarray, shape (M,)
@@ -110,6 +114,8 @@ class EpisodeResult:
     gradient_estimate: FloatArray
     gradient_true: FloatArray
     coverage: FloatArray
+    value_std: FloatArray
+    gradient_std: FloatArray
     destinations: FloatArray
     destination_steps: np.ndarray
     sources_found: FloatArray

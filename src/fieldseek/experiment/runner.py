@@ -61,6 +61,8 @@ class _Recorder:
     gradient_estimate: FloatArray
     gradient_true: FloatArray
     coverage: FloatArray
+    value_std: FloatArray
+    gradient_std: FloatArray
     snapshot_marks: list[int]
     truth_snapshots: FloatArray
     estimate_snapshots: FloatArray
@@ -74,7 +76,7 @@ class _Recorder:
         return cls(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 2)),
                    np.zeros((n, robots, 2)), np.empty(n, dtype=object), np.zeros(n),
                    np.zeros(n), np.zeros((n, 2)),
-                   np.zeros((n, 2)), np.zeros(n), marks,
+                   np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros((n, 2)), marks,
                    np.zeros((len(marks) + 1, *shape)), np.zeros((len(marks) + 1, *shape)))
 
     def snapshot(self, truth: FloatArray, estimate: FloatArray) -> None:
@@ -218,6 +220,8 @@ class _EpisodeLoop:
         rec.center[k] = centre
         rec.robots[k] = self.positions
         rec.value_estimate[k] = state.value
+        rec.value_std[k] = state.value_std
+        rec.gradient_std[k] = np.sqrt(np.diag(state.gradient_cov))
         rec.gradient_estimate[k] = state.gradient
         rec.value_true[k], rec.gradient_true[k] = _true_value_and_gradient(
             self.truth, sc, centre)
@@ -284,6 +288,7 @@ class _EpisodeLoop:
             mode=rec.mode[:n].astype(str), value_estimate=rec.value_estimate[:n],
             value_true=rec.value_true[:n], gradient_estimate=rec.gradient_estimate[:n],
             gradient_true=rec.gradient_true[:n], coverage=rec.coverage[:n],
+            value_std=rec.value_std[:n], gradient_std=rec.gradient_std[:n],
             destinations=np.array([d for _, d in dests], dtype=np.float64).reshape(-1, 2),
             destination_steps=np.array([k for k, _ in dests], dtype=np.int64),
             sources_found=np.array([s.position for s in found], dtype=np.float64).reshape(-1, 2),
