@@ -17,6 +17,8 @@ from fieldseek.scenario import Scenario, ScenarioError, load_scenario
 
 #: Exit status for bad input (as argparse and click use).
 EXIT_BAD_INPUT = 2
+#: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
+EXIT_INTERRUPTED = 130
 
 
 def _scenario(name: str) -> Scenario:
@@ -193,9 +195,9 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as err:
         click.echo(f"fieldseek: error: {err}", err=True)
         return EXIT_BAD_INPUT
-    except click.exceptions.Abort:
-        click.echo("fieldseek: aborted", err=True)
-        return 130
+    except (click.exceptions.Abort, KeyboardInterrupt):
+        click.echo("fieldseek: interrupted (every file written so far is whole)", err=True)
+        return EXIT_INTERRUPTED
     except click.ClickException as err:
         click.echo(f"fieldseek: error: {err.format_message()}", err=True)
         return EXIT_BAD_INPUT
