@@ -29,6 +29,7 @@ from fieldseek.estimation.reconstruction import ViewScopeFill
 from fieldseek.experiment.metrics import mapping_errors
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.field.grid import FloatArray, bilinear_kernel, polygon_mask
+from fieldseek.field.pde import make_stepper
 from fieldseek.field.simulation import initial_field, make_truth_stepper, snapshot_steps
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
 from fieldseek.planning.registry import build_planner
@@ -165,20 +166,34 @@ class _EpisodeLoop:
 
     def __init__(self, sc: Scenario, planner: Planner, seed: int, budget: int) -> None:
         self.sc, self.planner, self.budget = sc, planner, budget
-        grid, robots = sc.grid, sc.robots
         sensor_seq, planner_seq = np.random.SeedSequence(seed).spawn(2)
         self.sensor_rng = np.random.default_rng(sensor_seq)
         self.planner_rng = np.random.default_rng(planner_seq)
-        self.truth = initial_field(sc)
-        self.estimate = np.zeros(grid.shape)
-        self.truth_stepper = make_truth_stepper(sc)
-        self.estimate_stepper = self.truth_stepper  # same PDE; sources unknown to it (below)
-        if self.truth_stepper.source_per_substep is not None:
-            from fieldseek.field.pde import make_stepper
+        self._build_fields()
+        self._build_team()
+        self.fill = ViewScopeFill(sc.estimation.fill)
+        self.visited = VisitedMap(sc.grid)
+        self.ctx = self._planning_context()
+        self.rec = _Recorder.allocate(budget, sc.robots.count, sc.grid.shape,
+                                      sc.run.record_every)
+        self.snapshot_set = frozenset(self.rec.snapshot_marks)
+        self.events: list[tuple[int, Command]] = []
 
+    def _build_fields(self) -> None:
+        """Truth, reconstruction and their steppers (one PDE; the estimate has no sources)."""
+        sc = self.sc
+        self.truth = initial_field(sc)
+        self.estimate = np.zeros(sc.grid.shape)
+        self.truth_stepper = make_truth_stepper(sc)
+        self.estimate_stepper = self.truth_stepper
+        if self.truth_stepper.source_per_substep is not None:
             f = sc.field
-            self.estimate_stepper = make_stepper(grid, f.diffusion, f.advection, f.dt,
+            self.estimate_stepper = make_stepper(sc.grid, f.diffusion, f.advection, f.dt,
                                                  sc.domain.boundary, f.scheme)
+
+    def _build_team(self) -> None:
+        """Robots in formation at the start, their sensors, filter, controller and dynamics."""
+        grid, robots = self.sc.grid, self.sc.robots
         self.offsets = formation_offsets(robots.count, robots.formation_radius)
         self.positions = np.asarray(robots.start) + self.offsets
         self.active = np.ones(robots.count, dtype=bool)
@@ -190,18 +205,16 @@ class _EpisodeLoop:
         max_speed = robots.speed * robots.max_speed_ratio
         self.controller = FormationController(robots.formation_gain, max_speed)
         self.dynamics = FirstOrderDynamics(max_speed)
-        self.fill = ViewScopeFill(sc.estimation.fill)
-        self.visited = VisitedMap(grid)
+
+    def _planning_context(self) -> PlanningContext:
+        sc, robots = self.sc, self.sc.robots
         limit = sc.planner.source_limit
-        self.ctx = PlanningContext(grid=grid, speed=robots.speed, dt=sc.field.dt,
-                                   margin=robots.formation_radius,
-                                   start=np.asarray(robots.start, dtype=np.float64),
-                                   scope_width=2.0 * robots.formation_radius,
-                                   source_limit=limit if limit > 0 else None,
-                                   advection=np.asarray(sc.field.advection, dtype=np.float64))
-        self.rec = _Recorder.allocate(budget, robots.count, grid.shape, sc.run.record_every)
-        self.snapshot_set = frozenset(self.rec.snapshot_marks)
-        self.events: list[tuple[int, Command]] = []
+        return PlanningContext(grid=sc.grid, speed=robots.speed, dt=sc.field.dt,
+                               margin=robots.formation_radius,
+                               start=np.asarray(robots.start, dtype=np.float64),
+                               scope_width=2.0 * robots.formation_radius,
+                               source_limit=limit if limit > 0 else None,
+                               advection=np.asarray(sc.field.advection, dtype=np.float64))
 
     def _sense_and_record(self, k: int, state: KFState) -> KFState:
         """Sense, update the filter, mark and fill Γ, record step k; return the new belief."""
