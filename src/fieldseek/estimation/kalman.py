@@ -298,6 +298,86 @@ def _update_kernel(
     return valid, nis
 
 
+@numba.njit(cache=True)
+def predict_in_place(mean: FloatArray, cov: FloatArray, centre: FloatArray, move_x: float,
+                     move_y: float, shift_x: float, shift_y: float, theta_dt: float,
+                     q: FloatArray, scratch_mean: FloatArray, scratch_cov: FloatArray) -> None:
+    """Compiled :func:`predict` on buffers: ``(mean, cov, centre)`` are updated in place.
+
+    Parameters
+    ----------
+    mean : ndarray, shape (6,)
+        State mean, overwritten.
+    cov : ndarray, shape (6, 6)
+        State covariance, overwritten.
+    centre : ndarray, shape (2,)
+        Expansion point, domain units; moved by ``(move_x, move_y)``.
+    move_x, move_y : float
+        Centre displacement Δ, domain units.
+    shift_x, shift_y : float
+        Δ' = Δ − v dt, the expansion shift relative to the drifting field, domain units.
+    theta_dt : float
+        θ dt, length².
+    q : ndarray, shape (6,)
+        Process noise added to the diagonal (intensity × dt).
+    scratch_mean, scratch_cov : ndarray, shapes (6,) and (6, 6)
+        Work buffers.
+    """
+    _predict_kernel(mean, cov, shift_x, shift_y, theta_dt, q, scratch_mean, scratch_cov)
+    mean[:] = scratch_mean
+    cov[:, :] = scratch_cov
+    centre[0] += move_x
+    centre[1] += move_y
+
+
+@numba.njit(cache=True)
+def update_in_place(mean: FloatArray, cov: FloatArray, centre: FloatArray, cx: float,
+                    cy: float, positions: FloatArray, readings: FloatArray, r2: float,
+                    fvar: float, min_readings: int, scratch_mean: FloatArray,
+                    scratch_cov: FloatArray) -> tuple[int, float]:
+    """Compiled :func:`update` on buffers: ``(mean, cov, centre)`` are updated in place.
+
+    Parameters
+    ----------
+    mean : ndarray, shape (6,)
+        State mean, overwritten.
+    cov : ndarray, shape (6, 6)
+        State covariance, overwritten.
+    centre : ndarray, shape (2,)
+        Expansion point; set to ``(cx, cy)`` (re-expanding the state there first if it
+        differs).
+    cx, cy : float
+        Formation centre r_c, domain units.
+    positions : ndarray, shape (N, 2)
+        Robot positions, domain units.
+    readings : ndarray, shape (N,)
+        Their readings, NaN where missing.
+    r2 : float
+        Measurement variance.
+    fvar : float
+        Footprint variance σ_f², length².
+    min_readings : int
+        Fewest valid readings for an update.
+    scratch_mean, scratch_cov : ndarray, shapes (6,) and (6, 6)
+        Work buffers.
+
+    Returns
+    -------
+    used : int
+        Valid readings absorbed (0: predict-only step).
+    nis : float
+        Normalised innovation squared.
+    """
+    if cx != centre[0] or cy != centre[1]:
+        _predict_kernel(mean, cov, cx - centre[0], cy - centre[1], 0.0, np.zeros(STATE_DIM),
+                        scratch_mean, scratch_cov)
+        mean[:] = scratch_mean
+        cov[:, :] = scratch_cov
+        centre[0], centre[1] = cx, cy
+    return _update_kernel(mean, cov, positions, cx, cy, readings, r2, fvar, min_readings,
+                          mean, cov)
+
+
 def predict(
     state: KFState,
     params: CooperativeKF,

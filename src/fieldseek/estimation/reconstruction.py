@@ -32,9 +32,12 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from fieldseek.field.grid import FloatArray, Grid, order_polygon, polygon_mask
+from fieldseek.field.grid import FloatArray, Grid, polygon_mask
 
 FILL_MODES = ("interpolate", "local-model", "truth")
+#: Integer code of each fill mode, as :func:`fill_kernel` takes it.
+FILL_CODES = {mode: code for code, mode in enumerate(FILL_MODES)}
+_INTERPOLATE, _LOCAL_MODEL = FILL_CODES["interpolate"], FILL_CODES["local-model"]
 
 
 @numba.njit(cache=True)
@@ -68,6 +71,12 @@ def _fan_fill_kernel(est: FloatArray, i0: int, j0: int, mask: np.ndarray, spacin
 
 
 @numba.njit(cache=True)
+def _model_value(mean: FloatArray, dx: float, dy: float) -> float:
+    return (mean[0] + mean[1] * dx + mean[2] * dy
+            + 0.5 * (mean[3] * dx * dx + 2.0 * mean[4] * dx * dy + mean[5] * dy * dy))
+
+
+@numba.njit(cache=True)
 def _model_fill_kernel(est: FloatArray, i0: int, j0: int, mask: np.ndarray, spacing: float,
                        centre: FloatArray, mean: FloatArray) -> None:
     for a in range(mask.shape[0]):
@@ -75,9 +84,72 @@ def _model_fill_kernel(est: FloatArray, i0: int, j0: int, mask: np.ndarray, spac
         for b in range(mask.shape[1]):
             if mask[a, b]:
                 dy = (j0 + b) * spacing - centre[1]
-                est[i0 + a, j0 + b] = (mean[0] + mean[1] * dx + mean[2] * dy
-                                       + 0.5 * (mean[3] * dx * dx + 2.0 * mean[4] * dx * dy
-                                                + mean[5] * dy * dy))
+                est[i0 + a, j0 + b] = _model_value(mean, dx, dy)
+
+
+@numba.njit(cache=True)
+def _truth_fill_kernel(est: FloatArray, i0: int, j0: int, mask: np.ndarray,
+                       truth: FloatArray) -> None:
+    for a in range(mask.shape[0]):
+        for b in range(mask.shape[1]):
+            if mask[a, b]:
+                est[i0 + a, j0 + b] = truth[i0 + a, j0 + b]
+
+
+@numba.njit(cache=True)
+def _interpolate_fill(est: FloatArray, i0: int, j0: int, mask: np.ndarray, spacing: float,
+                      centre: FloatArray, mean: FloatArray, positions: FloatArray,
+                      readings: FloatArray) -> None:
+    # Corners counter-clockwise about their mean (stable order), a missing reading replaced
+    # by the filter's local model at that corner.
+    n = positions.shape[0]
+    mx, my = positions[:, 0].sum() / n, positions[:, 1].sum() / n
+    order = np.argsort(np.arctan2(positions[:, 1] - my, positions[:, 0] - mx), kind="mergesort")
+    corners = positions[order]
+    values = readings[order]
+    for e in range(n):
+        if not np.isfinite(values[e]):
+            values[e] = _model_value(mean, corners[e, 0] - centre[0], corners[e, 1] - centre[1])
+    _fan_fill_kernel(est, i0, j0, mask, spacing, centre, mean[0], corners, values)
+
+
+@numba.njit(cache=True)
+def fill_kernel(mode: int, est: FloatArray, i0: int, j0: int, mask: np.ndarray,
+                spacing: float, centre: FloatArray, mean: FloatArray, positions: FloatArray,
+                readings: FloatArray, truth: FloatArray) -> None:
+    """Compiled core of :meth:`ViewScopeFill.apply`: fill the masked nodes of Γ's box.
+
+    Parameters
+    ----------
+    mode : int
+        ``FILL_CODES[fill mode]``.
+    est : ndarray, shape (nx, ny)
+        The reconstruction, modified in place inside the box only.
+    i0, j0 : int
+        Lower-left node of Γ's bounding box.
+    mask : ndarray of bool, shape (bi, bj)
+        The nodes of the box inside Γ.
+    spacing : float
+        Grid spacing, domain units.
+    centre : ndarray, shape (2,)
+        Formation centre, domain units.
+    mean : ndarray, shape (6,)
+        The filter's ``[z, ∇z, H]`` at ``centre``.
+    positions : ndarray, shape (N, 2)
+        Positions of the reporting robots (the corners of Γ), domain units.
+    readings : ndarray, shape (N,)
+        Their readings, NaN where missing.
+    truth : ndarray, shape (nx, ny)
+        The true field (read by the ``"truth"`` oracle only).
+    """
+    if mask.size == 0:
+        return
+    if mode == _INTERPOLATE:
+        _interpolate_fill(est, i0, j0, mask, spacing, centre, mean, positions, readings)
+    elif mode == _LOCAL_MODEL:
+        _model_fill_kernel(est, i0, j0, mask, spacing, centre, mean)
+    else:
+        _truth_fill_kernel(est, i0, j0, mask, truth)
 
 
 def local_model(mean: FloatArray, centre: FloatArray, points: FloatArray) -> FloatArray:
@@ -153,28 +225,11 @@ class ViewScopeFill:
             The nodes of the box that were filled.
         """
         i0, j0, mask = polygon_mask(grid, positions) if gamma is None else gamma
-        if mask.size == 0:
-            return i0, j0, mask
-        if self.mode == "truth":
-            if truth is None:
-                raise ValueError("the 'truth' fill needs the true field")
-            box = (slice(i0, i0 + mask.shape[0]), slice(j0, j0 + mask.shape[1]))
-            estimate[box][mask] = truth[box][mask]
-        elif self.mode == "local-model":
-            _model_fill_kernel(estimate, i0, j0, mask, grid.spacing, centre, filter_mean)
-        else:
-            corners = order_polygon(positions)
-            order = _ccw_order(positions)
-            values = np.asarray(readings, dtype=np.float64)[order]
-            missing = ~np.isfinite(values)
-            if missing.any():
-                values[missing] = local_model(filter_mean, centre, corners[missing])
-            _fan_fill_kernel(estimate, i0, j0, mask, grid.spacing, centre,
-                             float(filter_mean[0]), corners, values)
+        if self.mode == "truth" and truth is None:
+            raise ValueError("the 'truth' fill needs the true field")
+        pos = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
+        fill_kernel(FILL_CODES[self.mode], estimate, i0, j0, mask, float(grid.spacing),
+                    np.asarray(centre, dtype=np.float64), np.asarray(filter_mean, np.float64),
+                    pos, np.asarray(readings, dtype=np.float64).reshape(-1),
+                    estimate if truth is None else truth)
         return i0, j0, mask
-
-
-def _ccw_order(positions: FloatArray) -> np.ndarray:
-    """Indices that order the positions counter-clockwise (as :func:`order_polygon`)."""
-    c = positions.mean(axis=0)
-    return np.argsort(np.arctan2(positions[:, 1] - c[1], positions[:, 0] - c[0]), kind="stable")

@@ -18,24 +18,20 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
-from fieldseek.estimation.kalman import CooperativeKF, KFState
+from fieldseek.estimation.kalman import CooperativeKF
 from fieldseek.estimation.kalman import init as kf_init
-from fieldseek.estimation.kalman import predict as kf_predict
-from fieldseek.estimation.kalman import update as kf_update
-from fieldseek.estimation.reconstruction import ViewScopeFill
-from fieldseek.experiment.metrics import mapping_errors
+from fieldseek.estimation.reconstruction import FILL_CODES, ViewScopeFill
+from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.result import EpisodeResult
-from fieldseek.field.grid import FloatArray, bilinear_kernel, polygon_mask
+from fieldseek.field.grid import FloatArray
 from fieldseek.field.pde import make_stepper
 from fieldseek.field.simulation import initial_field, make_truth_stepper, snapshot_steps
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
 from fieldseek.planning.registry import build_planner
 from fieldseek.planning.visited import VisitedMap
-from fieldseek.robots.dynamics import FirstOrderDynamics
-from fieldseek.robots.formation import FormationController, formation_offsets, reform_offsets
+from fieldseek.robots.formation import formation_offsets, reform_offsets
 from fieldseek.robots.sensors import SensingMode, SensorModel
 from fieldseek.scenario import Scenario
 
@@ -51,19 +47,9 @@ ProgressCallback = Callable[[int, int], None]
 class _Recorder:
     """Preallocated per-step arrays; observes the loop, never feeds anything back."""
 
-    mapping_error: FloatArray
-    normalized_error: FloatArray
-    rmse: FloatArray
-    center: FloatArray
+    table: FloatArray  # (K+1, len(COLUMNS)): the scalars of each step, see step_kernels
     robots: FloatArray
     mode: np.ndarray  # dtype object: a planner's mode names are free strings
-    value_estimate: FloatArray
-    value_true: FloatArray
-    gradient_estimate: FloatArray
-    gradient_true: FloatArray
-    coverage: FloatArray
-    value_std: FloatArray
-    gradient_std: FloatArray
     snapshot_marks: list[int]
     truth_snapshots: FloatArray
     estimate_snapshots: FloatArray
@@ -74,37 +60,22 @@ class _Recorder:
                  record_every: int) -> _Recorder:
         n = steps + 1
         marks = snapshot_steps(steps, record_every)
-        return cls(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 2)),
-                   np.zeros((n, robots, 2)), np.empty(n, dtype=object), np.zeros(n),
-                   np.zeros(n), np.zeros((n, 2)),
-                   np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros((n, 2)), marks,
-                   np.zeros((len(marks) + 1, *shape)), np.zeros((len(marks) + 1, *shape)))
+        return cls(np.zeros((n, len(sk.COLUMNS))), np.zeros((n, robots, 2)),
+                   np.empty(n, dtype=object), marks, np.zeros((len(marks) + 1, *shape)),
+                   np.zeros((len(marks) + 1, *shape)))
+
+    def column(self, index: int, n: int) -> FloatArray:
+        """Steps 0..n-1 of one column of the table (a contiguous copy)."""
+        return self.table[:n, index].copy()
+
+    def pair(self, first: int, n: int) -> FloatArray:
+        """Steps 0..n-1 of two adjacent columns as an (n, 2) array (x, y)."""
+        return self.table[:n, first : first + 2].copy()
 
     def snapshot(self, truth: FloatArray, estimate: FloatArray) -> None:
         self.truth_snapshots[self.snapshots_taken] = truth
         self.estimate_snapshots[self.snapshots_taken] = estimate
         self.snapshots_taken += 1
-
-
-@numba.njit(cache=True)
-def _value_and_gradient_kernel(truth: FloatArray, spacing: float, cx: float,
-                               cy: float) -> tuple[float, float, float]:
-    pts = np.empty((5, 2))
-    offsets = ((0.0, 0.0), (spacing, 0.0), (-spacing, 0.0), (0.0, spacing), (0.0, -spacing))
-    for n in range(5):
-        pts[n, 0] = cx + offsets[n][0]
-        pts[n, 1] = cy + offsets[n][1]
-    v = np.empty(5)
-    bilinear_kernel(truth, pts, spacing, v)
-    return v[0], (v[1] - v[2]) / (2.0 * spacing), (v[3] - v[4]) / (2.0 * spacing)
-
-
-def _true_value_and_gradient(truth: FloatArray, scenario: Scenario,
-                             centre: FloatArray) -> tuple[float, FloatArray]:
-    """True value and gradient at ``centre`` (central differences of width 2Δ, bilinear)."""
-    value, gx, gy = _value_and_gradient_kernel(truth, float(scenario.grid.spacing),
-                                               float(centre[0]), float(centre[1]))
-    return value, np.array([gx, gy])
 
 
 def _true_source_motion(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
@@ -162,7 +133,12 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
 
 
 class _EpisodeLoop:
-    """The state of one episode while it runs (owned by :func:`run_episode` only)."""
+    """The state of one episode while it runs (owned by :func:`run_episode` only).
+
+    All array state lives in buffers allocated here; each step is two compiled calls
+    (:mod:`fieldseek.experiment.step_kernels`) around the Python planner, plus the two PDE
+    steps.
+    """
 
     def __init__(self, sc: Scenario, planner: Planner, seed: int, budget: int) -> None:
         self.sc, self.planner, self.budget = sc, planner, budget
@@ -171,7 +147,6 @@ class _EpisodeLoop:
         self.planner_rng = np.random.default_rng(planner_seq)
         self._build_fields()
         self._build_team()
-        self.fill = ViewScopeFill(sc.estimation.fill)
         self.visited = VisitedMap(sc.grid)
         self.ctx = self._planning_context()
         self.rec = _Recorder.allocate(budget, sc.robots.count, sc.grid.shape,
@@ -180,10 +155,12 @@ class _EpisodeLoop:
         self.events: list[tuple[int, Command]] = []
 
     def _build_fields(self) -> None:
-        """Truth, reconstruction and their steppers (one PDE; the estimate has no sources)."""
+        """Truth, reconstruction, their spare buffers and steppers (no sources in the estimate)."""
         sc = self.sc
         self.truth = initial_field(sc)
         self.estimate = np.zeros(sc.grid.shape)
+        self.spare_truth = np.empty(sc.grid.shape)
+        self.spare_estimate = np.empty(sc.grid.shape)
         self.truth_stepper = make_truth_stepper(sc)
         self.estimate_stepper = self.truth_stepper
         if self.truth_stepper.source_per_substep is not None:
@@ -192,19 +169,34 @@ class _EpisodeLoop:
                                                  sc.domain.boundary, f.scheme)
 
     def _build_team(self) -> None:
-        """Robots in formation at the start, their sensors, filter, controller and dynamics."""
-        grid, robots = self.sc.grid, self.sc.robots
-        self.offsets = formation_offsets(robots.count, robots.formation_radius)
-        self.positions = np.asarray(robots.start) + self.offsets
-        self.active = np.ones(robots.count, dtype=bool)
+        """Robots in formation, their sensors, filter and the kernels' settings and buffers."""
+        sc = self.sc
+        grid, robots, f = sc.grid, sc.robots, sc.field
+        n = robots.count
+        self.offsets = formation_offsets(n, robots.formation_radius)
+        self.positions = np.asarray(robots.start, dtype=np.float64) + self.offsets
+        self.active = np.ones(n, dtype=bool)
         sensing: SensingMode = "footprint" if robots.sensing == "footprint" else "point"
-        self.sensor = SensorModel(robots.noise_std, sensing, robots.footprint_half_width,
-                                  robots.dropout)
-        self.kf = CooperativeKF(measurement_std=max(robots.noise_std, MIN_FILTER_NOISE_STD),
-                                footprint_variance=self.sensor.footprint_variance(grid.spacing))
-        max_speed = robots.speed * robots.max_speed_ratio
-        self.controller = FormationController(robots.formation_gain, max_speed)
-        self.dynamics = FirstOrderDynamics(max_speed)
+        sensor = SensorModel(robots.noise_std, sensing, robots.footprint_half_width,
+                             robots.dropout)
+        kf = CooperativeKF(measurement_std=max(robots.noise_std, MIN_FILTER_NOISE_STD),
+                           footprint_variance=sensor.footprint_variance(grid.spacing))
+        belief = kf_init(kf, self.positions.mean(axis=0))
+        self.kf_mean, self.kf_cov, self.kf_centre = belief.mean, belief.cov, belief.centre
+        self.kf_scratch = (np.empty_like(belief.mean), np.empty_like(belief.cov))
+        self.process_noise = kf.intensity * f.dt
+        self.readings = np.empty(n)
+        self.normals = np.empty(n)
+        self.uniforms = np.empty(n if robots.dropout > 0.0 else 0)
+        self.floats, self.ints = sk.settings(
+            spacing=grid.spacing, half_width=robots.footprint_half_width,
+            noise_std=robots.noise_std, dropout=robots.dropout,
+            measurement_var=kf.measurement_std**2, footprint_var=kf.footprint_variance,
+            gain=robots.formation_gain, max_speed=robots.speed * robots.max_speed_ratio,
+            dt=f.dt, extent=grid.extent, theta_dt=f.diffusion * f.dt,
+            wind=(float(f.advection[0]), float(f.advection[1])),
+            footprint=sensing == "footprint", min_readings=kf.min_readings,
+            fill_mode=FILL_CODES[ViewScopeFill(sc.estimation.fill).mode])
 
     def _planning_context(self) -> PlanningContext:
         sc, robots = self.sc, self.sc.robots
@@ -216,32 +208,35 @@ class _EpisodeLoop:
                                source_limit=limit if limit > 0 else None,
                                advection=np.asarray(sc.field.advection, dtype=np.float64))
 
-    def _sense_and_record(self, k: int, state: KFState) -> KFState:
-        """Sense, update the filter, mark and fill Γ, record step k; return the new belief."""
-        sc, rec = self.sc, self.rec
-        readings = self.sensor.read(self.truth, sc.grid, self.positions, self.sensor_rng,
-                                    active=self.active)
-        alive = self.positions[self.active]
-        centre = alive.sum(axis=0) / len(alive)
-        state = kf_update(state, self.kf, centre, self.positions, readings)
-        gamma = polygon_mask(sc.grid, alive)
-        self.visited.mark_mask(*gamma)
-        self.fill.apply(self.estimate, sc.grid, alive, readings[self.active], state.mean,
-                        centre, self.truth, gamma)
-        rec.mapping_error[k], rec.normalized_error[k], rec.rmse[k] = mapping_errors(
-            self.truth, self.estimate)
-        rec.center[k] = centre
-        rec.robots[k] = self.positions
-        rec.value_estimate[k] = state.value
-        rec.value_std[k] = state.value_std
-        rec.gradient_std[k] = np.sqrt(np.diag(state.gradient_cov))
-        rec.gradient_estimate[k] = state.gradient
-        rec.value_true[k], rec.gradient_true[k] = _true_value_and_gradient(
-            self.truth, sc, centre)
-        rec.coverage[k] = self.visited.fraction
+    def _observe(self, k: int) -> Observation:
+        """Sense, update the filter, mark and fill Γ, record step k; return the observation."""
+        self.sensor_rng.standard_normal(out=self.normals)
+        if self.uniforms.size:
+            self.sensor_rng.random(out=self.uniforms)
+        visited, sums = self.visited.kernel_buffers()
+        rec = self.rec
+        sk.observe_kernel(self.truth, self.estimate, self.positions, self.active, self.normals,
+                          self.uniforms, self.readings, self.kf_mean, self.kf_cov,
+                          self.kf_centre, *self.kf_scratch, visited, sums, rec.table,
+                          rec.robots, k, self.floats, self.ints)
         if k in self.snapshot_set:
             rec.snapshot(self.truth, self.estimate)
-        return state
+        return Observation(step=k, centre=rec.table[k, sk.CENTRE_X : sk.CENTRE_Y + 1].copy(),
+                           value=float(self.kf_mean[0]), gradient=self.kf_mean[1:3].copy(),
+                           gradient_cov=self.kf_cov[1:3, 1:3].copy(), visited=self.visited)
+
+    def _move(self, k: int, velocity: FloatArray) -> None:
+        """Move the team by the planner's command, predict the filter, step both fields."""
+        v = velocity
+        if not (isinstance(v, np.ndarray) and v.dtype == np.float64 and v.shape == (2,)):
+            v = np.asarray(v, dtype=np.float64).reshape(2)
+        sk.move_kernel(self.positions, self.offsets, self.active, v, self.kf_mean, self.kf_cov,
+                       self.kf_centre, *self.kf_scratch, self.process_noise, self.rec.table, k,
+                       self.floats)
+        self.truth, self.spare_truth = self.truth_stepper.advance_into(self.truth,
+                                                                       self.spare_truth)
+        self.estimate, self.spare_estimate = self.estimate_stepper.advance_into(
+            self.estimate, self.spare_estimate)
 
     def _fail_robot_if_due(self, k: int) -> None:
         step = self.sc.robots.failure_step
@@ -252,31 +247,17 @@ class _EpisodeLoop:
 
     def run(self, progress: ProgressCallback | None) -> int:
         """Run the loop; return the last step index K reached."""
-        sc = self.sc
-        f = sc.field
-        advection = np.asarray(f.advection, dtype=np.float64)
-        centre = self.positions.mean(axis=0)
-        state = kf_init(self.kf, centre)
         plan_state = self.planner.init(self.ctx, self.planner_rng)
         for k in range(self.budget + 1):
             self._fail_robot_if_due(k)
-            state = self._sense_and_record(k, state)
-            centre = self.rec.center[k].copy()  # the recorder's arrays are never handed out
-            obs = Observation(step=k, centre=centre, value=state.value,
-                              gradient=state.gradient, gradient_cov=state.gradient_cov,
-                              visited=self.visited)
+            obs = self._observe(k)
             plan_state, cmd = self.planner.step(plan_state, obs, self.ctx, self.planner_rng)
             self.rec.mode[k] = cmd.mode
             if cmd.destination is not None or cmd.source is not None:
                 self.events.append((k, cmd))
             if k == self.budget or cmd.done:
                 return k
-            u = self.controller.control(self.positions, self.offsets, cmd.velocity)
-            self.positions = self.dynamics.step(self.positions, u, f.dt, sc.grid, self.active)
-            moved = self.positions[self.active].sum(axis=0) / self.active.sum() - centre
-            state = kf_predict(state, self.kf, moved, f.dt, f.diffusion, advection)
-            self.truth_stepper.advance(self.truth)
-            self.estimate_stepper.advance(self.estimate)
+            self._move(k, cmd.velocity)
             if progress is not None:
                 progress(k + 1, self.budget)
         return self.budget
@@ -294,14 +275,15 @@ class _EpisodeLoop:
         true_pos, true_vel = _true_source_motion(sc)
         dests = [(k, c.destination) for k, c in self.events if c.destination is not None]
         found = [c.source for _, c in self.events if c.source is not None]
+        col, pair = rec.column, rec.pair
         return EpisodeResult(
             scenario=sc.name, strategy=strategy, seed=seed, dt=sc.field.dt, grid=sc.grid,
-            mapping_error=rec.mapping_error[:n], normalized_error=rec.normalized_error[:n],
-            rmse=rec.rmse[:n], center=rec.center[:n], robots=rec.robots[:n],
-            mode=rec.mode[:n].astype(str), value_estimate=rec.value_estimate[:n],
-            value_true=rec.value_true[:n], gradient_estimate=rec.gradient_estimate[:n],
-            gradient_true=rec.gradient_true[:n], coverage=rec.coverage[:n],
-            value_std=rec.value_std[:n], gradient_std=rec.gradient_std[:n],
+            mapping_error=col(sk.MAPPING_ERROR, n), normalized_error=col(sk.NORMALIZED_ERROR, n),
+            rmse=col(sk.RMSE, n), center=pair(sk.CENTRE_X, n), robots=rec.robots[:n],
+            mode=rec.mode[:n].astype(str), value_estimate=col(sk.VALUE, n),
+            value_true=col(sk.VALUE_TRUE, n), gradient_estimate=pair(sk.GRAD_X, n),
+            gradient_true=pair(sk.GRAD_TRUE_X, n), coverage=col(sk.COVERAGE, n),
+            value_std=col(sk.VALUE_STD, n), gradient_std=pair(sk.GRAD_STD_X, n),
             destinations=np.array([d for _, d in dests], dtype=np.float64).reshape(-1, 2),
             destination_steps=np.array([k for k, _ in dests], dtype=np.int64),
             sources_found=np.array([s.position for s in found], dtype=np.float64).reshape(-1, 2),

@@ -254,6 +254,30 @@ class FieldStepper:
             np.copyto(z, a)
         return z
 
+    def advance_into(self, z: FloatArray, spare: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Advance ``z`` by one step of ``dt``, ping-ponging with ``spare`` (no copy-back).
+
+        Parameters
+        ----------
+        z : ndarray, shape (nx, ny), C-contiguous float64
+            The field.
+        spare : ndarray, shape (nx, ny), C-contiguous float64
+            A buffer whose contents may be overwritten.
+
+        Returns
+        -------
+        field : ndarray
+            The array now holding the advanced field (``spare`` after an odd number of
+            substeps, else ``z``).
+        spare : ndarray
+            The other array, free for the next call.
+        """
+        a, b = z, spare
+        for _ in range(self.substeps):
+            self.substep(a, b)
+            a, b = b, a
+        return a, b
+
 
 def make_stepper(
     grid: Grid,

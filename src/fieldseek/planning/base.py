@@ -138,8 +138,10 @@ def drifted(sources: tuple[DeclaredSource, ...], step: int,
         The same sources, each at ``position + v (step - s.step) dt`` (the input itself when
         there is no wind).
     """
+    if not sources:
+        return sources
     v = np.asarray(ctx.advection, dtype=np.float64)
-    if not sources or not np.any(v):
+    if v[0] == 0.0 and v[1] == 0.0:
         return sources
     return tuple(DeclaredSource(s.position + v * ((step - s.step) * ctx.dt), s.step, s.value)
                  for s in sources)

@@ -11,7 +11,7 @@ A segment of length L therefore takes ``ceil(L / (speed * dt))`` steps.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -36,16 +36,24 @@ a segment of exactly n step lengths takes n steps)."""
 
 def _advance(reference: FloatArray, target: FloatArray, step: float) -> FloatArray:
     """Move ``reference`` toward ``target`` by at most ``step`` (landing on it exactly)."""
-    delta = target - reference
-    dist = float(np.hypot(delta[0], delta[1]))
+    # Scalar arithmetic: this runs every step, where numpy's per-call overhead dominates.
+    dx, dy = float(target[0]) - float(reference[0]), float(target[1]) - float(reference[1])
+    dist = math.hypot(dx, dy)
     if dist <= step * (1.0 + LANDING_TOLERANCE):
         return np.array(target, dtype=np.float64)
-    return np.asarray(reference + delta * (step / dist))
+    scale = step / dist
+    return np.array([reference[0] + dx * scale, reference[1] + dy * scale])
+
+
+def _same_point(a: FloatArray, b: FloatArray) -> bool:
+    """Tell whether two points are exactly equal (a cheap ``np.array_equal`` for shape (2,))."""
+    return bool(a[0] == b[0] and a[1] == b[1])
 
 
 def _command(reference: FloatArray, obs: Observation, ctx: PlanningContext) -> FloatArray:
     """Velocity bringing the centre onto the reference point (clamped)."""
-    return clamp_velocity((reference - obs.centre) / ctx.dt, obs.centre, ctx)
+    c, dt = obs.centre, ctx.dt
+    return clamp_velocity(((reference[0] - c[0]) / dt, (reference[1] - c[1]) / dt), c, ctx)
 
 
 def _levels(lo: float, hi: float, first: float, spacing: float) -> FloatArray:
@@ -180,12 +188,12 @@ class LawnmowerPlanner:
             (unless repeating).
         """
         wp, idx = state.waypoints, state.index
-        if np.array_equal(state.reference, wp[idx]) and idx == len(wp) - 1:
+        if _same_point(state.reference, wp[idx]) and idx == len(wp) - 1:
             if not self.repeat:
                 return state, Command(_command(state.reference, obs, ctx), self.name, True)
             wp, idx = wp[::-1].copy(), min(1, len(wp) - 1)
         ref = _advance(state.reference, wp[idx], ctx.step_length)
-        if np.array_equal(ref, wp[idx]) and idx < len(wp) - 1:
+        if _same_point(ref, wp[idx]) and idx < len(wp) - 1:
             idx += 1
         state = LawnmowerState(waypoints=wp, index=idx, reference=ref)
         return state, Command(_command(ref, obs, ctx), self.name)
@@ -249,10 +257,10 @@ class RandomPlanner:
             Velocity (domain units / time), mode ``"random"``.
         """
         waypoint = state.waypoint
-        if np.array_equal(state.reference, waypoint):
+        if _same_point(state.reference, waypoint):
             waypoint = self._draw(ctx, rng)
         ref = _advance(state.reference, waypoint, ctx.step_length)
-        return replace(state, waypoint=waypoint, reference=ref), Command(
+        return RandomState(waypoint=waypoint, reference=ref), Command(
             _command(ref, obs, ctx), self.name
         )
 

@@ -16,7 +16,7 @@ drifting (advected) plume, continuing to climb would track it instead.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -79,6 +79,26 @@ class ProposedState:
     done: bool = False
 
 
+def _arrived(dest: FloatArray, explore_left: int, obs: Observation,
+             ctx: PlanningContext) -> bool:
+    """Tell whether an EXPLORE leg has reached ``dest`` or run out of steps."""
+    dist = math.hypot(dest[0] - obs.centre[0], dest[1] - obs.centre[1])
+    return dist <= ARRIVAL_STEPS * ctx.step_length or explore_left <= 0
+
+
+def _explore_on(state: ProposedState) -> ProposedState:
+    """The state one EXPLORE step later (built directly: ``dataclasses.replace`` costs ~6 µs)."""
+    return ProposedState(mode=state.mode, seek=state.seek, sources=state.sources,
+                         destination=state.destination, explore_left=state.explore_left - 1)
+
+
+def _finished(state: ProposedState) -> ProposedState:
+    """The same state, marked done."""
+    return ProposedState(mode=state.mode, seek=state.seek, sources=state.sources,
+                         destination=state.destination, explore_left=state.explore_left,
+                         done=True)
+
+
 @dataclass(frozen=True)
 class ProposedPlanner:
     """Gradient seeking (5) with destination selection (Algorithm 1) between sources.
@@ -128,28 +148,20 @@ class ProposedPlanner:
         """
         if state.done:
             return state, Command(np.zeros(2), state.mode, done=True)
-        if state.mode == "explore" and state.destination is not None:
-            if not self._arrived(state, obs, ctx):
-                v = travel_velocity(obs.centre, state.destination, ctx)
-                return replace(state, explore_left=state.explore_left - 1), Command(v, "explore")
-            state = replace(state, mode="seek", seek=SeekState(), destination=None)
+        dest = state.destination if state.mode == "explore" else None
+        if dest is not None and not _arrived(dest, state.explore_left, obs, ctx):
+            return _explore_on(state), Command(travel_velocity(obs.centre, dest, ctx), "explore")
         here = drifted(state.sources, obs.step, ctx)
-        seek_state, v, event, peak = seek_step(state.seek, obs, here, self.seek, ctx)
-        state = replace(state, seek=seek_state)
+        leg = state.seek if state.mode == "seek" else SeekState()
+        seek_state, v, event, peak = seek_step(leg, obs, here, self.seek, ctx)
         source = _declare(peak, obs) if event == "source" and peak is not None else None
-        if source is not None:
-            state = replace(state, sources=(*state.sources, source))
-            if _limit_reached(len(state.sources), ctx):
-                return replace(state, done=True), Command(np.zeros(2), "seek", True, None, source)
+        sources = state.sources if source is None else (*state.sources, source)
+        state = ProposedState(mode="seek", seek=seek_state, sources=sources)
+        if source is not None and _limit_reached(len(sources), ctx):
+            return _finished(state), Command(np.zeros(2), "seek", True, None, source)
         if event == "climb":
             return state, Command(v, "seek", source=source)
         return self._explore(state, obs, ctx, rng, source)
-
-    def _arrived(self, state: ProposedState, obs: Observation, ctx: PlanningContext) -> bool:
-        assert state.destination is not None
-        dest, c = state.destination, obs.centre
-        dist = math.hypot(dest[0] - c[0], dest[1] - c[1])
-        return dist <= ARRIVAL_STEPS * ctx.step_length or state.explore_left <= 0
 
     def _explore(
         self, state: ProposedState, obs: Observation, ctx: PlanningContext,
@@ -157,11 +169,12 @@ class ProposedPlanner:
     ) -> tuple[ProposedState, Command]:
         choice = select_destination(obs.centre, obs.visited, ctx.margin, self.destination, rng)
         if choice.destination is None:
-            return replace(state, done=True), Command(np.zeros(2), "seek", True, None, source)
+            return _finished(state), Command(np.zeros(2), "seek", True, None, source)
         dest = choice.destination
-        ideal = float(np.linalg.norm(dest - obs.centre)) / ctx.step_length
+        ideal = math.hypot(dest[0] - obs.centre[0], dest[1] - obs.centre[1]) / ctx.step_length
         budget = math.ceil(EXPLORE_BUDGET_FACTOR * ideal) + 1
-        state = replace(state, mode="explore", destination=dest, explore_left=budget - 1)
+        state = ProposedState(mode="explore", seek=state.seek, sources=state.sources,
+                              destination=dest, explore_left=budget - 1)
         v = travel_velocity(obs.centre, dest, ctx)
         return state, Command(v, "explore", destination=dest.copy(), source=source)
 
@@ -228,10 +241,9 @@ class GradientPlanner:
             done = _limit_reached(len(state.sources), ctx)
             return state, Command(np.zeros(2), "seek", done=done)
         seek_state, v, event, peak = seek_step(state.seek, obs, (), self.seek, ctx)
-        state = replace(state, seek=seek_state)
         if event != "source" or peak is None:
-            return state, Command(v, "seek")
+            return GradientState(seek=seek_state), Command(v, "seek")
         source = _declare(peak, obs)
-        state = replace(state, sources=(source,))
+        state = GradientState(seek=seek_state, sources=(source,))
         done = _limit_reached(1, ctx)
         return state, Command(np.zeros(2), "seek", done=done, source=source)

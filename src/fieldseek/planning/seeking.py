@@ -35,9 +35,10 @@ of a declared source is never declared again.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
+import numba
 import numpy as np
 
 from fieldseek.field.grid import FloatArray
@@ -193,16 +194,29 @@ def local_maximum(state: SeekState, params: SeekParams) -> FloatArray | None:
     """
     if state.values.size <= params.window:
         return None
-    c, v = state.centres, state.values
-    net = math.hypot(c[-1, 0] - c[0, 0], c[-1, 1] - c[0, 1])
-    steps = np.diff(c, axis=0)
-    path = float(np.sqrt(steps[:, 0] ** 2 + steps[:, 1] ** 2).sum())
-    half = v.size // 2
-    early, late = float(v[:half].mean()), float(v[half:].mean())
+    net, path, early, late = _window_stats(state.centres, state.values)
     rising = late - early > params.rise_tolerance * max(abs(late), abs(early))
     if net <= params.oscillation_ratio * path and not rising:
-        return np.asarray(c.mean(axis=0))
+        return np.asarray(state.centres.mean(axis=0))
     return None
+
+
+@numba.njit(cache=True)
+def _window_stats(centres: FloatArray, values: FloatArray) -> tuple[float, float, float, float]:
+    """Net displacement, path length, and mean ẑ of the first and second half of a window."""
+    n = values.shape[0]
+    net = math.hypot(centres[n - 1, 0] - centres[0, 0], centres[n - 1, 1] - centres[0, 1])
+    path = 0.0
+    for a in range(1, n):
+        path += math.hypot(centres[a, 0] - centres[a - 1, 0], centres[a, 1] - centres[a - 1, 1])
+    half = n // 2
+    early = 0.0
+    for a in range(half):
+        early += values[a]
+    late = 0.0
+    for a in range(half, n):
+        late += values[a]
+    return net, path, early / half, late / (n - half)
 
 
 def near_declared(point: FloatArray, sources: tuple[DeclaredSource, ...], radius: float) -> bool:
@@ -249,19 +263,23 @@ def points_at_declared(
         True when the angle between ``gradient`` and ``source.position - centre`` is at
         most ``angle`` for some source; False for a zero gradient or a source at the centre.
     """
-    g_norm = float(np.linalg.norm(gradient))
+    gx, gy = float(gradient[0]), float(gradient[1])
+    g_norm = math.hypot(gx, gy)
     cos_tol = math.cos(math.radians(angle))
     for s in sources:
-        to_s = s.position - centre
-        dist = float(np.linalg.norm(to_s))
-        if dist > 0 and g_norm > 0 and float(gradient @ to_s) >= cos_tol * dist * g_norm:
+        tx, ty = float(s.position[0]) - float(centre[0]), float(s.position[1]) - float(centre[1])
+        dist = math.hypot(tx, ty)
+        if dist > 0 and g_norm > 0 and gx * tx + gy * ty >= cos_tol * dist * g_norm:
             return True
     return False
 
 
-def _push(state: SeekState, obs: Observation, window: int) -> SeekState:
-    # A sliding window of at most window+1 entries, copied into a new buffer of fixed size
-    # (the state is immutable); nothing grows with the length of the leg.
+def _push(state: SeekState, obs: Observation, window: int) -> tuple[FloatArray, FloatArray]:
+    """The leg's window with this step appended: new (centres, values) buffers.
+
+    A sliding window of at most window+1 entries, copied into a new buffer of fixed size
+    (the state is immutable); nothing grows with the length of the leg.
+    """
     old = state.values.size
     keep = min(old, window)
     centres = np.empty((keep + 1, 2))
@@ -270,7 +288,7 @@ def _push(state: SeekState, obs: Observation, window: int) -> SeekState:
     values[:keep] = state.values[old - keep :]
     centres[keep] = obs.centre
     values[keep] = obs.value
-    return replace(state, centres=centres, values=values)
+    return centres, values
 
 
 def _classify(
@@ -279,7 +297,7 @@ def _classify(
 ) -> tuple[SeekEvent, FloatArray | None]:
     if params.stop_at_declared and sources:
         near = near_declared(obs.centre, sources, params.radius(ctx))
-        steep = float(np.linalg.norm(obs.gradient)) * ctx.step_length >= (
+        steep = math.hypot(obs.gradient[0], obs.gradient[1]) * ctx.step_length >= (
             params.revisit_slope * abs(obs.value)
         )
         aims = significant and steep and points_at_declared(
@@ -330,12 +348,13 @@ def seek_step(
     significant = gradient_significance(obs.gradient, obs.gradient_cov) >= (
         params.gradient_significance
     )
-    state = _push(state, obs, params.window)
+    centres, values = _push(state, obs, params.window)
     if significant:
-        g = np.asarray(obs.gradient, dtype=np.float64)
-        state = replace(state, heading=g / math.hypot(g[0], g[1]), insignificant=0)
+        gx, gy = float(obs.gradient[0]), float(obs.gradient[1])
+        norm = math.hypot(gx, gy)
+        state = SeekState(centres, values, np.array([gx / norm, gy / norm]), 0)
     else:
-        state = replace(state, insignificant=state.insignificant + 1)
+        state = SeekState(centres, values, state.heading, state.insignificant + 1)
     event, peak = _classify(state, obs, significant, sources, params, ctx)
     velocity = clamp_velocity(state.heading * ctx.speed, obs.centre, ctx)
     return state, velocity, event, peak

@@ -33,9 +33,8 @@ class VisitedMap:
     def __init__(self, grid: Grid) -> None:
         self._grid = grid
         self._mask = np.zeros(grid.shape, dtype=np.bool_)
-        self._count = 0
-        self._sum_i = 0  # sum of the i indices of visited nodes (exact integers)
-        self._sum_j = 0
+        # [visited count, sum of their i indices, sum of their j indices] (exact integers)
+        self._sums = np.zeros(3, dtype=np.int64)
         # sums of i and j over all nodes, in closed form
         self._total_i = grid.ny * grid.nx * (grid.nx - 1) // 2
         self._total_j = grid.nx * grid.ny * (grid.ny - 1) // 2
@@ -55,17 +54,17 @@ class VisitedMap:
     @property
     def count(self) -> int:
         """Number of visited nodes."""
-        return self._count
+        return int(self._sums[0])
 
     @property
     def unvisited_count(self) -> int:
         """Number of nodes not visited yet."""
-        return self._grid.node_count - self._count
+        return self._grid.node_count - int(self._sums[0])
 
     @property
     def fraction(self) -> float:
         """Coverage: visited fraction of the nodes of Ω, in [0, 1]."""
-        return self._count / self._grid.node_count
+        return int(self._sums[0]) / self._grid.node_count
 
     def unvisited_centroid(self) -> FloatArray | None:
         """Centroid C_u of the unvisited nodes.
@@ -79,9 +78,8 @@ class VisitedMap:
         if n == 0:
             return None
         s = self._grid.spacing
-        return np.array(
-            [(self._total_i - self._sum_i) * s / n, (self._total_j - self._sum_j) * s / n]
-        )
+        sum_i, sum_j = int(self._sums[1]), int(self._sums[2])
+        return np.array([(self._total_i - sum_i) * s / n, (self._total_j - sum_j) * s / n])
 
     def is_visited(self, points: FloatArray) -> BoolArray:
         """Tell whether the node nearest to each point is visited.
@@ -132,14 +130,24 @@ class VisitedMap:
         int
             Number of nodes newly visited.
         """
-        if inside.size == 0:
-            return 0
-        box = self._mask[i0 : i0 + inside.shape[0], j0 : j0 + inside.shape[1]]
-        added, si, sj = _mark_kernel(box, inside, i0, j0)
-        self._count += added
-        self._sum_i += si
-        self._sum_j += sj
-        return int(added)
+        return int(mark_kernel(self._mask, self._sums, i0, j0, inside))
+
+    def kernel_buffers(self) -> tuple[BoolArray, np.ndarray]:
+        """The writable arrays :func:`mark_kernel` updates, for a compiled caller.
+
+        Returns
+        -------
+        mask : ndarray of bool, shape (nx, ny)
+            The visited flags.
+        sums : ndarray of int64, shape (3,)
+            Visited count and the sums of their i and j indices.
+
+        Notes
+        -----
+        Only the runner's fused step uses this, to mark Γ without leaving compiled code;
+        anything else should call :meth:`mark_mask`.
+        """
+        return self._mask, self._sums
 
     def centroid_reference(self) -> FloatArray | None:
         """Brute-force centroid of the unvisited nodes (a full-grid pass; for tests)."""
@@ -150,17 +158,32 @@ class VisitedMap:
 
 
 @numba.njit(cache=True)
-def _mark_kernel(
-    box: BoolArray, inside: BoolArray, i0: int, j0: int
-) -> tuple[int, int, int]:
+def mark_kernel(mask: BoolArray, sums: np.ndarray, i0: int, j0: int, inside: BoolArray) -> int:
+    """Compiled core of :meth:`VisitedMap.mark_mask`.
+
+    Parameters
+    ----------
+    mask : ndarray of bool, shape (nx, ny)
+        Visited flags, updated in place.
+    sums : ndarray of int64, shape (3,)
+        Visited count and index sums, updated in place.
+    i0, j0 : int
+        Lower-left node of the box.
+    inside : ndarray of bool, shape (bi, bj)
+        The nodes of the box ``[i0:i0+bi, j0:j0+bj]`` to mark.
+
+    Returns
+    -------
+    int
+        Number of nodes newly visited.
+    """
     added = 0
-    si = 0
-    sj = 0
     for a in range(inside.shape[0]):
         for b in range(inside.shape[1]):
-            if inside[a, b] and not box[a, b]:
-                box[a, b] = True
+            if inside[a, b] and not mask[i0 + a, j0 + b]:
+                mask[i0 + a, j0 + b] = True
                 added += 1
-                si += i0 + a
-                sj += j0 + b
-    return added, si, sj
+                sums[1] += i0 + a
+                sums[2] += j0 + b
+    sums[0] += added
+    return added

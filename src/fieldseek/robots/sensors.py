@@ -24,7 +24,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fieldseek.field.grid import Grid, sample_bilinear
+from fieldseek.field.grid import Grid, bilinear_kernel, sample_bilinear
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -48,12 +48,92 @@ def _apply_noise_and_faults(
     """Add Gaussian noise in place and blank missing readings with NaN."""
     if noise_std < 0.0 or not 0.0 <= dropout <= 1.0:
         raise ValueError(f"need noise_std >= 0 and 0 <= dropout <= 1, got {noise_std}, {dropout}")
-    values += noise_std * rng.standard_normal(values.shape[0])
+    n = values.shape[0]
+    normals = np.empty(n)
+    rng.standard_normal(out=normals)
+    uniforms = np.empty(n if dropout > 0.0 else 0)
     if dropout > 0.0:
-        values[rng.random(values.shape[0]) < dropout] = np.nan
-    if active is not None:
-        values[~np.asarray(active, dtype=bool)] = np.nan
+        rng.random(out=uniforms)
+    reporting = np.ones(n, dtype=np.bool_) if active is None else np.asarray(active, bool)
+    noise_and_faults_kernel(values, noise_std, normals, uniforms, dropout, reporting)
     return values
+
+
+@numba.njit(cache=True)
+def noise_and_faults_kernel(values: FloatArray, noise_std: float, normals: FloatArray,
+                            uniforms: FloatArray, dropout: float, active: BoolArray) -> None:
+    """Compiled core of the noise and fault model, in place on ``values``.
+
+    Parameters
+    ----------
+    values : ndarray, shape (N,)
+        Noise-free readings; receives ``values + noise_std * normals``, NaN where missing.
+    noise_std : float
+        Standard deviation of the noise, concentration units.
+    normals : ndarray, shape (N,)
+        Standard normal draws.
+    uniforms : ndarray, shape (N,)
+        Uniform draws in [0, 1) deciding dropouts (ignored, may be empty, when
+        ``dropout == 0``).
+    dropout : float
+        Probability that a reading goes missing.
+    active : ndarray of bool, shape (N,)
+        False for robots that stopped reporting.
+    """
+    for i in range(values.shape[0]):
+        values[i] += noise_std * normals[i]
+        if (dropout > 0.0 and uniforms[i] < dropout) or not active[i]:
+            values[i] = np.nan
+
+
+@numba.njit(cache=True)
+def _footprint_kernel(
+    field: FloatArray, points: FloatArray, spacing: float, half_width: float, out: FloatArray
+) -> None:
+    nx, ny = field.shape
+    for k in range(points.shape[0]):
+        gx = points[k, 0] / spacing
+        gy = points[k, 1] / spacing
+        hw = half_width / spacing
+        i0 = max(int(math.ceil(gx - hw - _EDGE_TOL)), 0)
+        i1 = min(int(math.floor(gx + hw + _EDGE_TOL)), nx - 1)
+        j0 = max(int(math.ceil(gy - hw - _EDGE_TOL)), 0)
+        j1 = min(int(math.floor(gy + hw + _EDGE_TOL)), ny - 1)
+        total = 0.0
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                total += field[i, j]
+        count = max(i1 - i0 + 1, 0) * max(j1 - j0 + 1, 0)
+        out[k] = total / count if count > 0 else np.nan
+
+
+@numba.njit(cache=True)
+def clean_reading_kernel(truth: FloatArray, positions: FloatArray, spacing: float,
+                         footprint: bool, half_width: float, out: FloatArray) -> None:
+    """Noise-free readings: bilinear point values, or footprint means (see the module doc).
+
+    Parameters
+    ----------
+    truth : ndarray, shape (nx, ny)
+        True field, concentration units.
+    positions : ndarray, shape (N, 2)
+        Robot positions, domain units.
+    spacing : float
+        Grid spacing, domain units.
+    footprint : bool
+        Footprint sensing instead of point sensing.
+    half_width : float
+        Footprint half-width h, domain units (footprint sensing only).
+    out : ndarray, shape (N,)
+        Receives the readings, concentration units.
+    """
+    if not footprint:
+        bilinear_kernel(truth, positions, spacing, out)
+        return
+    _footprint_kernel(truth, positions, spacing, half_width, out)
+    for k in range(out.shape[0]):
+        if np.isnan(out[k]):  # the square holds no node: the point reading
+            bilinear_kernel(truth, positions[k : k + 1], spacing, out[k : k + 1])
 
 
 def measure(
@@ -97,27 +177,6 @@ def measure(
     return _apply_noise_and_faults(values, noise_std, rng, active, dropout)
 
 
-@numba.njit(cache=True)
-def _footprint_kernel(
-    field: FloatArray, points: FloatArray, spacing: float, half_width: float, out: FloatArray
-) -> None:
-    nx, ny = field.shape
-    for k in range(points.shape[0]):
-        gx = points[k, 0] / spacing
-        gy = points[k, 1] / spacing
-        hw = half_width / spacing
-        i0 = max(int(math.ceil(gx - hw - _EDGE_TOL)), 0)
-        i1 = min(int(math.floor(gx + hw + _EDGE_TOL)), nx - 1)
-        j0 = max(int(math.ceil(gy - hw - _EDGE_TOL)), 0)
-        j1 = min(int(math.floor(gy + hw + _EDGE_TOL)), ny - 1)
-        total = 0.0
-        for i in range(i0, i1 + 1):
-            for j in range(j0, j1 + 1):
-                total += field[i, j]
-        count = max(i1 - i0 + 1, 0) * max(j1 - j0 + 1, 0)
-        out[k] = total / count if count > 0 else np.nan
-
-
 def footprint_mean(
     truth: FloatArray, grid: Grid, positions: FloatArray, half_width: float,
     out: FloatArray | None = None,
@@ -148,10 +207,7 @@ def footprint_mean(
     pts = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
     if out is None:
         out = np.empty(pts.shape[0], dtype=np.float64)
-    _footprint_kernel(truth, pts, float(grid.spacing), float(half_width), out)
-    empty = np.isnan(out)
-    if empty.any():
-        out[empty] = sample_bilinear(truth, grid, pts[empty])
+    clean_reading_kernel(truth, pts, float(grid.spacing), True, float(half_width), out)
     return out
 
 

@@ -1,0 +1,255 @@
+"""One episode step as two compiled calls: the runner's fast path.
+
+The readable path is the components' public functions in the order of DESIGN.md §1:
+``SensorModel.read`` → ``kalman.update`` → ``polygon_mask`` → ``VisitedMap.mark_mask`` →
+``ViewScopeFill.apply`` → ``mapping_errors`` → the planner → ``FormationController.control``
+→ ``FirstOrderDynamics.step`` → ``kalman.predict`` → the two PDE steps. Called one by one
+from Python on arrays of 4 to 36 elements, those calls cost ~60 µs per step in call overhead
+alone (argument conversion, small allocations, dispatch), more than the numerics. So the
+runner calls :func:`observe_kernel` before the planner and :func:`move_kernel` after it.
+Both only *sequence* the compiled cores that the public functions use
+(``clean_reading_kernel``, ``noise_and_faults_kernel``, ``update_in_place``,
+``_polygon_mask_kernel``, ``mark_kernel``, ``fill_kernel``, ``_error_sums``,
+``_control_kernel``, ``_euler_kernel``, ``predict_in_place``), so every numerical step has one
+implementation. ``tests/experiment/test_step_kernels.py`` checks that episodes run through
+these kernels equal episodes composed from the public functions.
+
+Scalars travel in two small settings arrays (numba's dispatcher costs ~0.17 µs per scalar
+argument against ~0.08 µs per array), indexed by the names below; :func:`settings` builds
+them. Per-step results go to one row of the runner's table, indexed by :data:`COLUMNS`.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from fieldseek.estimation.kalman import predict_in_place, update_in_place
+from fieldseek.estimation.reconstruction import fill_kernel
+from fieldseek.experiment.metrics import _error_sums
+from fieldseek.field.grid import BoolArray, FloatArray, _polygon_mask_kernel, bilinear_kernel
+from fieldseek.planning.visited import mark_kernel
+from fieldseek.robots.dynamics import _euler_kernel
+from fieldseek.robots.formation import _control_kernel
+from fieldseek.robots.sensors import clean_reading_kernel, noise_and_faults_kernel
+
+__all__ = ["COLUMNS", "move_kernel", "observe_kernel", "settings"]
+
+#: Per-step quantities in the columns of the runner's table (one row per step).
+COLUMNS = ("mapping_error", "normalized_error", "rmse", "centre_x", "centre_y",
+           "value_estimate", "value_std", "gradient_x", "gradient_y", "gradient_std_x",
+           "gradient_std_y", "value_true", "gradient_true_x", "gradient_true_y", "coverage")
+(MAPPING_ERROR, NORMALIZED_ERROR, RMSE, CENTRE_X, CENTRE_Y, VALUE, VALUE_STD, GRAD_X, GRAD_Y,
+ GRAD_STD_X, GRAD_STD_Y, VALUE_TRUE, GRAD_TRUE_X, GRAD_TRUE_Y, COVERAGE) = range(len(COLUMNS))
+
+#: Indices of the float settings.
+(SPACING, HALF_WIDTH, NOISE_STD, DROPOUT, MEASUREMENT_VAR, FOOTPRINT_VAR, GAIN, MAX_SPEED, DT,
+ EXTENT_X, EXTENT_Y, THETA_DT, WIND_X, WIND_Y) = range(14)
+#: Indices of the integer settings.
+FOOTPRINT, MIN_READINGS, FILL_MODE = range(3)
+
+
+def settings(*, spacing: float, half_width: float, noise_std: float, dropout: float,
+             measurement_var: float, footprint_var: float, gain: float, max_speed: float,
+             dt: float, extent: tuple[float, float], theta_dt: float,
+             wind: tuple[float, float], footprint: bool, min_readings: int,
+             fill_mode: int) -> tuple[FloatArray, np.ndarray]:
+    """Pack an episode's scalars for the kernels.
+
+    Parameters
+    ----------
+    spacing : float
+        Grid spacing, domain units.
+    half_width : float
+        Footprint half-width, domain units.
+    noise_std : float
+        Reading noise standard deviation, concentration units.
+    dropout : float
+        Per-reading probability of a missing reading.
+    measurement_var : float
+        The filter's measurement variance.
+    footprint_var : float
+        The filter's footprint variance σ_f², length².
+    gain : float
+        Formation gain K, 1 / time.
+    max_speed : float
+        Robot speed limit, domain units per time.
+    dt : float
+        Step length, time units.
+    extent : tuple of float
+        ``(x_max, y_max)`` of Ω, domain units.
+    theta_dt : float
+        θ dt, length².
+    wind : tuple of float
+        Wind velocity v, domain units per time.
+    footprint : bool
+        Footprint sensing instead of point sensing.
+    min_readings : int
+        Fewest valid readings for a filter update.
+    fill_mode : int
+        ``FILL_CODES`` of the view-scope fill.
+
+    Returns
+    -------
+    floats : ndarray, shape (14,)
+        Indexed by ``SPACING`` … ``WIND_Y``.
+    ints : ndarray of int64, shape (3,)
+        Indexed by ``FOOTPRINT``, ``MIN_READINGS``, ``FILL_MODE``.
+    """
+    floats = np.array([spacing, half_width, noise_std, dropout, measurement_var, footprint_var,
+                       gain, max_speed, dt, extent[0], extent[1], theta_dt, wind[0], wind[1]],
+                      dtype=np.float64)
+    ints = np.array([int(footprint), min_readings, fill_mode], dtype=np.int64)
+    return floats, ints
+
+
+@numba.njit(cache=True)
+def _centre_of(positions: FloatArray, active: BoolArray) -> tuple[float, float]:
+    """Mean position of the active robots (summed in index order, as numpy does for N < 8)."""
+    sx, sy, n = 0.0, 0.0, 0
+    for i in range(positions.shape[0]):
+        if active[i]:
+            sx += positions[i, 0]
+            sy += positions[i, 1]
+            n += 1
+    return sx / n, sy / n
+
+
+@numba.njit(cache=True)
+def _active_rows(a: FloatArray, active: BoolArray) -> FloatArray:
+    return a[active]
+
+
+@numba.njit(cache=True)
+def observe_kernel(truth: FloatArray, estimate: FloatArray, positions: FloatArray,
+                   active: BoolArray, normals: FloatArray, uniforms: FloatArray,
+                   readings: FloatArray, kf_mean: FloatArray, kf_cov: FloatArray,
+                   kf_centre: FloatArray, scratch_mean: FloatArray, scratch_cov: FloatArray,
+                   visited: BoolArray, visited_sums: np.ndarray, table: FloatArray,
+                   robots: FloatArray, k: int, floats: FloatArray, ints: np.ndarray) -> None:
+    """Sense, update the filter, mark and fill Γ, and write row ``k`` of the table.
+
+    Parameters
+    ----------
+    truth, estimate : ndarray, shape (nx, ny)
+        True field and reconstruction (the fill writes into ``estimate``).
+    positions : ndarray, shape (N, 2)
+        Robot positions, domain units.
+    active : ndarray of bool, shape (N,)
+        Robots still reporting.
+    normals : ndarray, shape (N,)
+        This step's standard normal draws for the reading noise.
+    uniforms : ndarray, shape (N,)
+        This step's dropout draws (may be empty when the dropout is 0).
+    readings : ndarray, shape (N,)
+        Receives the readings, NaN where missing.
+    kf_mean, kf_cov, kf_centre : ndarray
+        The filter's belief (shapes (6,), (6, 6), (2,)), updated in place.
+    scratch_mean, scratch_cov : ndarray
+        Filter work buffers.
+    visited : ndarray of bool, shape (nx, ny)
+        Visited flags (a ``VisitedMap``'s ``kernel_buffers``), updated in place.
+    visited_sums : ndarray of int64, shape (3,)
+        Its count and index sums, updated in place.
+    table : ndarray, shape (K+1, len(COLUMNS))
+        Per-step table; row ``k`` is written.
+    robots : ndarray, shape (K+1, N, 2)
+        Recorded positions; ``robots[k]`` is written.
+    k : int
+        Step index.
+    floats, ints : ndarray
+        Settings from :func:`settings`.
+    """
+    spacing = floats[SPACING]
+    clean_reading_kernel(truth, positions, spacing, ints[FOOTPRINT] != 0, floats[HALF_WIDTH],
+                         readings)
+    noise_and_faults_kernel(readings, floats[NOISE_STD], normals, uniforms, floats[DROPOUT],
+                            active)
+    cx, cy = _centre_of(positions, active)
+    update_in_place(kf_mean, kf_cov, kf_centre, cx, cy, positions, readings,
+                    floats[MEASUREMENT_VAR], floats[FOOTPRINT_VAR], ints[MIN_READINGS],
+                    scratch_mean, scratch_cov)
+    alive = _active_rows(positions, active)
+    i0, j0, mask = _polygon_mask_kernel(alive, spacing, truth.shape[0], truth.shape[1])
+    if mask.size > 0:
+        mark_kernel(visited, visited_sums, i0, j0, mask)
+    fill_kernel(ints[FILL_MODE], estimate, i0, j0, mask, spacing, np.array([cx, cy]),
+                kf_mean, alive, readings[active], truth)
+    _record_row(truth, estimate, kf_mean, kf_cov, cx, cy, spacing, visited_sums, table[k])
+    robots[k] = positions
+
+
+@numba.njit(cache=True)
+def _record_row(truth: FloatArray, estimate: FloatArray, kf_mean: FloatArray,
+                kf_cov: FloatArray, cx: float, cy: float, spacing: float,
+                visited_sums: np.ndarray, row: FloatArray) -> None:
+    abs_err, sq_err, mass = _error_sums(truth, estimate)
+    row[MAPPING_ERROR] = abs_err
+    row[NORMALIZED_ERROR] = abs_err / mass if mass > 0.0 else np.nan
+    row[RMSE] = np.sqrt(sq_err / truth.size)
+    row[CENTRE_X], row[CENTRE_Y] = cx, cy
+    row[VALUE], row[VALUE_STD] = kf_mean[0], np.sqrt(kf_cov[0, 0])
+    row[GRAD_X], row[GRAD_Y] = kf_mean[1], kf_mean[2]
+    row[GRAD_STD_X], row[GRAD_STD_Y] = np.sqrt(kf_cov[1, 1]), np.sqrt(kf_cov[2, 2])
+    # True value and central-difference gradient (width 2Δ) at the centre, bilinear.
+    pts = np.empty((5, 2))
+    pts[:, 0], pts[:, 1] = cx, cy
+    pts[1, 0] += spacing
+    pts[2, 0] -= spacing
+    pts[3, 1] += spacing
+    pts[4, 1] -= spacing
+    v = np.empty(5)
+    bilinear_kernel(truth, pts, spacing, v)
+    row[VALUE_TRUE] = v[0]
+    row[GRAD_TRUE_X] = (v[1] - v[2]) / (2.0 * spacing)
+    row[GRAD_TRUE_Y] = (v[3] - v[4]) / (2.0 * spacing)
+    row[COVERAGE] = visited_sums[0] / truth.size
+
+
+@numba.njit(cache=True)
+def move_kernel(positions: FloatArray, offsets: FloatArray, active: BoolArray,
+                velocity: FloatArray, kf_mean: FloatArray, kf_cov: FloatArray,
+                kf_centre: FloatArray, scratch_mean: FloatArray, scratch_cov: FloatArray,
+                process_noise: FloatArray, table: FloatArray, k: int,
+                floats: FloatArray) -> None:
+    """Formation control, one Euler step of the robots and the filter's prediction.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (N, 2)
+        Robot positions, domain units; moved in place (inactive robots stay put).
+    offsets : ndarray, shape (N, 2)
+        Formation slots about the centre, domain units.
+    active : ndarray of bool, shape (N,)
+        Robots still moving and reporting.
+    velocity : ndarray, shape (2,)
+        The planner's centre velocity v_c, domain units per time.
+    kf_mean, kf_cov, kf_centre : ndarray
+        The filter's belief, predicted in place across the move.
+    scratch_mean, scratch_cov : ndarray
+        Filter work buffers.
+    process_noise : ndarray, shape (6,)
+        The filter's process-noise intensity times dt.
+    table : ndarray, shape (K+1, len(COLUMNS))
+        Per-step table; the centre of row ``k`` is where the move starts.
+    k : int
+        Step index.
+    floats : ndarray
+        Float settings from :func:`settings`.
+    """
+    cx, cy = table[k, CENTRE_X], table[k, CENTRE_Y]
+    # The slots are about the centre of the robots that still move: a stopped robot's
+    # position must not pull the formation's reference.
+    u = np.empty_like(positions)
+    _control_kernel(positions, offsets, velocity, np.array([cx, cy]), floats[GAIN],
+                    floats[MAX_SPEED], u)
+    moved = np.empty_like(positions)
+    dt = floats[DT]
+    _euler_kernel(positions, u, dt, floats[MAX_SPEED], active, floats[EXTENT_X],
+                  floats[EXTENT_Y], moved)
+    positions[:, :] = moved
+    nx, ny = _centre_of(positions, active)
+    mx, my = nx - cx, ny - cy
+    predict_in_place(kf_mean, kf_cov, kf_centre, mx, my, mx - floats[WIND_X] * dt,
+                     my - floats[WIND_Y] * dt, floats[THETA_DT], process_noise, scratch_mean,
+                     scratch_cov)

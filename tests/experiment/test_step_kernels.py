@@ -1,0 +1,126 @@
+"""The runner's fused step kernels against the readable path of public component functions.
+
+``readable_episode`` below is DESIGN.md §1 spelt out with the components' public API, one
+call per box of the diagram. The runner must produce the same episode through its two
+compiled calls per step (``fieldseek.experiment.step_kernels``).
+"""
+
+import numpy as np
+import pytest
+
+import fieldseek as fs
+from fieldseek.estimation import kalman
+from fieldseek.estimation.reconstruction import ViewScopeFill
+from fieldseek.experiment.metrics import mapping_errors
+from fieldseek.experiment.runner import MIN_FILTER_NOISE_STD
+from fieldseek.field.grid import polygon_mask, sample_bilinear
+from fieldseek.field.pde import make_stepper
+from fieldseek.field.simulation import initial_field, make_truth_stepper
+from fieldseek.planning.base import Observation, PlanningContext
+from fieldseek.planning.registry import build_planner
+from fieldseek.planning.visited import VisitedMap
+from fieldseek.robots.dynamics import FirstOrderDynamics
+from fieldseek.robots.formation import FormationController, formation_offsets, reform_offsets
+from fieldseek.robots.sensors import SensorModel
+
+
+def _context(sc: fs.Scenario) -> PlanningContext:
+    r = sc.robots
+    limit = sc.planner.source_limit
+    return PlanningContext(grid=sc.grid, speed=r.speed, dt=sc.field.dt,
+                           margin=r.formation_radius, start=np.asarray(r.start, float),
+                           scope_width=2.0 * r.formation_radius,
+                           source_limit=limit if limit > 0 else None,
+                           advection=np.asarray(sc.field.advection, float))
+
+
+def readable_episode(sc: fs.Scenario, strategy: str, seed: int) -> dict[str, np.ndarray]:
+    """One episode composed of public functions; returns the recorded arrays."""
+    grid, r, f = sc.grid, sc.robots, sc.field
+    sensor_seq, planner_seq = np.random.SeedSequence(seed).spawn(2)
+    sensor_rng, planner_rng = np.random.default_rng(sensor_seq), np.random.default_rng(planner_seq)
+    truth, estimate = initial_field(sc), np.zeros(grid.shape)
+    truth_stepper = make_truth_stepper(sc)
+    estimate_stepper = make_stepper(grid, f.diffusion, f.advection, f.dt, sc.domain.boundary,
+                                    f.scheme)
+    offsets = formation_offsets(r.count, r.formation_radius)
+    positions = np.asarray(r.start, float) + offsets
+    active = np.ones(r.count, dtype=bool)
+    sensor = SensorModel(r.noise_std, r.sensing, r.footprint_half_width, r.dropout)
+    kf = kalman.CooperativeKF(measurement_std=max(r.noise_std, MIN_FILTER_NOISE_STD),
+                              footprint_variance=sensor.footprint_variance(grid.spacing))
+    fill, visited = ViewScopeFill(sc.estimation.fill), VisitedMap(grid)
+    controller = FormationController(r.formation_gain, r.speed * r.max_speed_ratio)
+    dynamics = FirstOrderDynamics(r.speed * r.max_speed_ratio)
+    planner, ctx = build_planner(strategy, sc.planner.options()), _context(sc)
+    state = kalman.init(kf, positions.mean(axis=0))
+    plan_state = planner.init(ctx, planner_rng)
+    out: dict[str, list] = {"mapping_error": [], "center": [], "robots": [], "mode": [],
+                            "value_estimate": [], "gradient_std": [], "value_true": [],
+                            "coverage": []}
+    for k in range(r_steps := sc.run.steps + 1):
+        if k == r.failure_step and r.failure_step > 0:
+            active[-1] = False
+            offsets[active] = reform_offsets(positions[active], r.formation_radius)
+        readings = sensor.read(truth, grid, positions, sensor_rng, active=active)
+        alive = positions[active]
+        centre = alive.sum(axis=0) / len(alive)
+        state = kalman.update(state, kf, centre, positions, readings)
+        gamma = polygon_mask(grid, alive)
+        visited.mark_mask(*gamma)
+        fill.apply(estimate, grid, alive, readings[active], state.mean, centre, truth, gamma)
+        out["mapping_error"].append(mapping_errors(truth, estimate)[0])
+        out["center"].append(centre)
+        out["robots"].append(positions.copy())
+        out["value_estimate"].append(state.value)
+        out["gradient_std"].append(np.sqrt(np.diag(state.gradient_cov)))
+        out["value_true"].append(sample_bilinear(truth, grid, centre[None])[0])
+        out["coverage"].append(visited.fraction)
+        obs = Observation(k, centre.copy(), state.value, state.gradient, state.gradient_cov,
+                          visited)
+        plan_state, cmd = planner.step(plan_state, obs, ctx, planner_rng)
+        out["mode"].append(cmd.mode)
+        if k == r_steps - 1 or cmd.done:
+            break
+        u = controller.control(positions, offsets, cmd.velocity, slots_centre=centre)
+        positions = dynamics.step(positions, u, f.dt, grid, active)
+        moved = positions[active].sum(axis=0) / active.sum() - centre
+        state = kalman.predict(state, kf, moved, f.dt, f.diffusion, np.asarray(f.advection))
+        truth_stepper.advance(truth)
+        estimate_stepper.advance(estimate)
+    return {key: np.asarray(v) for key, v in out.items()}
+
+
+CASES = [
+    ("proposed", {}),
+    ("lawnmower", {"field.advection": [0.1, 0.05]}),
+    ("random", {"robots.dropout": 0.2, "robots.failure_step": 30}),
+    ("proposed", {"robots.sensing": "footprint", "robots.footprint_half_width": 2.0}),
+    ("proposed", {"estimation.fill": "interpolate", "robots.dropout": 0.3}),
+    ("random", {"estimation.fill": "truth", "domain.boundary": "neumann"}),
+    ("gradient", {"robots.count": 6, "field.dt": 4.0}),  # 6 robots; dt needs substeps
+]
+
+
+@pytest.mark.parametrize(("strategy", "overrides"), CASES)
+def test_fused_episode_equals_readable_path(small_scenario: fs.Scenario, strategy: str,
+                                           overrides: dict) -> None:
+    sc = small_scenario.with_overrides(overrides) if overrides else small_scenario
+    ref = readable_episode(sc, strategy, seed=3)
+    res = fs.run_episode(sc, strategy=strategy, seed=3)
+    assert res.mode.tolist() == ref["mode"].tolist()
+    for key in ("mapping_error", "center", "robots", "value_estimate", "gradient_std",
+                "coverage"):
+        np.testing.assert_allclose(getattr(res, key), ref[key], rtol=1e-12, atol=1e-12,
+                                   err_msg=key)
+    # The runner's true value is the bilinear sample at the centre, as here.
+    np.testing.assert_allclose(res.value_true, ref["value_true"], rtol=1e-12, atol=1e-12)
+
+
+def test_failed_robot_does_not_drag_the_formation() -> None:
+    # After a robot stops, the survivors' slots are about their own centre: the centre keeps
+    # moving at the commanded speed instead of being pulled back toward the stopped robot.
+    sc = fs.load_scenario("paper").with_overrides({"robots.failure_step": 40})
+    res = fs.run_episode(sc, strategy="lawnmower", seed=0, steps=120)
+    speed = np.linalg.norm(np.diff(res.center, axis=0), axis=1) / sc.field.dt
+    assert np.all(speed[45:] > 0.95 * sc.robots.speed)
