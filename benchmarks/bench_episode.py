@@ -2,10 +2,12 @@
 
 Run: ``NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/bench_episode.py [--compare]``.
 
-Prints the µs per step of a whole ``proposed`` episode (truth step, sensing, filter, planner,
-reconstruction step and fill, metrics), measured after a warm-up episode in the same process
-(so numba compilation is excluded), with its parts: the two PDE steps alone and one filter
-predict+update. The paper group's public Python code (SAM-RL, Python loops over cells) takes
+Prints the µs per step of whole episodes (truth step, sensing, filter, planner,
+reconstruction step and fill, metrics) for each strategy, measured after a warm-up episode in
+the same process (so numba compilation is excluded), then the parts of a step timed alone: one
+PDE step (an episode step takes two), the observe step (the compiled observe kernel and the
+planner's Observation), the compiled move kernel, and each planner replaying one episode's
+observations. The paper group's public Python code (SAM-RL, Python loops over cells) takes
 0.05–0.065 s per step on this machine for the same grid (measured there, quoted here): the
 ratio to 0.05 s is printed. ``--compare`` also times ``fieldseek compare`` with 3 strategies ×
 20 seeds on 2 worker processes (target: under 30 s).
@@ -18,15 +20,16 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 import fieldseek as fs
-from fieldseek.estimation.kalman import CooperativeKF
-from fieldseek.estimation.kalman import init as kf_init
-from fieldseek.estimation.kalman import predict as kf_predict
-from fieldseek.estimation.kalman import update as kf_update
-from fieldseek.field.simulation import initial_field, make_truth_stepper
+from fieldseek.experiment import step_kernels as sk
+from fieldseek.experiment.runner import _EpisodeLoop
+from fieldseek.planning.base import Command, Observation, PlanningContext
+from fieldseek.planning.registry import build_planner
 
 #: Per-step time of the SAM-RL reference code on this machine, seconds (quoted, see above).
 SAM_RL_SECONDS_PER_STEP = 0.05
@@ -43,29 +46,61 @@ def episode_step_seconds(sc: fs.Scenario, strategy: str, repeats: int = 3) -> fl
     return float(best)
 
 
-def pde_step_seconds(sc: fs.Scenario, n: int = 2000) -> float:
-    z = initial_field(sc)
-    stepper = make_truth_stepper(sc)
-    stepper.advance(z)
+def _per_call(fn: Callable[[], object], n: int) -> float:
+    fn()
     start = time.perf_counter()
     for _ in range(n):
-        stepper.advance(z)
+        fn()
     return (time.perf_counter() - start) / n
 
 
-def filter_step_seconds(n: int = 5000) -> float:
-    kf = CooperativeKF(measurement_std=0.05)
-    pos = np.array([[13.0, 10.0], [10.0, 13.0], [7.0, 10.0], [10.0, 7.0]])
-    centre = pos.mean(axis=0)
-    readings = np.array([1.0, 1.1, 0.9, 1.0])
-    move, wind = np.array([0.5, 0.5]), np.zeros(2)
-    state = kf_init(kf, centre)
-    state = kf_predict(kf_update(state, kf, centre, pos, readings), kf, move, 1.0, 0.1, wind)
-    start = time.perf_counter()
-    for _ in range(n):
-        state = kf_update(state, kf, state.centre, pos + (state.centre - centre), readings)
-        state = kf_predict(state, kf, np.zeros(2), 1.0, 0.1, wind)
-    return (time.perf_counter() - start) / n
+def part_seconds(sc: fs.Scenario, n: int = 3000) -> dict[str, float]:
+    """Each part of one step alone, on the state of a fresh ``proposed`` episode."""
+    loop = _EpisodeLoop(sc, build_planner("proposed", sc.planner.options()), 0, sc.run.steps)
+    truth, spare = loop.truth, loop.spare_truth
+
+    def pde() -> None:
+        nonlocal truth, spare
+        truth, spare = loop.truth_stepper.advance_into(truth, spare)
+
+    still = np.zeros(2)
+    move = (loop.positions, loop.offsets, loop.active, still, loop.kf_mean, loop.kf_cov,
+            loop.kf_centre, *loop.kf_scratch, loop.process_noise, loop.rec.table, 0,
+            loop.floats)
+    return {"one PDE step": _per_call(pde, n),
+            "observe (sense, filter update, fill, metrics, Observation)":
+                _per_call(lambda: loop._observe(1), n),  # step 1: no snapshot
+            "move kernel (formation, dynamics, filter predict)":
+                _per_call(lambda: sk.move_kernel(*move), n)}
+
+
+def planner_step_seconds(sc: fs.Scenario, strategy: str, repeats: int = 5) -> float:
+    """The planner alone: replay one episode's observations through a fresh planner state."""
+    planner = build_planner(strategy, sc.planner.options())
+    seen: list[Observation] = []
+
+    @dataclass(frozen=True)
+    class Recording:
+        name: str = planner.name
+
+        def init(self, ctx: PlanningContext, rng: np.random.Generator) -> object:
+            return planner.init(ctx, rng)
+
+        def step(self, state: object, obs: Observation, ctx: PlanningContext,
+                 rng: np.random.Generator) -> tuple[object, Command]:
+            seen.append(obs)
+            return planner.step(state, obs, ctx, rng)
+
+    loop = _EpisodeLoop(sc, Recording(), 0, sc.run.steps)
+    loop.run(None)
+
+    def replay() -> None:
+        rng = np.random.default_rng(0)
+        state = planner.init(loop.ctx, rng)
+        for obs in seen:
+            state, _ = planner.step(state, obs, loop.ctx, rng)
+
+    return _per_call(replay, repeats) / len(seen)
 
 
 def compare_seconds() -> float:
@@ -87,10 +122,12 @@ def main() -> None:
         print(f"  whole step, {strategy:9s} {t * 1e6:8.1f} µs   "
               f"({t / TARGET_SECONDS_PER_STEP:.2f}x the 50 µs target; "
               f"{SAM_RL_SECONDS_PER_STEP / t:.0f}x faster than SAM-RL's 0.05 s)")
-    pde = pde_step_seconds(sc)
-    kf = filter_step_seconds()
-    print(f"  parts: one PDE step {pde * 1e6:.1f} µs (two per episode step), "
-          f"filter predict+update {kf * 1e6:.1f} µs")
+    print("parts, each timed alone (µs):")
+    for name, t in part_seconds(sc).items():
+        print(f"  {name:58s} {t * 1e6:6.1f}")
+    for strategy in ("proposed", "lawnmower", "random"):
+        t = planner_step_seconds(sc, strategy)
+        print(f"  {'planner step, ' + strategy + ' (replayed observations)':58s} {t * 1e6:6.1f}")
     if args.compare:
         t = compare_seconds()
         print(f"fieldseek compare paper (3 strategies x 20 seeds, 2 workers): {t:.1f} s "

@@ -196,3 +196,17 @@ def test_the_stability_limit_is_sharp():
         over = Coefficients(0.2 * limit * 1.2, v[0] * limit * 1.2, v[1] * limit * 1.2, scheme)
         assert amplification_max(at) <= 1.0 + 1e-9
         assert amplification_max(over) > 1.0 + 1e-6
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("boundary", ["dirichlet", "neumann"])
+def test_five_point_path_equals_numpy_reference(scheme, boundary):
+    # No wind (and upwind in any wind) leaves the stencil's corners zero: the stepper then
+    # takes its 5-point kernel, which must agree with the reference like the 9-point one.
+    grid = Grid(15, 11, 0.5)
+    rng = np.random.default_rng(7)
+    stepper = make_stepper(grid, 0.05, (0.0, 0.0), 0.5, boundary, scheme, rng.random(grid.shape))
+    z = rng.random(grid.shape)
+    out = np.empty_like(z)
+    stepper.substep(z, out)
+    np.testing.assert_allclose(out, substep_reference(z, stepper), rtol=0, atol=1e-13)

@@ -92,6 +92,24 @@ def _interior_kernel(z: FloatArray, w: FloatArray, src: FloatArray, use_src: boo
                 o[j + 1] = v if abs(v) >= SUBNORMAL_FLUSH else 0.0
 
 
+@numba.njit(cache=True, fastmath=_STENCIL_FASTMATH)
+def _interior5_kernel(z: FloatArray, w: FloatArray, src: FloatArray, use_src: bool,
+                      out: FloatArray) -> None:
+    # The same stencil when its four corner weights are zero (no wind, or the upwind
+    # scheme): 5 multiply-adds per node instead of 9.
+    nx, ny = z.shape
+    w01, w10, w11, w12, w21 = w[0, 1], w[1, 0], w[1, 1], w[1, 2], w[2, 1]
+    for i in range(nx - 2):
+        zm, zc, zp = z[i], z[i + 1], z[i + 2]
+        o = out[i + 1]
+        s = src[i + 1] if use_src else src[0]
+        for j in range(ny - 2):
+            v = w01 * zm[j + 1] + w10 * zc[j] + w11 * zc[j + 1] + w12 * zc[j + 2] + w21 * zp[j + 1]
+            if use_src:
+                v += s[j + 1]
+            o[j + 1] = v if abs(v) >= SUBNORMAL_FLUSH else 0.0
+
+
 @numba.njit(cache=True)
 def _at(z: FloatArray, i: int, j: int) -> float:
     # Zero-gradient extension used only inside wall-adjacent face gradients.
@@ -176,6 +194,23 @@ def _perimeter_kernel(z: FloatArray, d: float, cx: float, cy: float, scheme: int
 _SCHEME_CODES = {"upwind": 0, "central": 1, "lax-wendroff": 2}
 
 
+@numba.njit(cache=True)
+def _substep_kernel(z: FloatArray, stencil: FloatArray, perimeter: FloatArray,
+                    flags: np.ndarray, src: FloatArray, out: FloatArray) -> None:
+    """One substep: the interior stencil, then the perimeter (one dispatch for both).
+
+    ``perimeter`` holds ``(d, cx, cy)``; ``flags`` holds (five-point stencil, scheme code,
+    Neumann walls, use the source term).
+    """
+    use_src = flags[3] != 0
+    if flags[0] != 0:
+        _interior5_kernel(z, stencil, src, use_src, out)
+    else:
+        _interior_kernel(z, stencil, src, use_src, out)
+    _perimeter_kernel(z, perimeter[0], perimeter[1], perimeter[2], flags[1], flags[2] != 0,
+                      src, use_src, out)
+
+
 @dataclass
 class FieldStepper:
     """Advance a field on a grid by whole steps of ``dt``, substepping where needed.
@@ -209,12 +244,20 @@ class FieldStepper:
     _stencil: FloatArray = field(init=False, repr=False)
     _scratch: FloatArray = field(init=False, repr=False)
     _src: FloatArray = field(init=False, repr=False)
+    _perimeter: FloatArray = field(init=False, repr=False)
+    _flags: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        self._stencil = interior_stencil(self.coefficients)
+        c = self.coefficients
+        self._stencil = interior_stencil(c)
+        self._perimeter = np.array([c.d, c.cx, c.cy])
+        five_point = not self._stencil[::2, ::2].any()
+        use_src = self.source_per_substep is not None
+        self._flags = np.array([five_point, _SCHEME_CODES[c.scheme],
+                                self.boundary == "neumann", use_src], dtype=np.int64)
         self._scratch = np.zeros(self.grid.shape)
-        self._src = (np.zeros((1, 1)) if self.source_per_substep is None
-                     else np.ascontiguousarray(self.source_per_substep))
+        self._src = (np.ascontiguousarray(self.source_per_substep) if use_src
+                     else np.zeros((1, 1)))
 
     @property
     def scheme(self) -> str:
@@ -223,12 +266,7 @@ class FieldStepper:
 
     def substep(self, z: FloatArray, out: FloatArray) -> FloatArray:
         """Apply one substep from ``z`` into ``out`` (distinct arrays of the grid's shape)."""
-        c = self.coefficients
-        use_src = self.source_per_substep is not None
-        src = self._src if use_src else self._scratch
-        _interior_kernel(z, self._stencil, src, use_src, out)
-        _perimeter_kernel(z, c.d, c.cx, c.cy, _SCHEME_CODES[c.scheme],
-                          self.boundary == "neumann", src, use_src, out)
+        _substep_kernel(z, self._stencil, self._perimeter, self._flags, self._src, out)
         return out
 
     def advance(self, z: FloatArray, steps: int = 1) -> FloatArray:
