@@ -7,6 +7,10 @@ formation controller and the dynamics move the robots; the filter predicts acros
 truth and the reconstruction each take one PDE step. Data flows forward only; the recorder
 observes and never writes back.
 
+Everything before the planner is one compiled call and everything after it but the PDE steps
+another (:mod:`fieldseek.experiment.step_kernels`, which explains why and how they stay equal
+to the components' public functions).
+
 Randomness: the episode's seed builds a :class:`numpy.random.SeedSequence` that is split into
 independent streams for the sensors and the planner, so that changing the sensor noise does not
 change the planner's draws (and the other way round).
