@@ -156,6 +156,8 @@ def test_paper_field_proposed_finds_both_gradient_finds_one():
 
 
 def test_declared_sources_drift_with_the_wind():
+    import dataclasses
+
     from fieldseek.field.grid import Grid
     from fieldseek.planning.base import DeclaredSource, PlanningContext, drifted
 
@@ -166,5 +168,5 @@ def test_declared_sources_drift_with_the_wind():
     moved = drifted(src, 14, ctx)
     np.testing.assert_allclose(moved[0].position, [10.0 + 0.2 * 5, 20.0 - 0.1 * 5])
     assert moved[0].step == 4 and moved[0].value == 3.0
-    still = PlanningContext(**{**ctx.__dict__, "advection": np.zeros(2)})
+    still = dataclasses.replace(ctx, advection=np.zeros(2))
     assert drifted(src, 14, still) is src

@@ -14,16 +14,23 @@ coords = st.tuples(st.floats(-2.0, 22.0), st.floats(-2.0, 17.0))
 @given(st.lists(coords, min_size=1, max_size=15), st.floats(0.2, 3.0))
 def test_incremental_counts_and_centroid_match_brute_force(centres, radius):
     vm = VisitedMap(GRID)
-    reference = np.zeros(GRID.shape, dtype=bool)
+    surely_in = np.zeros(GRID.shape, dtype=bool)
+    maybe_in = np.zeros(GRID.shape, dtype=bool)
     x, y = GRID.coordinates()
     for c in centres:
         vm.mark_polygon(diamond(np.array(c), radius))
-        # brute force: nodes with |dx| + |dy| <= radius (the diamond), on the full grid
-        inside = np.abs(x[:, None] - c[0]) + np.abs(y[None, :] - c[1]) <= radius * (1 + 1e-9)
-        reference |= inside
-    assert vm.count == reference.sum()
-    assert vm.fraction == reference.sum() / GRID.node_count
-    i, j = np.nonzero(~reference)
+        # brute force on the full grid: nodes with |dx| + |dy| <= radius (the diamond). Nodes
+        # within rounding of its edge may go either way (hypothesis finds such cases, e.g. a
+        # centre 1e-9 off a node), so the band |dx| + |dy| = radius (1 ± 1e-7) is not judged.
+        l1 = np.abs(x[:, None] - c[0]) + np.abs(y[None, :] - c[1])
+        surely_in |= l1 <= radius * (1 - 1e-7)
+        maybe_in |= l1 <= radius * (1 + 1e-7)
+    mask = vm.mask
+    assert np.all(mask[surely_in]) and not np.any(mask[~maybe_in])
+    # the running sums agree with a full pass over the mask
+    assert vm.count == mask.sum()
+    assert vm.fraction == mask.sum() / GRID.node_count
+    i, j = np.nonzero(~mask)
     got = vm.unvisited_centroid()
     if i.size == 0:
         assert got is None

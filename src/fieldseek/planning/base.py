@@ -65,11 +65,16 @@ class PlanningContext:
     scope_width: float
     source_limit: int | None
     advection: FloatArray = field(default_factory=lambda: np.zeros(2))
+    step_length: float = field(init=False)
+    """Largest distance the centre travels in one step, ``speed * dt``, domain units."""
+    upper: tuple[float, float] = field(init=False, repr=False)
+    """Upper corner ``(Lx − margin, Ly − margin)`` of the shrunk domain, domain units."""
 
-    @property
-    def step_length(self) -> float:
-        """Largest distance the centre travels in one step, ``speed * dt``, domain units."""
-        return self.speed * self.dt
+    def __post_init__(self) -> None:
+        # Derived once: planners read them every step.
+        lx, ly = self.grid.extent
+        object.__setattr__(self, "step_length", self.speed * self.dt)
+        object.__setattr__(self, "upper", (lx - self.margin, ly - self.margin))
 
 
 @dataclass(frozen=True)
@@ -236,11 +241,11 @@ def clamp_velocity(velocity: FloatArray | tuple[float, float], centre: FloatArra
         scaling its norm down to at most ``ctx.speed``.
     """
     # Scalar arithmetic: this runs every step, where numpy's per-call overhead dominates.
-    lx, ly = ctx.grid.extent
+    hx, hy = ctx.upper
     m, dt = ctx.margin, ctx.dt
     cx, cy = float(centre[0]), float(centre[1])
-    tx = min(max(cx + float(velocity[0]) * dt, m), lx - m)
-    ty = min(max(cy + float(velocity[1]) * dt, m), ly - m)
+    tx = min(max(cx + float(velocity[0]) * dt, m), hx)
+    ty = min(max(cy + float(velocity[1]) * dt, m), hy)
     ux, uy = (tx - cx) / dt, (ty - cy) / dt
     norm = math.hypot(ux, uy)
     if norm > ctx.speed:
