@@ -111,6 +111,32 @@ def test_a_user_planner_plugs_in(small_scenario):
     np.testing.assert_allclose(res.center[-1] - res.center[0], [9.0, 0.0], atol=1e-9)
 
 
+@pytest.mark.parametrize(("velocity", "message"), [
+    ([0.5, 0.0], None),  # a list is accepted
+    ([np.nan, 0.0], "non-finite velocity"),
+    ([1.0, 2.0, 3.0], r"velocity of shape \(3,\)"),
+])
+def test_a_user_planners_velocity_is_checked(small_scenario, velocity, message):
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class Fixed:
+        name: str = "fixed"
+
+        def init(self, ctx, rng):
+            return None
+
+        def step(self, state, obs, ctx, rng):
+            return state, Command(velocity=velocity, mode="fixed")
+
+    if message is None:
+        res = fs.run_episode(small_scenario, planner=Fixed(), steps=4)
+        np.testing.assert_allclose(res.center[-1] - res.center[0], [2.0, 0.0], atol=1e-9)
+    else:
+        with pytest.raises(ValueError, match=f"planner 'fixed' returned a {message}"):
+            fs.run_episode(small_scenario, planner=Fixed(), steps=4)
+
+
 def test_unknown_strategy_is_refused(small_scenario):
     with pytest.raises(ValueError, match="known strategies"):
         fs.run_episode(small_scenario, strategy="teleport")

@@ -7,6 +7,7 @@ from fieldseek.field.grid import Grid
 from fieldseek.planning._harness import diamond
 from fieldseek.planning.destination import (
     DestinationParams,
+    candidate_ring,
     cosine_similarity,
     first_visited_along,
     nearest_unvisited,
@@ -184,3 +185,36 @@ def test_nearest_unvisited_matches_brute_force(seed):
         return
     best = np.min(np.hypot(x[i] - p[0], y[j] - p[1]))
     assert np.hypot(*(got - p)) == pytest.approx(best)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from(["printed", "centre"]),
+       st.floats(5.0, 40.0), st.integers(1, 48))
+def test_selection_equals_the_readable_formulas(seed, similarity, distance, count):
+    # select_destination runs compiled kernels; here Algorithm 1 is written out with the
+    # public numpy functions and the two must agree on D, D_u, the weights and the draw.
+    rng = np.random.default_rng(seed)
+    vm = visited_along(random_path(rng, 40))
+    centre = vm.grid.clip(rng.uniform([0.0, 0.0], vm.grid.extent), MARGIN)
+    params = DestinationParams(distance=distance, candidates=count, similarity=similarity)
+    choice = select_destination(centre, vm, MARGIN, params, np.random.default_rng(seed))
+    if choice.fallback not in ("none", "grown"):
+        return
+    cands = candidate_ring(centre, choice.distance, count)
+    np.testing.assert_allclose(choice.candidates, cands, rtol=0, atol=1e-12)
+    feasible = vm.grid.contains(cands, MARGIN) & ~vm.is_visited(cands)
+    np.testing.assert_array_equal(choice.feasible, feasible)
+    kept, cu = cands[feasible], vm.unvisited_centroid()
+    if similarity == "printed":
+        sim = cosine_similarity(centre - cu, kept - cu)
+    else:
+        sim = cosine_similarity(cu - centre, kept - centre)
+    t = first_visited_along(vm, kept, centre)
+    w = sim * np.where(t < 0.0, 1.0, t) * np.linalg.norm(kept - centre, axis=1)
+    np.testing.assert_allclose(choice.weights, w, rtol=1e-12, atol=1e-12)
+    p = np.exp(w - w.max())
+    np.testing.assert_allclose(choice.probabilities, p / p.sum(), rtol=1e-12, atol=1e-15)
+    cdf = np.cumsum(choice.probabilities)
+    u = np.random.default_rng(seed).random()
+    expected = min(int(np.searchsorted(cdf, u * cdf[-1], side="right")), len(kept) - 1)
+    assert choice.index == expected

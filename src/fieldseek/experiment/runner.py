@@ -18,6 +18,7 @@ change the planner's draws (and the other way round).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -233,7 +234,13 @@ class _EpisodeLoop:
         """Move the team by the planner's command, predict the filter, step both fields."""
         v = velocity
         if not (isinstance(v, np.ndarray) and v.dtype == np.float64 and v.shape == (2,)):
-            v = np.asarray(v, dtype=np.float64).reshape(2)
+            v = np.asarray(v, dtype=np.float64)
+            if v.shape != (2,):
+                raise ValueError(f"planner {self.planner.name!r} returned a velocity of shape "
+                                 f"{v.shape} at step {k}; expected shape (2,)")
+        if not (math.isfinite(v[0]) and math.isfinite(v[1])):
+            raise ValueError(f"planner {self.planner.name!r} returned a non-finite velocity "
+                             f"{v.tolist()} at step {k}")
         sk.move_kernel(self.positions, self.offsets, self.active, v, self.kf_mean, self.kf_cov,
                        self.kf_centre, *self.kf_scratch, self.process_noise, self.rec.table, k,
                        self.floats)

@@ -183,9 +183,23 @@ def softmax(weights: FloatArray, temperature: float) -> FloatArray:
     ndarray, same shape as ``weights``
         Non-negative probabilities summing to 1.
     """
-    z = np.asarray(weights, dtype=np.float64) / temperature
-    e = np.exp(z - z.max())
-    return e / e.sum()
+    z = np.ascontiguousarray(weights, dtype=np.float64)
+    out = np.empty_like(z)
+    _softmax_kernel(z, float(temperature), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _softmax_kernel(weights: FloatArray, temperature: float, out: FloatArray) -> None:
+    top = -np.inf
+    for k in range(weights.shape[0]):
+        top = max(top, weights[k] / temperature)
+    total = 0.0
+    for k in range(weights.shape[0]):
+        out[k] = np.exp(weights[k] / temperature - top)
+        total += out[k]
+    for k in range(weights.shape[0]):
+        out[k] /= total
 
 
 @numba.njit(cache=True)
@@ -308,26 +322,73 @@ def nearest_unvisited(visited: VisitedMap, point: FloatArray, margin: float) -> 
     return np.array([bi * g.spacing, bj * g.spacing])
 
 
+@numba.njit(cache=True)
+def _ring_kernel(cx: float, cy: float, distance: float, margin: float, hx: float, hy: float,
+                 mask: BoolArray, spacing: float, cands: FloatArray, feasible: BoolArray) -> int:
+    """Fill the ring D at ``distance`` and D_u's flags; return how many are feasible.
+
+    The compiled form of :func:`candidate_ring` + ``Grid.contains`` + ``VisitedMap.is_visited``
+    (``hx, hy`` are the shrunk domain's upper corner).
+    """
+    nx, ny = mask.shape
+    count = cands.shape[0]
+    step = 2.0 * np.pi / count
+    n = 0
+    for k in range(count):
+        px = cx + distance * np.cos(k * step)
+        py = cy + distance * np.sin(k * step)
+        cands[k, 0], cands[k, 1] = px, py
+        i = min(max(int(np.rint(px / spacing)), 0), nx - 1)
+        j = min(max(int(np.rint(py / spacing)), 0), ny - 1)
+        feasible[k] = margin <= px <= hx and margin <= py <= hy and not mask[i, j]
+        n += feasible[k]
+    return n
+
+
+@numba.njit(cache=True)
+def _weights_kernel(cx: float, cy: float, kept: FloatArray, cux: float, cuy: float,
+                    printed: bool, mask: BoolArray, spacing: float, out: FloatArray) -> None:
+    """Weights w_i of Eq. (6): the compiled form of :func:`cosine_similarity` × distance."""
+    _first_visited_kernel(mask, kept, np.array([cx, cy]), spacing, out)
+    tiny = np.finfo(np.float64).tiny
+    ox, oy = (cux, cuy) if printed else (cx, cy)  # the vertex the angle is seen from
+    ax, ay = (cx - cux, cy - cuy) if printed else (cux - cx, cuy - cy)
+    norm_a = np.sqrt(ax * ax + ay * ay)
+    for k in range(kept.shape[0]):
+        bx, by = kept[k, 0] - ox, kept[k, 1] - oy
+        norms = norm_a * np.sqrt(bx * bx + by * by)
+        sim = (ax * bx + ay * by) / max(norms, tiny) if norms > tiny else 0.0
+        t = 1.0 if out[k] < 0.0 else out[k]  # no visited cell up to r_c: r_v = r_c
+        dx, dy = kept[k, 0] - cx, kept[k, 1] - cy
+        out[k] = sim * (t * np.sqrt(dx * dx + dy * dy))
+
+
 def _weights(
     centre: FloatArray, cands: FloatArray, centroid: FloatArray, visited: VisitedMap,
     similarity: Similarity,
 ) -> FloatArray:
     """Weights w_i of Eq. (6) for the feasible candidates, domain units."""
-    if similarity == "printed":
-        sim = cosine_similarity(centre - centroid, cands - centroid)
-    else:
-        sim = cosine_similarity(centroid - centre, cands - centre)
-    t = first_visited_along(visited, cands, centre)
-    t = np.where(t < 0.0, 1.0, t)  # no visited cell up to r_c: r_v = r_c
-    dist = t * np.linalg.norm(cands - centre, axis=1)
-    return np.asarray(sim * dist, dtype=np.float64)
+    out = np.empty(cands.shape[0])
+    _weights_kernel(float(centre[0]), float(centre[1]), np.ascontiguousarray(cands),
+                    float(centroid[0]), float(centroid[1]), similarity == "printed",
+                    visited.mask, float(visited.grid.spacing), out)
+    return out
 
 
 def _draw(probabilities: FloatArray, rng: np.random.Generator) -> int:
     """Index drawn with the given probabilities (inverse CDF, one uniform)."""
+    return int(_inverse_cdf_kernel(np.ascontiguousarray(probabilities), rng.random()))
+
+
+@numba.njit(cache=True)
+def _inverse_cdf_kernel(probabilities: FloatArray, u: float) -> int:
+    """First index whose cumulative probability exceeds ``u`` times the total."""
     cdf = np.cumsum(probabilities)
-    idx = int(np.searchsorted(cdf, rng.random() * cdf[-1], side="right"))
-    return min(idx, probabilities.size - 1)
+    target = u * cdf[-1]
+    for k in range(cdf.shape[0]):
+        if cdf[k] > target:
+            return k
+    return cdf.shape[0] - 1
 
 
 def _feasible_ring(
@@ -335,12 +396,16 @@ def _feasible_ring(
 ) -> tuple[FloatArray, BoolArray, float]:
     """Candidate ring at d, grown by ``params.growth`` up to the diagonal until one is feasible."""
     grid = visited.grid
-    diagonal = float(np.hypot(*grid.extent))
+    lx, ly = grid.extent
+    diagonal = math.hypot(lx, ly)
+    cx, cy = float(centre[0]), float(centre[1])
+    cands = np.empty((params.candidates, 2))
+    feasible = np.empty(params.candidates, dtype=np.bool_)
     d = params.distance
     while True:
-        cands = candidate_ring(centre, d, params.candidates)
-        feasible = grid.contains(cands, margin) & ~visited.is_visited(cands)
-        if feasible.any() or d >= diagonal:
+        n = _ring_kernel(cx, cy, d, margin, lx - margin, ly - margin, visited.mask,
+                         float(grid.spacing), cands, feasible)
+        if n > 0 or d >= diagonal:
             return cands, feasible, d
         d = min(d * params.growth, diagonal)
 
