@@ -35,15 +35,26 @@ from fieldseek.planning.registry import build_planner
 SAM_RL_SECONDS_PER_STEP = 0.05
 #: Target per whole episode step, seconds.
 TARGET_SECONDS_PER_STEP = 50e-6
+#: Episodes timed per strategy, in interleaved rounds (the best is the figure; the median
+#: shows the spread).
+EPISODES = 7
 
 
-def episode_step_seconds(sc: fs.Scenario, strategy: str, repeats: int = 3) -> float:
-    fs.run_episode(sc, strategy=strategy, seed=0)  # warm-up: compile and load caches
-    best = np.inf
-    for seed in range(repeats):
-        res = fs.run_episode(sc, strategy=strategy, seed=seed)
-        best = min(best, res.wall_seconds / res.steps)
-    return float(best)
+def episode_step_seconds(sc: fs.Scenario, strategies: tuple[str, ...],
+                         rounds: int = EPISODES) -> dict[str, list[float]]:
+    """Seconds per step of ``rounds`` episodes of each strategy, timed in interleaved rounds.
+
+    Round r runs seed r of every strategy in turn, so a slow spell of the machine hits all of
+    them alike rather than one strategy's whole sample.
+    """
+    for strategy in strategies:
+        fs.run_episode(sc, strategy=strategy, seed=0)  # warm-up: compile and load caches
+    times: dict[str, list[float]] = {s: [] for s in strategies}
+    for seed in range(rounds):
+        for strategy in strategies:
+            res = fs.run_episode(sc, strategy=strategy, seed=seed)
+            times[strategy].append(res.wall_seconds / res.steps)
+    return times
 
 
 def _per_call(fn: Callable[[], object], n: int) -> float:
@@ -116,16 +127,18 @@ def main() -> None:
     parser.add_argument("--compare", action="store_true", help="also time fieldseek compare")
     args = parser.parse_args()
     sc = fs.load_scenario("paper")
-    print("paper scenario, 100x100, 4 robots; µs per step (best of 3 episodes, after warm-up)")
-    for strategy in ("proposed", "lawnmower", "random"):
-        t = episode_step_seconds(sc, strategy)
-        print(f"  whole step, {strategy:9s} {t * 1e6:8.1f} µs   "
-              f"({t / TARGET_SECONDS_PER_STEP:.2f}x the 50 µs target; "
-              f"{SAM_RL_SECONDS_PER_STEP / t:.0f}x faster than SAM-RL's 0.05 s)")
+    print(f"paper scenario, 100x100, 4 robots; µs per step, best and median of {EPISODES} "
+          "episodes after a warm-up")
+    strategies = ("proposed", "lawnmower", "random")
+    for strategy, times in episode_step_seconds(sc, strategies).items():
+        best, median = float(np.min(times)), float(np.median(times))
+        print(f"  whole step, {strategy:9s} {best * 1e6:6.1f} µs (median {median * 1e6:5.1f})  "
+              f"({best / TARGET_SECONDS_PER_STEP:.2f}x the 50 µs target; "
+              f"{SAM_RL_SECONDS_PER_STEP / best:.0f}x faster than SAM-RL's 0.05 s)")
     print("parts, each timed alone (µs):")
     for name, t in part_seconds(sc).items():
         print(f"  {name:58s} {t * 1e6:6.1f}")
-    for strategy in ("proposed", "lawnmower", "random"):
+    for strategy in strategies:
         t = planner_step_seconds(sc, strategy)
         print(f"  {'planner step, ' + strategy + ' (replayed observations)':58s} {t * 1e6:6.1f}")
     if args.compare:
