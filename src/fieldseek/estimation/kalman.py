@@ -215,6 +215,18 @@ def init(
 
 
 @numba.njit(cache=True)
+def _copy_state(mean: FloatArray, cov: FloatArray, out_mean: FloatArray,
+                out_cov: FloatArray) -> None:
+    """Copy a belief into buffers."""
+    # Explicit loops: a slice assignment makes numba compile its shape-mismatch error path,
+    # which took ~5 s of compilation per kernel that uses it.
+    for a in range(STATE_DIM):
+        out_mean[a] = mean[a]
+        for b in range(STATE_DIM):
+            out_cov[a, b] = cov[a, b]
+
+
+@numba.njit(cache=True)
 def _transition(dx: float, dy: float, theta_dt: float, f: FloatArray) -> None:
     """Fill ``f`` with the transition matrix F of the expansion for a shift Δ' = (dx, dy)."""
     f[:, :] = 0.0
@@ -263,8 +275,7 @@ def _update_kernel(
     m: FloatArray, p: FloatArray,
 ) -> tuple[int, float]:
     """Sequential scalar updates over the valid readings into ``(m, p)``; returns (used, NIS)."""
-    m[:] = mean
-    p[:, :] = cov
+    _copy_state(mean, cov, m, p)
     valid = 0
     for i in range(readings.shape[0]):
         if not np.isnan(readings[i]):
@@ -324,8 +335,7 @@ def predict_in_place(mean: FloatArray, cov: FloatArray, centre: FloatArray, move
         Work buffers.
     """
     _predict_kernel(mean, cov, shift_x, shift_y, theta_dt, q, scratch_mean, scratch_cov)
-    mean[:] = scratch_mean
-    cov[:, :] = scratch_cov
+    _copy_state(scratch_mean, scratch_cov, mean, cov)
     centre[0] += move_x
     centre[1] += move_y
 
@@ -371,8 +381,7 @@ def update_in_place(mean: FloatArray, cov: FloatArray, centre: FloatArray, cx: f
     if cx != centre[0] or cy != centre[1]:
         _predict_kernel(mean, cov, cx - centre[0], cy - centre[1], 0.0, np.zeros(STATE_DIM),
                         scratch_mean, scratch_cov)
-        mean[:] = scratch_mean
-        cov[:, :] = scratch_cov
+        _copy_state(scratch_mean, scratch_cov, mean, cov)
         centre[0], centre[1] = cx, cy
     return _update_kernel(mean, cov, positions, cx, cy, readings, r2, fvar, min_readings,
                           mean, cov)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from fieldseek.field.grid import FloatArray, Grid, polygon_mask
+from fieldseek.field.grid import FloatArray, Grid, ccw_order_kernel, polygon_mask
 
 FILL_MODES = ("interpolate", "local-model", "truth")
 #: Integer code of each fill mode, as :func:`fill_kernel` takes it.
@@ -103,11 +103,12 @@ def _interpolate_fill(est: FloatArray, i0: int, j0: int, mask: np.ndarray, spaci
     # Corners counter-clockwise about their mean (stable order), a missing reading replaced
     # by the filter's local model at that corner.
     n = positions.shape[0]
-    mx, my = positions[:, 0].sum() / n, positions[:, 1].sum() / n
-    order = np.argsort(np.arctan2(positions[:, 1] - my, positions[:, 0] - mx), kind="mergesort")
-    corners = positions[order]
-    values = readings[order]
+    order = ccw_order_kernel(positions)
+    corners = np.empty((n, 2))
+    values = np.empty(n)
     for e in range(n):
+        corners[e, 0], corners[e, 1] = positions[order[e], 0], positions[order[e], 1]
+        values[e] = readings[order[e]]
         if not np.isfinite(values[e]):
             values[e] = _model_value(mean, corners[e, 0] - centre[0], corners[e, 1] - centre[1])
     _fan_fill_kernel(est, i0, j0, mask, spacing, centre, mean[0], corners, values)

@@ -176,7 +176,8 @@ def observe_kernel(truth: FloatArray, estimate: FloatArray, positions: FloatArra
     fill_kernel(ints[FILL_MODE], estimate, i0, j0, mask, spacing, np.array([cx, cy]),
                 kf_mean, alive, readings[active], truth)
     _record_row(truth, estimate, kf_mean, kf_cov, cx, cy, spacing, visited_sums, table[k])
-    robots[k] = positions
+    for i in range(positions.shape[0]):
+        robots[k, i, 0], robots[k, i, 1] = positions[i, 0], positions[i, 1]
 
 
 @numba.njit(cache=True)
@@ -193,7 +194,8 @@ def _record_row(truth: FloatArray, estimate: FloatArray, kf_mean: FloatArray,
     row[GRAD_STD_X], row[GRAD_STD_Y] = np.sqrt(kf_cov[1, 1]), np.sqrt(kf_cov[2, 2])
     # True value and central-difference gradient (width 2Δ) at the centre, bilinear.
     pts = np.empty((5, 2))
-    pts[:, 0], pts[:, 1] = cx, cy
+    for n in range(5):
+        pts[n, 0], pts[n, 1] = cx, cy
     pts[1, 0] += spacing
     pts[2, 0] -= spacing
     pts[3, 1] += spacing
@@ -247,7 +249,8 @@ def move_kernel(positions: FloatArray, offsets: FloatArray, active: BoolArray,
     dt = floats[DT]
     _euler_kernel(positions, u, dt, floats[MAX_SPEED], active, floats[EXTENT_X],
                   floats[EXTENT_Y], moved)
-    positions[:, :] = moved
+    for i in range(positions.shape[0]):
+        positions[i, 0], positions[i, 1] = moved[i, 0], moved[i, 1]
     nx, ny = _centre_of(positions, active)
     mx, my = nx - cx, ny - cy
     predict_in_place(kf_mean, kf_cov, kf_centre, mx, my, mx - floats[WIND_X] * dt,

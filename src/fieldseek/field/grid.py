@@ -254,19 +254,56 @@ def _convex_mask_kernel(
 
 
 @numba.njit(cache=True)
+def ccw_order_kernel(vertices: FloatArray) -> np.ndarray:
+    """Indices ordering vertices counter-clockwise by angle about their mean (stable).
+
+    Parameters
+    ----------
+    vertices : ndarray, shape (N, 2)
+        Polygon corners, domain units.
+
+    Returns
+    -------
+    ndarray of int64, shape (N,)
+        The order of :func:`order_polygon` (an insertion sort: N is a handful of robots, and
+        it compiles in a fraction of the time numba's argsort takes).
+    """
+    n = vertices.shape[0]
+    cx, cy = 0.0, 0.0
+    for k in range(n):
+        cx += vertices[k, 0]
+        cy += vertices[k, 1]
+    cx, cy = cx / n, cy / n
+    angle = np.empty(n)
+    order = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        angle[k] = np.arctan2(vertices[k, 1] - cy, vertices[k, 0] - cx)
+        order[k] = k
+    for k in range(1, n):
+        item, m = order[k], k
+        while m > 0 and angle[order[m - 1]] > angle[item]:
+            order[m] = order[m - 1]
+            m -= 1
+        order[m] = item
+    return order
+
+
+@numba.njit(cache=True)
 def _polygon_mask_kernel(vertices: FloatArray, spacing: float, nx: int,
                          ny: int) -> tuple[int, int, BoolArray]:
+    order = ccw_order_kernel(vertices)
     n = vertices.shape[0]
-    cx = vertices[:, 0].sum() / n
-    cy = vertices[:, 1].sum() / n
-    angle = np.arctan2(vertices[:, 1] - cy, vertices[:, 0] - cx)
-    poly = vertices[np.argsort(angle, kind="mergesort")]
-    lo_x = int(np.ceil(poly[:, 0].min() / spacing - 1e-9))
-    lo_y = int(np.ceil(poly[:, 1].min() / spacing - 1e-9))
-    hi_x = int(np.floor(poly[:, 0].max() / spacing + 1e-9))
-    hi_y = int(np.floor(poly[:, 1].max() / spacing + 1e-9))
-    i0, j0 = max(lo_x, 0), max(lo_y, 0)
-    i1, j1 = min(hi_x, nx - 1), min(hi_y, ny - 1)
+    poly = np.empty((n, 2))
+    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
+    for k in range(n):
+        x, y = vertices[order[k], 0], vertices[order[k], 1]
+        poly[k, 0], poly[k, 1] = x, y
+        lo_x, hi_x = min(lo_x, x), max(hi_x, x)
+        lo_y, hi_y = min(lo_y, y), max(hi_y, y)
+    i0 = max(int(np.ceil(lo_x / spacing - 1e-9)), 0)
+    j0 = max(int(np.ceil(lo_y / spacing - 1e-9)), 0)
+    i1 = min(int(np.floor(hi_x / spacing + 1e-9)), nx - 1)
+    j1 = min(int(np.floor(hi_y / spacing + 1e-9)), ny - 1)
     if i1 < i0 or j1 < j0:
         return i0, j0, np.zeros((0, 0), dtype=np.bool_)
     mask = np.empty((i1 - i0 + 1, j1 - j0 + 1), dtype=np.bool_)
