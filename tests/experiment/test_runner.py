@@ -1,3 +1,6 @@
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -183,3 +186,24 @@ def test_the_filter_uncertainty_is_recorded_and_roughly_calibrated_on_paper():
     assert res.value_std[-1] < res.value_std[0]  # the prior is wide; readings shrink it
     z = (res.value_estimate - res.value_true)[10:] / res.value_std[10:]
     assert np.mean(np.abs(z) <= 2.0) >= 0.8
+
+
+def test_the_warm_up_loads_every_kernel_an_episode_uses():
+    # In a fresh process (so that nothing else has loaded a kernel yet): after
+    # load_step_kernels, episodes of every strategy call no kernel for the first time, so
+    # their wall_seconds contain no loading or compiling.
+    code = """
+import gc, numba, fieldseek as fs
+from fieldseek.experiment.runner import load_step_kernels
+def loaded():
+    return {o.py_func.__qualname__: len(o.signatures) for o in gc.get_objects()
+            if isinstance(o, numba.core.registry.CPUDispatcher)}
+load_step_kernels()
+before = loaded()
+for strategy in ("proposed", "gradient", "lawnmower", "random"):
+    fs.run_episode(fs.load_scenario("paper"), strategy=strategy, seed=0, steps=120)
+print(sorted(k for k, n in loaded().items() if n != before.get(k)))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "[]"

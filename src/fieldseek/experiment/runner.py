@@ -18,6 +18,7 @@ change the planner's draws (and the other way round).
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -96,6 +97,42 @@ def _true_source_motion(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
     return pos, velocity
 
 
+#: A tiny episode that touches every step kernel: on a 16² grid with one plume, 32 steps of
+#: ``proposed`` include full seek windows and destination selections (tested).
+_WARM_UP_OVERRIDES = {
+    "domain.size": [16, 16],
+    "field.sources": [{"position": [8.0, 8.0], "amplitude": 1.0, "width": 2.0}],
+    "robots.start": [8.0, 8.0],
+    "robots.formation_radius": 2.0,
+    "planner.destination_distance": 5.0,
+    "run.steps": 32,
+}
+
+
+@functools.cache
+def load_step_kernels() -> float:
+    """Load the compiled step kernels now, so that no episode's clock includes it.
+
+    numba loads a kernel from its on-disk cache (or compiles it, the first time after an
+    install) at its first call in a process: ~0.4 s for the step kernels, ~17 s to compile
+    them. :func:`run_episode` calls this first, once per process, so that ``wall_seconds``
+    and ``steps_per_second`` measure the episode and not the loading. It runs a 32-step
+    ``proposed`` episode on a 16² copy of the ``paper`` scenario (~3 ms once loaded).
+
+    Returns
+    -------
+    float
+        Seconds it took (on the first call; later calls return the same value).
+    """
+    from fieldseek.scenario import load_scenario
+
+    start = time.perf_counter()
+    tiny = load_scenario("paper").with_overrides(_WARM_UP_OVERRIDES)
+    planner = build_planner("proposed", tiny.planner.options())
+    _EpisodeLoop(tiny, planner, 0, tiny.run.steps).run(None)
+    return time.perf_counter() - start
+
+
 def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | None = None,
                 steps: int | None = None, planner: Planner | None = None,
                 progress: ProgressCallback | None = None) -> EpisodeResult:
@@ -130,6 +167,7 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
         planner = build_planner(strategy, scenario.planner.options())
     else:
         strategy = planner.name
+    load_step_kernels()
     loop = _EpisodeLoop(scenario, planner, seed, budget)
     start = time.perf_counter()
     last = loop.run(progress)
