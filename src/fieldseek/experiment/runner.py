@@ -39,7 +39,7 @@ from fieldseek.planning.registry import build_planner
 from fieldseek.planning.visited import VisitedMap
 from fieldseek.robots.formation import formation_offsets, reform_offsets
 from fieldseek.robots.sensors import SensingMode, SensorModel
-from fieldseek.scenario import Scenario
+from fieldseek.scenario import Scenario, load_scenario
 
 #: Smallest measurement standard deviation given to the filter (a noiseless scenario would
 #: otherwise make its innovation covariance singular), concentration units.
@@ -124,8 +124,6 @@ def load_step_kernels() -> float:
     float
         Seconds it took (on the first call; later calls return the same value).
     """
-    from fieldseek.scenario import load_scenario
-
     start = time.perf_counter()
     tiny = load_scenario("paper").with_overrides(_WARM_UP_OVERRIDES)
     planner = build_planner("proposed", tiny.planner.options())
