@@ -99,6 +99,9 @@ CASES = [
     ("proposed", {"estimation.fill": "interpolate", "robots.dropout": 0.3}),
     ("random", {"estimation.fill": "truth", "domain.boundary": "neumann"}),
     ("gradient", {"robots.count": 6, "field.dt": 4.0}),  # 6 robots; dt needs substeps
+    ("proposed", {"field.sources": [  # an emitting source: the truth has a source term
+        {"position": [15.0, 18.0], "amplitude": 4.0, "width": 5.0, "emission": 0.5},
+        {"position": [38.0, 36.0], "amplitude": 8.0, "width": 5.0}]}),
 ]
 
 
