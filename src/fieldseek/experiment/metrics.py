@@ -10,7 +10,19 @@ from fieldseek.field.grid import FloatArray
 
 
 @numba.njit(cache=True, fastmath={"reassoc"})
-def _error_sums(truth: FloatArray, estimate: FloatArray) -> tuple[float, float, float]:
+def error_sums_kernel(truth: FloatArray, estimate: FloatArray) -> tuple[float, float, float]:
+    """Compiled core of :func:`mapping_errors`: one pass over both fields.
+
+    Parameters
+    ----------
+    truth, estimate : ndarray, shape (nx, ny)
+        True field and reconstruction.
+
+    Returns
+    -------
+    abs_err, sq_err, mass : float
+        ``Σ|z − ẑ|``, ``Σ(z − ẑ)²`` and ``Σ|z|``.
+    """
     abs_err = 0.0
     sq_err = 0.0
     mass = 0.0
@@ -43,7 +55,7 @@ def mapping_errors(truth: FloatArray, estimate: FloatArray) -> tuple[float, floa
     rmse : float
         ``sqrt(mean((z − ẑ)²))``, concentration units.
     """
-    abs_err, sq_err, mass = _error_sums(truth, estimate)
+    abs_err, sq_err, mass = error_sums_kernel(truth, estimate)
     normalised = abs_err / mass if mass > 0.0 else float("nan")
     return abs_err, normalised, float(np.sqrt(sq_err / truth.size))
 

@@ -9,8 +9,8 @@ alone (argument conversion, small allocations, dispatch), more than the numerics
 runner calls :func:`observe_kernel` before the planner and :func:`move_kernel` after it.
 Both only *sequence* the compiled cores that the public functions use
 (``clean_reading_kernel``, ``noise_and_faults_kernel``, ``update_in_place``,
-``_polygon_mask_kernel``, ``mark_kernel``, ``fill_kernel``, ``_error_sums``,
-``_control_kernel``, ``_euler_kernel``, ``predict_in_place``), so every numerical step has one
+``polygon_mask_kernel``, ``mark_kernel``, ``fill_kernel``, ``error_sums_kernel``,
+``control_kernel``, ``euler_kernel``, ``predict_in_place``), so every numerical step has one
 implementation. ``tests/experiment/test_step_kernels.py`` checks that episodes run through
 these kernels equal episodes composed from the public functions.
 
@@ -26,11 +26,11 @@ import numpy as np
 
 from fieldseek.estimation.kalman import predict_in_place, update_in_place
 from fieldseek.estimation.reconstruction import fill_kernel
-from fieldseek.experiment.metrics import _error_sums
-from fieldseek.field.grid import BoolArray, FloatArray, _polygon_mask_kernel, bilinear_kernel
+from fieldseek.experiment.metrics import error_sums_kernel
+from fieldseek.field.grid import BoolArray, FloatArray, bilinear_kernel, polygon_mask_kernel
 from fieldseek.planning.visited import mark_kernel
-from fieldseek.robots.dynamics import _euler_kernel
-from fieldseek.robots.formation import _control_kernel
+from fieldseek.robots.dynamics import euler_kernel
+from fieldseek.robots.formation import control_kernel
 from fieldseek.robots.sensors import clean_reading_kernel, noise_and_faults_kernel
 
 __all__ = ["COLUMNS", "move_kernel", "observe_kernel", "settings"]
@@ -170,7 +170,7 @@ def observe_kernel(truth: FloatArray, estimate: FloatArray, positions: FloatArra
                     floats[MEASUREMENT_VAR], floats[FOOTPRINT_VAR], ints[MIN_READINGS],
                     scratch_mean, scratch_cov)
     alive = _active_rows(positions, active)
-    i0, j0, mask = _polygon_mask_kernel(alive, spacing, truth.shape[0], truth.shape[1])
+    i0, j0, mask = polygon_mask_kernel(alive, spacing, truth.shape[0], truth.shape[1])
     if mask.size > 0:
         mark_kernel(visited, visited_sums, i0, j0, mask)
     fill_kernel(ints[FILL_MODE], estimate, i0, j0, mask, spacing, np.array([cx, cy]),
@@ -184,7 +184,7 @@ def observe_kernel(truth: FloatArray, estimate: FloatArray, positions: FloatArra
 def _record_row(truth: FloatArray, estimate: FloatArray, kf_mean: FloatArray,
                 kf_cov: FloatArray, cx: float, cy: float, spacing: float,
                 visited_sums: np.ndarray, row: FloatArray) -> None:
-    abs_err, sq_err, mass = _error_sums(truth, estimate)
+    abs_err, sq_err, mass = error_sums_kernel(truth, estimate)
     row[MAPPING_ERROR] = abs_err
     row[NORMALIZED_ERROR] = abs_err / mass if mass > 0.0 else np.nan
     row[RMSE] = np.sqrt(sq_err / truth.size)
@@ -243,11 +243,11 @@ def move_kernel(positions: FloatArray, offsets: FloatArray, active: BoolArray,
     # The slots are about the centre of the robots that still move: a stopped robot's
     # position must not pull the formation's reference.
     u = np.empty_like(positions)
-    _control_kernel(positions, offsets, velocity, np.array([cx, cy]), floats[GAIN],
+    control_kernel(positions, offsets, velocity, np.array([cx, cy]), floats[GAIN],
                     floats[MAX_SPEED], u)
     moved = np.empty_like(positions)
     dt = floats[DT]
-    _euler_kernel(positions, u, dt, floats[MAX_SPEED], active, floats[EXTENT_X],
+    euler_kernel(positions, u, dt, floats[MAX_SPEED], active, floats[EXTENT_X],
                   floats[EXTENT_Y], moved)
     for i in range(positions.shape[0]):
         positions[i, 0], positions[i, 1] = moved[i, 0], moved[i, 1]

@@ -289,8 +289,26 @@ def ccw_order_kernel(vertices: FloatArray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _polygon_mask_kernel(vertices: FloatArray, spacing: float, nx: int,
-                         ny: int) -> tuple[int, int, BoolArray]:
+def polygon_mask_kernel(vertices: FloatArray, spacing: float, nx: int,
+                        ny: int) -> tuple[int, int, BoolArray]:
+    """Compiled core of :func:`polygon_mask` (same parameters, the grid as spacing and size).
+
+    Parameters
+    ----------
+    vertices : ndarray, shape (N, 2)
+        Corners of Γ in any order, domain units.
+    spacing : float
+        Node spacing, domain units.
+    nx, ny : int
+        Grid size in nodes.
+
+    Returns
+    -------
+    i0, j0 : int
+        Lower-left node of the bounding box.
+    mask : ndarray of bool, shape (bi, bj)
+        Nodes of the box inside or on Γ (shape (0, 0) when Γ misses the grid).
+    """
     order = ccw_order_kernel(vertices)
     n = vertices.shape[0]
     poly = np.empty((n, 2))
@@ -331,4 +349,4 @@ def polygon_mask(grid: Grid, vertices: FloatArray) -> tuple[int, int, BoolArray]
         The box is empty (shape (0, 0)) when Γ lies outside the grid.
     """
     v = np.ascontiguousarray(vertices, dtype=np.float64)
-    return _polygon_mask_kernel(v, float(grid.spacing), grid.nx, grid.ny)
+    return polygon_mask_kernel(v, float(grid.spacing), grid.nx, grid.ny)

@@ -65,8 +65,27 @@ def limit_speed(velocities: FloatArray, max_speed: float) -> FloatArray:
 
 
 @numba.njit(cache=True)
-def _euler_kernel(pos: FloatArray, u: FloatArray, dt: float, max_speed: float,
-                  active: BoolArray, lx: float, ly: float, out: FloatArray) -> None:
+def euler_kernel(pos: FloatArray, u: FloatArray, dt: float, max_speed: float,
+                 active: BoolArray, lx: float, ly: float, out: FloatArray) -> None:
+    """Compiled core of :func:`step_positions`: speed-limited Euler step, clipped into Ω.
+
+    Parameters
+    ----------
+    pos : ndarray, shape (N, 2)
+        Positions, domain units.
+    u : ndarray, shape (N, 2)
+        Velocity commands, domain units per time.
+    dt : float
+        Time step.
+    max_speed : float
+        Speed limit, domain units per time.
+    active : ndarray of bool, shape (N,)
+        Robots that move (the others stay put).
+    lx, ly : float
+        Extent of Ω, domain units.
+    out : ndarray, shape (N, 2)
+        Receives the new positions (may alias neither ``pos`` nor ``u``).
+    """
     limit_speed_kernel(u, max_speed, out)
     for i in range(pos.shape[0]):
         if not active[i]:
@@ -160,5 +179,5 @@ def step_positions(
               else np.ascontiguousarray(active, dtype=np.bool_))
     out = np.empty_like(pos)
     lx, ly = grid.extent
-    _euler_kernel(pos, u, float(dt), float(max_speed), moving, lx, ly, out)
+    euler_kernel(pos, u, float(dt), float(max_speed), moving, lx, ly, out)
     return out

@@ -134,8 +134,27 @@ def shape_error(positions: FloatArray, offsets: FloatArray) -> float:
 
 
 @numba.njit(cache=True)
-def _control_kernel(p: FloatArray, offsets: FloatArray, v_c: FloatArray, ref: FloatArray,
-                    gain: float, max_speed: float, out: FloatArray) -> None:
+def control_kernel(p: FloatArray, offsets: FloatArray, v_c: FloatArray, ref: FloatArray,
+                   gain: float, max_speed: float, out: FloatArray) -> None:
+    """Compiled core of :meth:`FormationController.control`.
+
+    Parameters
+    ----------
+    p : ndarray, shape (N, 2)
+        Robot positions, domain units.
+    offsets : ndarray, shape (N, 2)
+        Their slots about the reference centre, domain units.
+    v_c : ndarray, shape (2,)
+        Centre velocity, domain units per time.
+    ref : ndarray, shape (2,)
+        Reference centre r_ref; NaN means the mean of ``p``.
+    gain : float
+        Formation gain K, 1 / time.
+    max_speed : float
+        Speed limit, domain units per time.
+    out : ndarray, shape (N, 2)
+        Receives the velocity commands.
+    """
     # u_i = limit(v_c + K (r_ref + q_i − r_i)); r_ref = mean position when ref is NaN.
     rx, ry = ref[0], ref[1]
     if np.isnan(rx):
@@ -200,7 +219,7 @@ class FormationController:
         ref = (np.full(2, np.nan) if slots_centre is None
                else np.asarray(slots_centre, dtype=np.float64).reshape(2))
         out = np.empty_like(p)
-        _control_kernel(p, np.ascontiguousarray(offsets, dtype=np.float64),
+        control_kernel(p, np.ascontiguousarray(offsets, dtype=np.float64),
                         np.asarray(centre_velocity, dtype=np.float64).reshape(2), ref,
                         float(self.gain), float(self.max_speed), out)
         return out
