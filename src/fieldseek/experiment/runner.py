@@ -338,6 +338,6 @@ class _EpisodeLoop:
             source_values=np.array([s.value for s in found], dtype=np.float64),
             true_sources=true_pos, true_source_velocity=true_vel,
             snapshot_steps=np.array(marks, dtype=np.int64),
-            truth_snapshots=rec.truth_snapshots[:t].copy(),
-            estimate_snapshots=rec.estimate_snapshots[:t].copy(),
+            truth_snapshots=rec.truth_snapshots[:t],  # the recorder is dropped: no copy
+            estimate_snapshots=rec.estimate_snapshots[:t],
             wall_seconds=wall, scenario_tree=sc.raw)
