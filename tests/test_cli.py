@@ -62,6 +62,8 @@ def test_simulate_writes_netcdf_and_strip(tmp_path, capsys):
     [
         (["run", "no-such-scenario"], "no-such-scenario"),
         (["run", "--strategy", "teleport"], "teleport"),
+        (["run", "--strategy", "teleport"], "for --strategy:"),
+        (["run", "--strategy", "proposed,random"], "give one strategy"),
         (["run", "--seed", "-1"], "--seed"),
         (["run", "--steps", "abc"], "--steps"),
         (["compare", "--strategies", "proposed,nope"], "nope"),

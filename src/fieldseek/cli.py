@@ -75,7 +75,7 @@ def _progress_bar(total: int, label: str) -> Any:
                 disable=not sys.stderr.isatty(), leave=False)
 
 
-def _strategy_names(text: str) -> list[str]:
+def _strategy_names(text: str, option: str = "--strategies") -> list[str]:
     from fieldseek.planning.registry import available_strategies
 
     names = [n.strip() for n in text.split(",") if n.strip()]
@@ -83,10 +83,18 @@ def _strategy_names(text: str) -> list[str]:
     for name in names:
         if name not in known:
             raise click.BadParameter(f"unknown strategy {name!r}; known: {', '.join(known)}",
-                                     param_hint="--strategies")
+                                     param_hint=option)
     if not names:
-        raise click.BadParameter("give at least one strategy", param_hint="--strategies")
+        raise click.BadParameter("give at least one strategy", param_hint=option)
     return names
+
+
+def _strategy_name(text: str) -> str:
+    names = _strategy_names(text, "--strategy")
+    if len(names) > 1:
+        raise click.BadParameter(f"give one strategy, got {', '.join(names)} (compare takes "
+                                 "several)", param_hint="--strategy")
+    return names[0]
 
 
 @cli.command()
@@ -107,7 +115,7 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
     from fieldseek.plotting import save_run_figures
 
     sc = _scenario(scenario)
-    strategy = sc.planner.strategy if strategy is None else _strategy_names(strategy)[0]
+    strategy = sc.planner.strategy if strategy is None else _strategy_name(strategy)
     seed = sc.run.seed if seed is None else seed
     out = Path("runs") / f"{sc.name}-{strategy}-{seed}" if out is None else out
     budget = sc.run.steps if steps is None else steps
