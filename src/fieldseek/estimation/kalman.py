@@ -475,14 +475,12 @@ def update(
         Posterior belief at ``centre``; when fewer than ``params.min_readings`` readings
         are valid it is the prior re-expanded at ``centre`` (``readings_used == 0``).
     """
-    c = np.asarray(centre, dtype=np.float64)
-    if c[0] != state.centre[0] or c[1] != state.centre[1]:
-        state = recentre(state, c)
-    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
-    z = np.asarray(readings, dtype=np.float64).reshape(-1)
-    m, p = np.empty(STATE_DIM), np.empty((STATE_DIM, STATE_DIM))
-    used, nis = _update_kernel(
-        state.mean, state.cov, pos, float(c[0]), float(c[1]), z,
-        params.measurement_std**2, params.footprint_variance, params.min_readings, m, p,
-    )
-    return KFState(m, p, state.centre, int(used), float(nis))
+    c = np.asarray(centre, dtype=np.float64).reshape(2)
+    pos = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
+    z = np.ascontiguousarray(readings, dtype=np.float64).reshape(-1)
+    m, p, at = state.mean.copy(), state.cov.copy(), state.centre.copy()
+    used, nis = update_in_place(m, p, at, float(c[0]), float(c[1]), pos, z,
+                                params.measurement_std**2, params.footprint_variance,
+                                params.min_readings, np.empty(STATE_DIM),
+                                np.empty((STATE_DIM, STATE_DIM)))
+    return KFState(m, p, at, int(used), float(nis))

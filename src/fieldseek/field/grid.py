@@ -227,10 +227,8 @@ def order_polygon(vertices: FloatArray) -> FloatArray:
     ndarray, shape (N, 2)
         The same corners, counter-clockwise.
     """
-    v = np.asarray(vertices, dtype=np.float64)
-    c = v.mean(axis=0)
-    angle = np.arctan2(v[:, 1] - c[1], v[:, 0] - c[0])
-    return v[np.argsort(angle, kind="stable")]
+    v = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 2)
+    return v[ccw_order_kernel(v)]
 
 
 @numba.njit(cache=True)
@@ -265,7 +263,7 @@ def ccw_order_kernel(vertices: FloatArray) -> np.ndarray:
     Returns
     -------
     ndarray of int64, shape (N,)
-        The order of :func:`order_polygon` (an insertion sort: N is a handful of robots, and
+        The core of :func:`order_polygon`: an insertion sort (N is a handful of robots, and
         it compiles in a fraction of the time numba's argsort takes).
     """
     n = vertices.shape[0]

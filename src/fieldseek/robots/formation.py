@@ -220,6 +220,6 @@ class FormationController:
                else np.asarray(slots_centre, dtype=np.float64).reshape(2))
         out = np.empty_like(p)
         control_kernel(p, np.ascontiguousarray(offsets, dtype=np.float64),
-                        np.asarray(centre_velocity, dtype=np.float64).reshape(2), ref,
-                        float(self.gain), float(self.max_speed), out)
+                       np.asarray(centre_velocity, dtype=np.float64).reshape(2), ref,
+                       float(self.gain), float(self.max_speed), out)
         return out
