@@ -189,6 +189,7 @@ class _EpisodeLoop:
         self._build_fields()
         self._build_team()
         self.visited = VisitedMap(sc.grid)
+        self.visited_buffers = self.visited.kernel_buffers()  # marked by observe_kernel
         self.ctx = self._planning_context()
         self.rec = _Recorder.allocate(budget, sc.robots.count, sc.grid.shape,
                                       sc.run.record_every)
@@ -254,7 +255,7 @@ class _EpisodeLoop:
         self.sensor_rng.standard_normal(out=self.normals)
         if self.uniforms.size:
             self.sensor_rng.random(out=self.uniforms)
-        visited, sums = self.visited.kernel_buffers()
+        visited, sums = self.visited_buffers
         rec = self.rec
         sk.observe_kernel(self.truth, self.estimate, self.positions, self.active, self.normals,
                           self.uniforms, self.readings, self.kf_mean, self.kf_cov,
