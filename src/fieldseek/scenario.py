@@ -202,24 +202,46 @@ def _number(value: Any) -> float:
     return value
 
 
-def real(lo: float | None = None, *, strict: bool = False) -> tuple[Check, str]:
-    """A finite real number, at least (or above, with ``strict``) ``lo``."""
+def real(lo: float | None = None, *, strict: bool = False,
+         hi: float | None = None) -> tuple[Check, str]:
+    """A finite real number, at least (or above, with ``strict``) ``lo``, at most ``hi``.
+
+    Parameters
+    ----------
+    lo : float, optional
+        Lower bound (none by default).
+    strict : bool, optional
+        Refuse ``lo`` itself.
+    hi : float, optional
+        Upper bound, inclusive (none by default).
+
+    Returns
+    -------
+    tuple of (callable, str)
+        The check and the text of the error message.
+    """
     def check(v: Any) -> float:
         x = _number(v)
         if lo is not None and (x < lo or (strict and x == lo)):
             raise ValueError
+        if hi is not None and x > hi:
+            raise ValueError
         return x
     bound = "" if lo is None else f" {'>' if strict else '>='} {lo:g}"
+    if hi is not None:
+        bound += f"{' and' if bound else ''} <= {hi:g}"
     return check, f"must be a finite number{bound}"
 
 
-def integer(lo: int) -> tuple[Check, str]:
-    """An integer at least ``lo``."""
+def integer(lo: int, hi: int | None = None) -> tuple[Check, str]:
+    """An integer at least ``lo`` (and at most ``hi``)."""
     def check(v: Any) -> int:
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
             raise ValueError
         return int(v)
-    return check, f"must be an integer >= {lo}"
+    if hi is None:
+        return check, f"must be an integer >= {lo}"
+    return check, f"must be an integer >= {lo} and <= {hi}"
 
 
 def choice(*options: str) -> tuple[Check, str]:
@@ -259,17 +281,29 @@ def text() -> tuple[Check, str]:
     return check, "must be a non-empty string"
 
 
+#: Largest seed (``run.seed``, ``--seed``, sweep seeds): stored as a netCDF int64 attribute.
+MAX_SEED = 2**63 - 1
+#: Largest node count per axis and in all of ``domain.size`` (validation alone allocates a
+#: few grids; the memory an episode needs is checked by :mod:`fieldseek.experiment.limits`).
+MAX_AXIS_NODES = 100_000
+MAX_NODES = 100_000_000
+#: Largest source amplitude and emission, and sensor noise std: far above any physical use,
+#: low enough that squares and sums over the grid stay finite in float64.
+MAX_MAGNITUDE = 1e12
+MAX_NOISE_STD = 1e6
+
 _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
-    "domain": {"size": pair(integer(3)), "spacing": real(0.0, strict=True),
+    "domain": {"size": pair(integer(3, MAX_AXIS_NODES)), "spacing": real(0.0, strict=True),
                "boundary": choice("dirichlet", "neumann")},
     "field": {"diffusion": real(0.0), "advection": pair(real()), "dt": real(0.0, strict=True),
               "scheme": choice("auto", "upwind", "central", "lax-wendroff"),
               "initial": text()},
-    "field.sources": {"position": pair(real()), "amplitude": real(0.0),
-                      "width": real(0.0, strict=True), "emission": real(0.0)},
+    "field.sources": {"position": pair(real()), "amplitude": real(0.0, hi=MAX_MAGNITUDE),
+                      "width": real(0.0, strict=True),
+                      "emission": real(0.0, hi=MAX_MAGNITUDE)},
     "robots": {"count": integer(3), "start": pair(real()),
                "formation_radius": real(0.0, strict=True), "speed": real(0.0, strict=True),
-               "noise_std": real(0.0), "sensing": choice("point", "footprint"),
+               "noise_std": real(0.0, hi=MAX_NOISE_STD), "sensing": choice("point", "footprint"),
                "footprint_half_width": real(0.0), "formation_gain": real(0.0, strict=True),
                "max_speed_ratio": real(1.0, strict=True), "dropout": real(0.0),
                "failure_step": integer(0)},
@@ -283,7 +317,7 @@ _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
                 "oscillation_ratio": real(0.0, strict=True), "rise_tolerance": real(0.0),
                 "lawnmower_direction": choice("x", "y"), "lawnmower_repeat": boolean()},
     "estimation": {"fill": choice("interpolate", "local-model", "truth")},
-    "run": {"steps": integer(1), "seed": integer(0), "record_every": integer(1)},
+    "run": {"steps": integer(1), "seed": integer(0, MAX_SEED), "record_every": integer(1)},
 }
 
 _SECTIONS: dict[str, type] = {
@@ -322,6 +356,13 @@ def _sources(table: dict[str, Any]) -> tuple[SourceConfig, ...]:
             raise ScenarioError(f"field.sources[{n}].position: missing")
         found.append(SourceConfig(**values))
     return tuple(found)
+
+
+def _check_size(sc: Scenario) -> None:
+    nx, ny = sc.domain.size
+    if nx * ny > MAX_NODES:
+        raise ScenarioError(f"domain.size = [{nx}, {ny}]: {nx * ny:,} nodes, more than the "
+                            f"{MAX_NODES:,} allowed")
 
 
 def _check_geometry(sc: Scenario) -> None:
@@ -397,6 +438,7 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
                       "given": tuple(sorted((k, v) for k, v in values.items() if k not in own))}
         sections[section] = cls(**values)
     sc = Scenario(name=name, raw=copy.deepcopy(dict(tree)), base_dir=base_dir, **sections)
+    _check_size(sc)
     _check_geometry(sc)
     from fieldseek.field.simulation import initial_field, make_truth_stepper
 
@@ -412,6 +454,27 @@ def builtin_scenarios() -> list[str]:
     folder = resources.files("fieldseek") / "scenarios"
     return sorted(p.name.removesuffix(".toml") for p in folder.iterdir()
                   if p.name.endswith(".toml"))
+
+
+#: Largest scenario file read, bytes (a scenario is a few kB of TOML).
+MAX_FILE_BYTES = 10_000_000
+
+
+def _read_text(path: Path) -> str:
+    """The UTF-8 text of a scenario file; ScenarioError naming it when it cannot be read."""
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as err:
+        raise ScenarioError(f"scenario {str(path)!r}: unreadable ({err.strerror or err})") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ScenarioError(f"scenario {str(path)!r}: larger than {MAX_FILE_BYTES:,} bytes; "
+                            "not a scenario file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(f"scenario {str(path)!r}: not a UTF-8 text file (byte "
+                            f"{err.start}: {err.reason})") from None
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -443,7 +506,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise ScenarioError(
                 f"scenario {text_name!r}: no such file, and not a built-in scenario "
                 f"(built-in: {', '.join(builtin_scenarios())})")
-        source, base, label = path.read_text(encoding="utf-8"), path.resolve().parent, str(path)
+        source, base, label = _read_text(path), path.resolve().parent, str(path)
     try:
         tree = tomllib.loads(source)
     except tomllib.TOMLDecodeError as err:

@@ -12,7 +12,24 @@ from fieldseek.field.sources import emission_field, gaussian_sources
 from fieldseek.scenario import Scenario, ScenarioError
 
 
-def _load_array(path: Path) -> FloatArray:
+def _load_array(path: Path, spec: str) -> FloatArray:
+    """The array in ``path``; ScenarioError naming ``field.initial`` when it cannot be read."""
+    if path.suffix not in (".npy", ".nc"):
+        raise ScenarioError(f"field.initial = {spec!r}: expected a .npy or .nc file")
+    try:
+        return _read_array(path)
+    except ScenarioError:
+        raise
+    except (OSError, ValueError, TypeError, KeyError, IndexError, EOFError) as err:
+        kind = "a NumPy .npy array" if path.suffix == ".npy" else "a netCDF file"
+        reason = " ".join(str(err).split()) or type(err).__name__
+        if len(reason) > 160:
+            reason = reason[:157] + "..."
+        raise ScenarioError(f"field.initial = {spec!r}: cannot be read as {kind} of numbers "
+                            f"({reason})") from None
+
+
+def _read_array(path: Path) -> FloatArray:
     if path.suffix == ".npy":
         return np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
     if path.suffix == ".nc":
@@ -62,8 +79,8 @@ def initial_field(scenario: Scenario) -> FloatArray:
             path = scenario.base_dir / path
         if not path.is_file():
             raise ScenarioError(f"field.initial = {spec!r}: no such file")
-        z = _load_array(path)
-        if z.shape != grid.shape:
+        z = _load_array(path, spec)
+        if z.ndim != 2 or z.shape != grid.shape:
             raise ScenarioError(f"field.initial = {spec!r}: array of shape {z.shape}, "
                                 f"expected domain.size {grid.shape}")
         if not np.all(np.isfinite(z)):
