@@ -2,7 +2,8 @@
 
 Each factory takes the option keys it knows from the mapping and ignores the rest, so one
 ``[planner]`` table can hold the options of several strategies. Built-ins: ``proposed``,
-``gradient``, ``lawnmower``, ``random``.
+``gradient``, ``lawnmower``, ``random``. Installed packages add strategies through the
+entry-point group ``fieldseek.planners`` (see :mod:`fieldseek.plugins`), loaded on first use.
 
 Option keys (type, default, valid range):
 
@@ -121,16 +122,23 @@ def _random(options: Mapping[str, Any]) -> Planner:
 
 
 class StrategyRegistry:
-    """A name → planner-factory table.
+    """A name → planner-factory table, with the factories of installed plugins.
 
     Parameters
     ----------
     builtins : bool, optional
         Start with ``proposed``, ``gradient``, ``lawnmower`` and ``random`` (default True).
+    entry_points : str, optional
+        An entry-point group whose entries (strategy name = ``module:factory``) are listed by
+        :meth:`names` and loaded the first time :meth:`build` needs them; a factory registered
+        by :meth:`register` under the same name wins.
     """
 
-    def __init__(self, builtins: bool = True) -> None:
+    def __init__(self, builtins: bool = True, entry_points: str | None = None) -> None:
+        from fieldseek.plugins import EntryPointGroup
+
         self._factories: dict[str, PlannerFactory] = {}
+        self._plugins = None if entry_points is None else EntryPointGroup(entry_points)
         if builtins:
             for name, factory in (("proposed", _proposed), ("gradient", _gradient),
                                   ("lawnmower", _lawnmower), ("random", _random)):
@@ -143,18 +151,52 @@ class StrategyRegistry:
         self._factories[name] = factory
 
     def names(self) -> list[str]:
-        """Return the registered strategy names, sorted."""
-        return sorted(self._factories)
+        """Return the registered strategy names and those of the entry points, sorted."""
+        plugins = [] if self._plugins is None else self._plugins.names()
+        return sorted({*self._factories, *plugins})
 
-    def build(self, name: str, options: Mapping[str, Any]) -> Planner:
-        """Build strategy ``name`` from ``options``; ``ValueError`` for an unknown name."""
+    def factory(self, name: str) -> PlannerFactory:
+        """The factory of strategy ``name``, loading its entry point on first use.
+
+        Parameters
+        ----------
+        name : str
+            Strategy name.
+
+        Returns
+        -------
+        callable
+            ``factory(options) -> Planner``.
+
+        Raises
+        ------
+        ValueError
+            For an unknown name (listing the known ones), or an entry point that fails to load
+            (:class:`fieldseek.plugins.PluginError`).
+        """
+        if name not in self._factories and self._plugins is not None:
+            from fieldseek.plugins import PluginError
+
+            try:
+                loaded = self._plugins.load(name)
+            except PluginError as err:
+                raise ValueError(f"strategy {name!r}: {err}") from None
+            if loaded is not None:
+                if not callable(loaded):
+                    raise ValueError(f"strategy {name!r}: entry point of group "
+                                     f"{self._plugins.group!r} is not a factory (callable)")
+                self._factories[name] = loaded
         if name not in self._factories:
             known = ", ".join(self.names())
             raise ValueError(f"unknown planner strategy {name!r}; known strategies: {known}")
-        return self._factories[name]({k: v for k, v in options.items() if k != "strategy"})
+        return self._factories[name]
+
+    def build(self, name: str, options: Mapping[str, Any]) -> Planner:
+        """Build strategy ``name`` from ``options``; ``ValueError`` for an unknown name."""
+        return self.factory(name)({k: v for k, v in options.items() if k != "strategy"})
 
 
-DEFAULT_REGISTRY = StrategyRegistry()
+DEFAULT_REGISTRY = StrategyRegistry(entry_points="fieldseek.planners")
 """The process-wide registry behind the module-level functions (the one deliberate
 module-level mutable object: registration is a process-wide act by design)."""
 

@@ -1,0 +1,129 @@
+"""Plugins: modules named on the command line, and entry points of installed packages.
+
+Two ways to add a planner (and later other components) without editing fieldseek:
+
+* an **entry point** in the group :data:`PLANNERS` (``fieldseek.planners``) of an installed
+  package, named after the strategy, whose value is a factory ``options -> Planner``::
+
+      # the plugin package's pyproject.toml
+      [project.entry-points."fieldseek.planners"]
+      mine = "my_package.planners:make_mine"
+
+  The registry (:mod:`fieldseek.planning.registry`) lists these names and loads a factory only
+  when the strategy is first built, in whatever process builds it (so pool and Dask workers
+  find it too);
+* a **module** given to ``--plugin MODULE`` (``run``, ``compare``, ``sweep``), which calls
+  :func:`fieldseek.register_strategy` when imported. :func:`load_plugins` imports it in the
+  driver, and the module names travel with each task so that every worker imports them before
+  it runs.
+
+:class:`EntryPointGroup` is generic: a registry of another kind of component adds its own
+group with one line, e.g. ``MAPPERS = EntryPointGroup("fieldseek.mappers")``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata
+import sys
+from collections.abc import Iterable
+from types import ModuleType
+from typing import Any
+
+__all__ = ["PLANNERS", "EntryPointGroup", "PluginError", "load_plugins"]
+
+
+class PluginError(ValueError):
+    """A plugin module or entry point could not be loaded; the message names it."""
+
+
+def _reason(err: BaseException) -> str:
+    text = " ".join(str(err).split())
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
+
+
+class EntryPointGroup:
+    """The entry points of one group, by name, loaded on demand.
+
+    Parameters
+    ----------
+    group : str
+        The entry-point group, e.g. ``"fieldseek.planners"``.
+    """
+
+    def __init__(self, group: str) -> None:
+        self.group = group
+
+    def _entry_points(self) -> dict[str, importlib.metadata.EntryPoint]:
+        # read each time (cheap): a package installed or put on sys.path later is seen
+        found: dict[str, importlib.metadata.EntryPoint] = {}
+        for ep in importlib.metadata.entry_points(group=self.group):
+            found.setdefault(ep.name, ep)  # the first on sys.path wins, as for imports
+        return found
+
+    def names(self) -> list[str]:
+        """Return the names of the group's entry points, sorted (nothing is imported)."""
+        return sorted(self._entry_points())
+
+    def load(self, name: str) -> Any | None:
+        """The object entry point ``name`` refers to, imported now.
+
+        Parameters
+        ----------
+        name : str
+            The entry point's name (a strategy name for :data:`PLANNERS`).
+
+        Returns
+        -------
+        object or None
+            The loaded object; None when the group has no such name.
+
+        Raises
+        ------
+        PluginError
+            When the entry point exists but importing it fails (naming it and why).
+        """
+        ep = self._entry_points().get(name)
+        if ep is None:
+            return None
+        try:
+            return ep.load()
+        except Exception as err:  # noqa: BLE001 - any import-time error of a plugin
+            raise PluginError(f"entry point {name!r} = {ep.value!r} of group {self.group!r}: "
+                              f"cannot be loaded ({_reason(err)})") from None
+
+
+#: Entry points naming planner factories (``options -> Planner``) by strategy name.
+PLANNERS = EntryPointGroup("fieldseek.planners")
+
+
+def load_plugins(modules: Iterable[str]) -> list[ModuleType]:
+    """Import each plugin module (once per process; importing registers its components).
+
+    Parameters
+    ----------
+    modules : iterable of str
+        Module names, e.g. ``["my_planners"]``; importable from ``sys.path``.
+
+    Returns
+    -------
+    list of module
+        The imported modules.
+
+    Raises
+    ------
+    PluginError
+        When a module cannot be imported, naming it (``--plugin my_planners: ...``).
+    """
+    loaded = []
+    for name in modules:
+        if not name or not all(part.isidentifier() for part in name.split(".")):
+            raise PluginError(f"--plugin {name!r}: not a module name (e.g. my_planners)")
+        if name in sys.modules:
+            loaded.append(sys.modules[name])
+            continue
+        try:
+            loaded.append(importlib.import_module(name))
+        except Exception as err:  # noqa: BLE001 - any import-time error of a plugin
+            raise PluginError(f"--plugin {name}: cannot be imported ({_reason(err)})") from None
+    return loaded
