@@ -21,8 +21,12 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
+import signal
+import threading
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -48,6 +52,79 @@ IN_FLIGHT_PER_WORKER = 2
 
 class BackendError(RuntimeError):
     """The back-end failed as a whole (workers or scheduler lost); pending items are lost."""
+
+
+#: How often a worker checks that the process that started it is still alive, s.
+PARENT_POLL_SECONDS = 0.5
+
+
+def _exit_when_orphaned(parent: int) -> None:
+    """Watchdog loop: end this process as soon as its parent is gone."""
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)
+        time.sleep(PARENT_POLL_SECONDS)
+
+
+def watch_parent() -> None:
+    """Make this (worker) process exit when the process that started it dies.
+
+    A daemon thread polls ``os.getppid()`` every :data:`PARENT_POLL_SECONDS`: once the parent
+    is gone (killed with SIGKILL, say) the worker is re-parented and exits at once, so no
+    worker outlives its driver by more than a fraction of a second and the driver's
+    semaphores in ``/dev/shm`` are released by its resource tracker. Portable across POSIX
+    systems, and unaffected by which thread of the parent started the worker (unlike
+    ``prctl(PR_SET_PDEATHSIG)``, which fires when that thread ends).
+    """
+    parent = os.getppid()
+    if parent <= 1:  # already orphaned (or started by init): nothing to watch
+        return
+    threading.Thread(target=_exit_when_orphaned, args=(parent,), name="fieldseek-parent-watch",
+                     daemon=True).start()
+
+
+def worker_setup(plugins: tuple[str, ...] = ()) -> None:
+    """Initializer of every pool worker: watch the parent, ignore Ctrl-C, import plugins.
+
+    Ctrl-C in a terminal sends SIGINT to the whole process group; the driver handles it (it
+    stops the pool and prints one line), so the workers ignore it instead of each printing a
+    traceback.
+
+    Parameters
+    ----------
+    plugins : tuple of str, optional
+        Plugin modules to import (:func:`fieldseek.plugins.load_plugins`); a module that fails
+        here fails again, with its message, in each run that needs it.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    watch_parent()
+    if plugins:
+        from fieldseek.plugins import PluginError, load_plugins
+
+        with contextlib.suppress(PluginError):
+            load_plugins(plugins)
+
+
+@contextlib.contextmanager
+def sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT in this process for the block (in the main thread only).
+
+    Processes started inside the block inherit the ignored disposition (Python keeps an
+    inherited SIG_IGN), so Ctrl-C later reaches only the driver.
+
+    Yields
+    ------
+    None
+        While SIGINT is ignored.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 class Backend(ABC):
@@ -116,11 +193,20 @@ class ProcessPoolBackend(Backend):
         Start method (default ``"spawn"``: no state is inherited from the driver). Scripts using
         it need the ``if __name__ == "__main__":`` guard.
     initializer : callable, optional
-        Called once in each worker at start (e.g. to warm caches).
+        Called once in each worker at start (e.g. to warm caches), after
+        :func:`worker_setup`.
+    plugins : tuple of str, optional
+        Plugin modules each worker imports at start (:func:`worker_setup`).
+
+    Notes
+    -----
+    Every worker exits when the driver dies, even by SIGKILL (:func:`watch_parent`), and
+    ignores SIGINT (the driver handles Ctrl-C).
     """
 
     def __init__(self, workers: int, context: str = "spawn",
-                 initializer: Callable[[], object] | None = None) -> None:
+                 initializer: Callable[[], object] | None = None,
+                 plugins: tuple[str, ...] = ()) -> None:
         if workers < 1:
             raise ValueError(f"workers = {workers}: must be >= 1")
         if context not in ("spawn", "forkserver"):
@@ -129,7 +215,7 @@ class ProcessPoolBackend(Backend):
         self.description = f"process pool ({workers} worker{'s' * (workers > 1)}, {context})"
         self._executor: ProcessPoolExecutor | None = ProcessPoolExecutor(
             max_workers=workers, mp_context=multiprocessing.get_context(context),
-            initializer=initializer)
+            initializer=_pool_initializer, initargs=(tuple(plugins), initializer))
 
     def imap_unordered(self, fn: Callable[[T], R],
                        items: Iterable[T]) -> Iterator[tuple[T, R | None, BaseException | None]]:
@@ -140,17 +226,24 @@ class ProcessPoolBackend(Backend):
         source = iter(items)
         limit = IN_FLIGHT_PER_WORKER * self.workers
         pending: dict[Future[R], T] = {}
+        submitted = 0
 
         def fill() -> None:
+            nonlocal submitted
             while len(pending) < limit:
                 try:
                     item = next(source)
                 except StopIteration:
                     return
+                # the pool starts a worker in each of the first submits: one started while
+                # SIGINT is ignored ignores it from its first instruction (see sigint_ignored)
+                starting = submitted < self.workers
                 try:
-                    pending[executor.submit(fn, item)] = item
+                    with sigint_ignored() if starting else contextlib.nullcontext():
+                        pending[executor.submit(fn, item)] = item
                 except BrokenProcessPool as err:
                     raise BackendError(f"a worker process died ({err})") from None
+                submitted += 1
 
         fill()
         while pending:
@@ -172,6 +265,13 @@ class ProcessPoolBackend(Backend):
         if self._executor is not None:
             self._executor.shutdown(wait=True, cancel_futures=True)
             self._executor = None
+
+
+def _pool_initializer(plugins: tuple[str, ...],
+                      initializer: Callable[[], object] | None) -> None:
+    worker_setup(plugins)
+    if initializer is not None:
+        initializer()
 
 
 #: Dask settings for the workers of a ``LocalCluster`` this module starts (the dashboard is off,
@@ -223,11 +323,17 @@ class DaskBackend(Backend):
                     raise ValueError(f"local = {local}: must be >= 1")
                 import dask
 
-                with dask.config.set(LOCAL_WORKER_CONFIG):  # the nannies pass it on
+                # the nannies pass the config on; the worker processes they start inherit
+                # the ignored SIGINT, so Ctrl-C reaches only the driver
+                with dask.config.set(LOCAL_WORKER_CONFIG), sigint_ignored():
                     self._cluster = LocalCluster(n_workers=local, threads_per_worker=1,
                                                  processes=True, host="127.0.0.1",
                                                  dashboard_address=None, scheduler_port=0)
                 self._client = Client(self._cluster, timeout=timeout)
+                # the workers' own logs would print warnings and tracebacks when the driver
+                # stops them mid-run (Ctrl-C); every run's error is in its record, and a lost
+                # cluster is one BackendError line, so they log only CRITICAL messages
+                self._client.run(quiet_dask_logs)
                 self.description = f"dask LocalCluster ({local} workers)"
             else:
                 self._client = Client(scheduler, timeout=timeout)
@@ -286,6 +392,12 @@ class DaskBackend(Backend):
             finally:
                 future.release()
 
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt | BackendError):
+            quiet_dask_logs()  # closing a cluster mid-run logs warnings nobody needs then
+        self.close()
+
     def close(self) -> None:
         """Close the client, and the local cluster if this back-end started it."""
         client = getattr(self, "_client", None)
@@ -297,8 +409,18 @@ class DaskBackend(Backend):
             self._cluster = None
 
 
+def quiet_dask_logs() -> None:
+    """Silence the ``distributed`` loggers of this process below CRITICAL (idempotent)."""
+    import logging
+
+    for name in ("distributed", "distributed.nanny", "distributed.worker",
+                 "distributed.scheduler", "distributed.client", "distributed.core",
+                 "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
 def make_backend(*, workers: int | None = None, dask_local: int | None = None,
-                 scheduler: str | None = None) -> Backend:
+                 scheduler: str | None = None, plugins: tuple[str, ...] = ()) -> Backend:
     """The back-end chosen by at most one of the options (in-process when none is given).
 
     Parameters
@@ -309,6 +431,9 @@ def make_backend(*, workers: int | None = None, dask_local: int | None = None,
         A new Dask ``LocalCluster`` of this many workers.
     scheduler : str, optional
         An existing Dask scheduler's address, ``tcp://HOST:PORT``.
+    plugins : tuple of str, optional
+        Plugin modules a process pool's workers import at start (every back-end's tasks also
+        carry them, see :class:`fieldseek.experiment.sweep_runs.RunTask`).
 
     Returns
     -------
@@ -331,7 +456,7 @@ def make_backend(*, workers: int | None = None, dask_local: int | None = None,
     if scheduler is not None:
         return DaskBackend(scheduler=scheduler)
     if workers is not None and workers > 1:
-        return ProcessPoolBackend(workers)
+        return ProcessPoolBackend(workers, plugins=plugins)
     if workers is not None and workers < 1:
         raise ValueError(f"workers = {workers}: must be >= 1")
     return InProcessBackend()

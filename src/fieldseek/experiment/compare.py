@@ -15,8 +15,10 @@ from typing import Any
 
 import numpy as np
 
+from fieldseek.experiment.backends import worker_setup
 from fieldseek.experiment.runner import run_episode
 from fieldseek.experiment.stats import paired_comparison, summarize
+from fieldseek.plugins import load_plugins
 from fieldseek.scenario import Scenario
 
 #: The strategies ``fieldseek compare`` runs by default (the paper's Fig. 5).
@@ -36,7 +38,8 @@ class EpisodeOutcome:
     mapping_error: list[float]
 
 
-def run_one(scenario: Scenario, strategy: str, seed: int) -> EpisodeOutcome:
+def run_one(scenario: Scenario, strategy: str, seed: int,
+            plugins: Sequence[str] = ()) -> EpisodeOutcome:
     """Run one episode and keep its outcome (top-level, so worker processes can pickle it).
 
     Parameters
@@ -47,18 +50,22 @@ def run_one(scenario: Scenario, strategy: str, seed: int) -> EpisodeOutcome:
         A registered strategy name.
     seed : int
         The episode's seed.
+    plugins : sequence of str, optional
+        Plugin modules to import first (they register strategies; once per process).
 
     Returns
     -------
     EpisodeOutcome
         Its summary and mapping-error curve.
     """
+    if plugins:
+        load_plugins(plugins)
     res = run_episode(scenario, strategy=strategy, seed=seed)
     return EpisodeOutcome(strategy, seed, res.summary(), res.mapping_error.tolist())
 
 
 def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Sequence[int],
-                     workers: int = 1) -> Iterator[EpisodeOutcome]:
+                     workers: int = 1, plugins: Sequence[str] = ()) -> Iterator[EpisodeOutcome]:
     """Yield the outcome of every (strategy, seed) pair as it completes.
 
     Parameters
@@ -70,7 +77,10 @@ def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Seque
     seeds : sequence of int
         Seeds; every strategy runs every seed (paired comparisons).
     workers : int, optional
-        Worker processes (1: in this process).
+        Worker processes (1: in this process; never more than the pairs). They exit when
+        this process dies and ignore Ctrl-C (:func:`~fieldseek.experiment.backends.worker_setup`).
+    plugins : sequence of str, optional
+        Plugin modules every worker imports before its episodes.
 
     Yields
     ------
@@ -78,15 +88,22 @@ def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Seque
         In completion order.
     """
     pairs = [(s, seed) for s in strategies for seed in seeds]
+    plugins = tuple(plugins)
+    workers = min(workers, len(pairs))
     if workers <= 1:
         for s, seed in pairs:
-            yield run_one(scenario, s, seed)
+            yield run_one(scenario, s, seed, plugins)
         return
     context = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(run_one, scenario, s, seed) for s, seed in pairs]
-        for future in as_completed(futures):
-            yield future.result()
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                             initializer=worker_setup, initargs=(plugins,)) as pool:
+        futures = [pool.submit(run_one, scenario, s, seed, plugins) for s, seed in pairs]
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        finally:
+            for future in futures:
+                future.cancel()
 
 
 def _curve_stats(curves: list[list[float]]) -> tuple[list[float], list[float], list[float]]:
@@ -149,8 +166,8 @@ def aggregate(scenario_name: str, seeds: Sequence[int], strategies: Sequence[str
 
 def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_STRATEGIES,
                        seeds: Sequence[int] = tuple(range(20)), workers: int = 1,
-                       on_outcome: Callable[[EpisodeOutcome], None] | None = None
-                       ) -> dict[str, Any]:
+                       on_outcome: Callable[[EpisodeOutcome], None] | None = None,
+                       plugins: Sequence[str] = ()) -> dict[str, Any]:
     """Run and aggregate a comparison; see :func:`aggregate` for the document returned.
 
     Parameters
@@ -165,6 +182,8 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
         Worker processes.
     on_outcome : callable, optional
         Called with each outcome as it arrives (e.g. to advance a progress bar).
+    plugins : sequence of str, optional
+        Plugin modules the workers import (``--plugin``).
 
     Returns
     -------
@@ -172,7 +191,7 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
         The ``comparison.json`` document.
     """
     outcomes = []
-    for outcome in iterate_outcomes(scenario, strategies, seeds, workers):
+    for outcome in iterate_outcomes(scenario, strategies, seeds, workers, plugins):
         outcomes.append(outcome)
         if on_outcome is not None:
             on_outcome(outcome)

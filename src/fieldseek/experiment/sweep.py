@@ -31,6 +31,7 @@ not stop the others.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -159,6 +160,9 @@ class Sweep:
         Each axis' dotted key and its values, in grid order (the last varies fastest).
     seeds : tuple of int
         The seeds every cell is run with.
+    episode_bytes : int
+        Memory one episode of the largest cell preallocates, bytes
+        (:func:`fieldseek.experiment.limits.episode_bytes`; 0 when not known).
     """
 
     name: str
@@ -167,6 +171,7 @@ class Sweep:
     overrides: dict[str, Any] = field(default_factory=dict)
     axes: tuple[tuple[str, tuple[Any, ...]], ...] = ()
     seeds: tuple[int, ...] = (0,)
+    episode_bytes: int = field(default=0, compare=False)
 
     @property
     def axis_names(self) -> list[str]:
@@ -266,30 +271,52 @@ def cell_scenario(base: Scenario, overrides: Mapping[str, Any]) -> Scenario:
     return scenario
 
 
-def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"robots": {"count": [...]}}`` and ``{"robots.count": [...]}`` both -> dotted keys."""
+def _flatten(table: Mapping[str, Any], prefix: str = "", section: str = "axes",
+             seen: dict[str, str] | None = None) -> dict[str, Any]:
+    """``{"robots": {"count": [...]}}`` and ``{"robots.count": [...]}`` both -> dotted keys.
+
+    A key given both ways (``"robots.count" = [...]`` and ``[axes.robots] count = [...]``)
+    raises :class:`ScenarioError` instead of one silently replacing the other.
+    """
+    seen = {} if seen is None else seen
     out: dict[str, Any] = {}
     for key, value in table.items():
         dotted = f"{prefix}{key}"
         if isinstance(value, dict):
-            out.update(_flatten(value, dotted + "."))
-        else:
-            out[dotted] = value
+            out.update(_flatten(value, dotted + ".", section, seen))
+            continue
+        spelled = (f'"{dotted}"' if not prefix else
+                   f"[{section}.{prefix.rstrip('.')}] {key}" if "." not in key else
+                   f'[{section}.{prefix.rstrip(".")}] "{key}"')
+        if dotted in seen:
+            raise ScenarioError(f'sweep: {section}."{dotted}": given twice (as {seen[dotted]} '
+                                f"and as {spelled}); keep one")
+        seen[dotted] = spelled
+        out[dotted] = value
     return out
 
 
 def _seeds(value: Any, where: str) -> tuple[int, ...]:
+    from fieldseek.experiment.limits import MAX_SEED, MAX_SWEEP_SEEDS
+
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 1:
             raise ScenarioError(f"{where}seeds = {value}: a count must be an integer >= 1")
+        if value > MAX_SWEEP_SEEDS:
+            raise ScenarioError(f"{where}seeds = {value}: at most {MAX_SWEEP_SEEDS:,} seeds")
         return tuple(range(value))
     if isinstance(value, list) and value and all(
-            isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value):
+            isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= MAX_SEED
+            for s in value):
+        if len(value) > MAX_SWEEP_SEEDS:
+            raise ScenarioError(f"{where}seeds: a list of {len(value):,} seeds; at most "
+                                f"{MAX_SWEEP_SEEDS:,}")
         if len(set(value)) != len(value):
             raise ScenarioError(f"{where}seeds = {value}: repeated seed")
         return tuple(value)
-    raise ScenarioError(f"{where}seeds = {value!r}: must be a count >= 1 or a non-empty list "
-                        "of distinct integers >= 0")
+    shown = repr(value) if len(repr(value)) <= 120 else repr(value)[:117] + "..."
+    raise ScenarioError(f"{where}seeds = {shown}: must be a count >= 1 or a non-empty list "
+                        f"of distinct integers from 0 to 2**63 - 1")
 
 
 def _json_ready(value: Any, where: str) -> None:
@@ -360,7 +387,7 @@ def sweep_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None,
     for section, table in (("overrides", overrides_table), ("axes", axes_table)):
         if not isinstance(table, dict):
             raise ScenarioError(f"sweep: {section}: must be a table ([{section}])")
-    overrides = _flatten(overrides_table)
+    overrides = _flatten(overrides_table, section="overrides")
     for key, value in overrides.items():
         _json_ready(value, f"sweep: overrides.{key}")
     try:
@@ -369,7 +396,7 @@ def sweep_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None,
         raise ScenarioError(f"sweep: overrides: {err}") from None
 
     axes: list[tuple[str, tuple[Any, ...]]] = []
-    for key, values in _flatten(axes_table).items():
+    for key, values in _flatten(axes_table, section="axes").items():
         where = f'sweep: axes."{key}"'
         if key == "run.seed":
             raise ScenarioError(f"{where}: not sweepable (use seeds = ... for the seeds)")
@@ -393,11 +420,20 @@ def sweep_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None,
 
     sweep = Sweep(name=sweep_name, base=base, base_ref=ref, overrides=overrides,
                   axes=tuple(axes), seeds=seeds)
+    from fieldseek.experiment.limits import MAX_SWEEP_RUNS
+
+    if sweep.n_runs > MAX_SWEEP_RUNS:
+        raise ScenarioError(f"sweep: {sweep.n_cells:,} cells x {len(seeds):,} seeds = "
+                            f"{sweep.n_runs:,} runs, more than the {MAX_SWEEP_RUNS:,} allowed")
+    from fieldseek.experiment.limits import episode_bytes
+
+    peak = 0
     for cell in sweep.cells():  # every cell, since values may be valid alone but not together
         try:
-            sweep.scenario(cell)
+            peak = max(peak, episode_bytes(sweep.scenario(cell)))
         except ScenarioError as err:
             raise ScenarioError(_blame(fixed, cell, str(err))) from None
+    sweep = dataclasses.replace(sweep, episode_bytes=peak)
     if (check_strategies and "planner.strategy" not in sweep.axis_names):
         from fieldseek.planning.registry import available_strategies
 

@@ -61,6 +61,8 @@ class RunTask:
         The run function; None for :func:`fieldseek.experiment.runner.run_episode`.
     save_path : str or None
         Where to write the run's netCDF result (``--save-results``), or None.
+    plugins : tuple of str
+        Modules the worker imports before the run (``--plugin``; they register strategies).
     """
 
     spec: RunSpec
@@ -68,6 +70,7 @@ class RunTask:
     overrides: dict[str, Any]
     run_fn: RunFunction | None = None
     save_path: str | None = None
+    plugins: tuple[str, ...] = ()
 
 
 def _plain(value: Any) -> Any:
@@ -106,6 +109,10 @@ def execute_run(task: RunTask) -> dict[str, Any]:
     head = {"key": spec.key, "params": _plain(spec.cell), "seed": spec.seed}
     start = time.perf_counter()
     try:
+        if task.plugins:
+            from fieldseek.plugins import load_plugins
+
+            load_plugins(task.plugins)
         scenario = cell_scenario(task.base, task.overrides)
         fn = task.run_fn if task.run_fn is not None else _default_run
         out = fn(scenario, scenario.planner.strategy, spec.seed)
@@ -218,7 +225,28 @@ class SweepOutcome:
 
 
 @contextlib.contextmanager
-def _locked(out_dir: Path) -> Iterator[None]:
+def folder_lock(out_dir: str | Path) -> Iterator[None]:
+    """Hold the lock of a sweep's output folder (created when missing) for the block.
+
+    Take it before starting a back-end, so that a second sweep on the same folder is refused
+    before it starts any worker; then call :func:`run_sweep` with ``lock=False``.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The sweep's output folder.
+
+    Yields
+    ------
+    None
+        While the lock is held.
+
+    Raises
+    ------
+    SweepError
+        When another sweep holds the lock.
+    """
+    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(out_dir / LOCK, "a+") as fh:
         try:
@@ -231,10 +259,18 @@ def _locked(out_dir: Path) -> Iterator[None]:
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
+_locked = folder_lock  # the name the tests and older callers use
+
+
 def _clean_temporaries(runs: Path) -> int:
-    """Remove temporaries left by a killed sweep (``.<name>.<random>.tmp``); return how many."""
+    """Remove temporaries left by a killed sweep; return how many.
+
+    :func:`fieldseek.experiment.io.atomic_path` names them ``.<stem>.<random>.tmp<suffix>``
+    (``.<key>.k3j9x.tmp.json``, ``.<key>.k3j9x.tmp.nc``). Called with the folder's lock held,
+    before any worker starts, so none of them is being written.
+    """
     removed = 0
-    for tmp in runs.glob(".*.tmp"):
+    for tmp in runs.glob(".*.tmp*"):
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
             removed += 1
@@ -252,7 +288,8 @@ def _progress(total: int, initial: int, enabled: bool | None, stream: IO[str]) -
 def run_sweep(sweep: Sweep, out_dir: str | Path, backend: Any = None, *,
               run_fn: RunFunction | None = None, save_results: bool = False,
               retry_failed: bool = False, progress: bool | None = None,
-              on_record: Callable[[dict[str, Any]], None] | None = None) -> SweepOutcome:
+              on_record: Callable[[dict[str, Any]], None] | None = None,
+              plugins: tuple[str, ...] = (), lock: bool = True) -> SweepOutcome:
     """Run every incomplete run of ``sweep``, writing each record as it arrives.
 
     Parameters
@@ -276,6 +313,10 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, backend: Any = None, *,
         Show a tqdm bar on stderr; default: when stderr is a terminal.
     on_record : callable, optional
         Called with each new record after it is written.
+    plugins : tuple of str, optional
+        Modules every worker imports before its runs (``--plugin``).
+    lock : bool, optional
+        Take the folder's lock (default); False when the caller holds it (:func:`folder_lock`).
 
     Returns
     -------
@@ -294,7 +335,7 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, backend: Any = None, *,
     out = Path(out_dir)
     runs = out / RUNS
     backend = InProcessBackend() if backend is None else backend
-    with _locked(out):
+    with folder_lock(out) if lock else contextlib.nullcontext():
         runs.mkdir(parents=True, exist_ok=True)
         _clean_temporaries(runs)
         write_json(out / MANIFEST, sweep.to_manifest())
@@ -305,7 +346,8 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, backend: Any = None, *,
                 if _is_done(out, spec.key, save_results, retry_failed):
                     continue
                 save = str(record_path(out.resolve(), spec.key, ".nc")) if save_results else None
-                yield RunTask(spec, sweep.base, sweep.run_overrides(spec.cell), run_fn, save)
+                yield RunTask(spec, sweep.base, sweep.run_overrides(spec.cell), run_fn, save,
+                              tuple(plugins))
 
         completed = failed = 0
         bar = _progress(sweep.n_runs, skipped, progress, sys.stderr)
