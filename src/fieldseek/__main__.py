@@ -1,5 +1,11 @@
 """``python -m fieldseek``: the command line."""
 
-from fieldseek.cli import entry_point
+import sys
+
+try:
+    from fieldseek.cli import entry_point
+except KeyboardInterrupt:  # Ctrl-C while the libraries load: one line, as later
+    sys.stderr.write("fieldseek: interrupted\n")
+    sys.exit(130)
 
 entry_point()

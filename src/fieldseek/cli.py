@@ -13,12 +13,27 @@ import click
 import numpy as np
 
 from fieldseek._version import __version__
+from fieldseek.cli_common import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILURE,
+    RunFailure,
+    default_output,
+    failure,
+    load_cli_plugins,
+    note,
+    one_line,
+    plugin_option,
+    prepare_output,
+)
+from fieldseek.experiment.limits import MAX_COMPARE_SEEDS, MAX_SEED
 from fieldseek.scenario import Scenario, ScenarioError, load_scenario
 
-#: Exit status for bad input (as argparse and click use).
-EXIT_BAD_INPUT = 2
+__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_INTERRUPTED", "cli", "entry_point", "main"]
+
 #: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
 EXIT_INTERRUPTED = 130
+#: Environment variable that, when set, lets an unexpected error end in its traceback.
+TRACEBACK_ENV = "FIELDSEEK_TRACEBACK"
 
 
 def _scenario(name: str) -> Scenario:
@@ -42,6 +57,7 @@ def cli() -> None:
 def simulate(scenario: str, steps: int | None, record_every: int | None,
              out: Path | None) -> None:
     """Simulate the true field of SCENARIO (no robots); write netCDF snapshots and a PNG strip."""
+    from fieldseek.experiment.limits import check_memory, simulation_bytes
     from fieldseek.experiment.netcdf import save_dataset, snapshots_dataset
     from fieldseek.field.simulation import make_truth_stepper, simulate_field, snapshot_steps
     from fieldseek.plotting import save_snapshot_strip
@@ -49,7 +65,10 @@ def simulate(scenario: str, steps: int | None, record_every: int | None,
     sc = _scenario(scenario)
     steps = sc.run.steps if steps is None else steps
     every = sc.run.record_every if record_every is None else record_every
-    out = Path("runs") / f"{sc.name}-simulate" if out is None else out
+    check_memory(simulation_bytes(sc, steps, every),
+                 f"simulate: {steps} steps every {every} on domain.size = {list(sc.grid.shape)}",
+                 hint="fewer --steps, a larger --every or a smaller domain.size")
+    out = prepare_output(default_output(out, (sc.name, "name"), ("simulate", "")))
     stepper = make_truth_stepper(sc)
     if stepper.substeps > 1:
         click.echo(f"note: dt = {sc.field.dt:g} exceeds the stability limit "
@@ -84,6 +103,9 @@ def _strategy_names(text: str, option: str = "--strategies") -> list[str]:
         if name not in known:
             raise click.BadParameter(f"unknown strategy {name!r}; known: {', '.join(known)}",
                                      param_hint=option)
+    for name in names:
+        if names.count(name) > 1:
+            raise click.BadParameter(f"strategy {name!r} given twice", param_hint=option)
     if not names:
         raise click.BadParameter("give at least one strategy", param_hint=option)
     return names
@@ -100,28 +122,40 @@ def _strategy_name(text: str) -> str:
 @cli.command()
 @click.argument("scenario", default="paper")
 @click.option("--strategy", default=None, help="Strategy name (default: the scenario's).")
-@click.option("--seed", type=click.IntRange(min=0), default=None,
-              help="Seed (default: the scenario's run.seed).")
+@click.option("--seed", type=click.IntRange(min=0, max=MAX_SEED), default=None,
+              help="Seed, 0 to 2**63 - 1 (default: the scenario's run.seed).")
 @click.option("--steps", type=click.IntRange(min=1), default=None,
               help="Step budget K (default: the scenario's run.steps).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<scenario>-<strategy>-<seed>).")
 @click.option("--no-animation", is_flag=True, help="Skip the GIF (it takes a few seconds).")
+@plugin_option
 def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None,
-        out: Path | None, no_animation: bool) -> None:
+        out: Path | None, no_animation: bool, plugins: tuple[str, ...]) -> None:
     """Run one episode on SCENARIO; write summary.json, result.nc and figures."""
     from fieldseek.experiment.io import write_json
+    from fieldseek.experiment.limits import check_episode
     from fieldseek.experiment.runner import run_episode
     from fieldseek.plotting import save_run_figures
 
+    load_cli_plugins(plugins)
     sc = _scenario(scenario)
     strategy = sc.planner.strategy if strategy is None else _strategy_name(strategy)
     seed = sc.run.seed if seed is None else seed
-    out = Path("runs") / f"{sc.name}-{strategy}-{seed}" if out is None else out
     budget = sc.run.steps if steps is None else steps
-    with _progress_bar(budget, "episode") as bar:
-        res = run_episode(sc, strategy=strategy, seed=seed, steps=budget,
-                          progress=lambda done, total: bar.update(1))
+    budget_name = f"run.steps = {budget}" if steps is None else f"--steps {budget}"
+    check_episode(sc, budget, what=f"run: {budget_name} on domain.size = "
+                  f"{list(sc.grid.shape)} with run.record_every = {sc.run.record_every}")
+    out = prepare_output(default_output(out, (sc.name, "name"), (strategy, "--strategy"),
+                                        (str(seed), "--seed")))
+    try:
+        with _progress_bar(budget, "episode") as bar:
+            res = run_episode(sc, strategy=strategy, seed=seed, steps=budget,
+                              progress=lambda done, total: bar.update(1))
+    except ScenarioError:
+        raise
+    except Exception as err:  # noqa: BLE001 - a failing episode is one line, exit 1
+        raise failure(f"the episode ({sc.name} / {strategy} / seed {seed})", err) from None
     summary = {**res.summary(), "scenario_source": scenario}
     res.save(out / "result.nc")
     if no_animation:
@@ -147,29 +181,50 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
 @click.argument("scenario", default="paper")
 @click.option("--strategies", default="proposed,lawnmower,random", show_default=True,
               help="Comma-separated strategy names; the first is compared with each other.")
-@click.option("--seeds", type=click.IntRange(min=1), default=20, show_default=True,
-              help="Number of seeds (0..N-1), the same for every strategy.")
+@click.option("--seeds", type=click.IntRange(min=1, max=MAX_COMPARE_SEEDS), default=20,
+              show_default=True, help="Number of seeds (0..N-1), the same for every strategy.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Worker processes (default: the number of CPUs).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<scenario>-compare).")
+@plugin_option
 def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
-            out: Path | None) -> None:
+            out: Path | None, plugins: tuple[str, ...]) -> None:
     """Compare strategies over many seeds on SCENARIO (the paper's Fig. 5 with statistics)."""
     import os
 
     from fieldseek.experiment.compare import compare_strategies
     from fieldseek.experiment.io import write_json
+    from fieldseek.experiment.limits import check_memory, comparison_bytes, worker_count
     from fieldseek.plotting import plot_mapping_error
 
+    load_cli_plugins(plugins)
     sc = _scenario(scenario)
     names = _strategy_names(strategies)
     seed_list = list(range(seeds))
-    workers = workers or os.cpu_count() or 1
-    out = Path("runs") / f"{sc.name}-compare" if out is None else out
-    with _progress_bar(len(names) * seeds, "episodes") as bar:
-        doc = compare_strategies(sc, names, seed_list, workers,
-                                 on_outcome=lambda _: bar.update(1))
+    runs = len(names) * seeds
+    if workers is None:
+        workers = min(os.cpu_count() or 1, runs)
+    else:
+        workers, warning = worker_count(workers, runs)
+        if warning:
+            note(warning)
+    check_memory(comparison_bytes(sc, runs, workers),
+                 f"compare: {len(names)} strategies x --seeds {seeds} of run.steps = "
+                 f"{sc.run.steps} on domain.size = {list(sc.grid.shape)}",
+                 hint="fewer --seeds or --workers, or a smaller scenario")
+    out = prepare_output(default_output(out, (sc.name, "name"), ("compare", "")))
+    if seeds == 1:
+        note("note: --seeds 1 gives no confidence interval (it is the mean itself) and no "
+             "paired test (its p-values are null in comparison.json)")
+    try:
+        with _progress_bar(runs, "episodes") as bar:
+            doc = compare_strategies(sc, names, seed_list, workers,
+                                     on_outcome=lambda _: bar.update(1), plugins=plugins)
+    except ScenarioError:
+        raise
+    except Exception as err:  # noqa: BLE001 - a failing episode or a lost worker: exit 1
+        raise failure("the comparison", err) from None
     curves = {n: np.array(doc["strategies"][n]["mean_curve"]) for n in names}
     bands = {n: (np.array(doc["strategies"][n]["band95"][0]),
                  np.array(doc["strategies"][n]["band95"][1])) for n in names}
@@ -197,18 +252,34 @@ _register_study_commands()
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; return the exit status (2 on bad input, with one line)."""
+    """Run the command line; return the exit status.
+
+    Every outcome but success is one line on stderr: bad input exits with 2, a failure while
+    working (an episode that raised, a lost worker, a disk that filled up) with 1, Ctrl-C with
+    130. Set ``FIELDSEEK_TRACEBACK=1`` to see the traceback of an unexpected error.
+    """
+    import os
+
     try:
         cli.main(args=argv, prog_name="fieldseek", standalone_mode=False)
     except ScenarioError as err:
-        click.echo(f"fieldseek: error: {err}", err=True)
+        click.echo(f"fieldseek: error: {one_line(str(err), 1000)}", err=True)
         return EXIT_BAD_INPUT
     except (click.exceptions.Abort, KeyboardInterrupt):
         click.echo("fieldseek: interrupted (every file written so far is whole)", err=True)
         return EXIT_INTERRUPTED
+    except RunFailure as err:
+        click.echo(f"fieldseek: error: {one_line(err.format_message(), 1000)}", err=True)
+        return EXIT_FAILURE
     except click.ClickException as err:
-        click.echo(f"fieldseek: error: {err.format_message()}", err=True)
+        click.echo(f"fieldseek: error: {one_line(err.format_message(), 1000)}", err=True)
         return EXIT_BAD_INPUT
+    except Exception as err:
+        if os.environ.get(TRACEBACK_ENV):
+            raise
+        click.echo(f"fieldseek: error: {failure('the command', err).format_message()} "
+                   f"(set {TRACEBACK_ENV}=1 for the traceback)", err=True)
+        return EXIT_FAILURE
     return 0
 
 

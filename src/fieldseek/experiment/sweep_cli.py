@@ -7,14 +7,23 @@ raises :class:`~fieldseek.scenario.ScenarioError`, the rest :class:`click.ClickE
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import click
 
+from fieldseek.cli_common import (
+    RunFailure,
+    default_output,
+    load_cli_plugins,
+    note,
+    plugin_option,
+    prepare_output,
+)
 from fieldseek.experiment.backends import BackendError, make_backend
 from fieldseek.experiment.report import build_table, draw_figures, render_markdown, write_tables
 from fieldseek.experiment.sweep import SweepError, load_sweep
-from fieldseek.experiment.sweep_runs import read_manifest, run_sweep
+from fieldseek.experiment.sweep_runs import folder_lock, read_manifest, run_sweep
 
 __all__ = ["report", "sweep"]
 
@@ -36,14 +45,17 @@ __all__ = ["report", "sweep"]
               help="Run again the runs recorded as errors.")
 @click.option("--progress/--no-progress", default=None,
               help="Show a progress bar (default: when stderr is a terminal).")
+@plugin_option
 def sweep(sweep_file: Path, out: Path | None, workers: int | None, dask_local: int | None,
           scheduler: str | None, save_results: bool, retry_failed: bool,
-          progress: bool | None) -> None:
+          progress: bool | None, plugins: tuple[str, ...]) -> None:
     """Run the parameter sweep SWEEP.toml, resumably; write DIR/table.csv and print the table.
 
     Every run's record goes to DIR/runs/<key>.json as it completes; re-running the same command
     skips the runs already recorded.
     """
+    from fieldseek.experiment.limits import check_memory, worker_count
+
     chosen = [flag for flag, value in (("--workers", workers), ("--dask-local", dask_local),
                                        ("--scheduler", scheduler)) if value is not None]
     if len(chosen) > 1:
@@ -52,16 +64,36 @@ def sweep(sweep_file: Path, out: Path | None, workers: int | None, dask_local: i
                                                            "wss://", "inproc://")):
         raise click.BadParameter(f"{scheduler!r}: expected tcp://HOST:PORT",
                                  param_hint="--scheduler")
+    plugins = load_cli_plugins(plugins)  # before the file: its strategies may be plugins'
     spec = load_sweep(sweep_file)  # a bad file or axis: ScenarioError, before any run
-    out = Path("runs") / spec.name if out is None else out
-    try:
-        with make_backend(workers=workers, dask_local=dask_local, scheduler=scheduler) as backend:
+    warning = ""
+    if workers is not None:
+        workers, warning = worker_count(workers, spec.n_runs, "--workers")
+    elif dask_local is not None:
+        dask_local, warning = worker_count(dask_local, spec.n_runs, "--dask-local")
+    if warning:
+        note(warning)
+    at_once = workers or dask_local or 1
+    check_memory(at_once * spec.episode_bytes,
+                 f"sweep {spec.name}: {at_once} episode(s) at once of its largest cell",
+                 hint="fewer workers, or smaller cells (run.steps, domain.size, "
+                      "run.record_every)")
+    out = prepare_output(default_output(out, (spec.name, "sweep: name")))
+    with contextlib.ExitStack() as stack:
+        try:  # the lock before the back-end: a busy folder starts no worker
+            stack.enter_context(folder_lock(out))
+        except SweepError as err:
+            raise click.ClickException(str(err)) from None
+        try:
+            backend = stack.enter_context(make_backend(
+                workers=workers, dask_local=dask_local, scheduler=scheduler, plugins=plugins))
             click.echo(f"sweep {spec.name}: {spec.n_cells} cells x {len(spec.seeds)} seeds = "
                        f"{spec.n_runs} runs on {backend.description} -> {out}", err=True)
             outcome = run_sweep(spec, out, backend, save_results=save_results,
-                                retry_failed=retry_failed, progress=progress)
-    except (BackendError, SweepError) as err:
-        raise click.ClickException(str(err)) from None
+                                retry_failed=retry_failed, progress=progress, plugins=plugins,
+                                lock=False)
+        except (BackendError, SweepError) as err:
+            raise RunFailure(str(err)) from None
     table = build_table(out, spec)
     csv_path, _ = write_tables(out, table)
     click.echo(render_markdown(table), nl=False)
