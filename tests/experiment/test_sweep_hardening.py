@@ -156,25 +156,44 @@ def _wait_for_records(proc: subprocess.Popen, runs: Path, count: int, seconds: f
         time.sleep(0.05)
 
 
+def _descendants(pid: int) -> set[int]:
+    found, frontier = set(), [pid]
+    while frontier:
+        children = _children(frontier.pop())
+        found |= children
+        frontier.extend(children)
+    return found
+
+
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
-def test_pool_workers_exit_when_the_driver_is_killed(tmp_path):
+@pytest.mark.parametrize("command", ["sweep", "compare"])
+def test_pool_workers_exit_when_the_driver_is_killed(command, tmp_path):
+    """The sweep's pool (spawn: workers are the driver's children) and compare's (forkserver:
+    they are the fork server's, which lives as long as they do)."""
     study = tmp_path / "study.toml"
     study.write_text(SMALL.format(seeds=3000))
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "fieldseek", "sweep", str(study),
-                             "--workers", "2", "--out", str(out)], env=env_with_src(),
-                            start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE)
+    args = {"sweep": ["sweep", str(study)],
+            "compare": ["compare", "paper", "--seeds", "2000"]}[command]
+    proc = subprocess.Popen([sys.executable, "-m", "fieldseek", *args, "--workers", "2",
+                             "--out", str(out)], env=env_with_src(), start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        _wait_for_records(proc, out / RUNS, 2, 90)
-        children = _children(proc.pid)
-        assert len(children) >= 2  # two workers (and multiprocessing's resource tracker)
+        if command == "sweep":
+            _wait_for_records(proc, out / RUNS, 2, 90)
+        else:  # resource tracker, fork server and two workers
+            deadline = time.monotonic() + 90
+            while len(_descendants(proc.pid)) < 4:
+                assert proc.poll() is None and time.monotonic() < deadline, "no workers"
+                time.sleep(0.1)
+        started = _descendants(proc.pid)
+        assert len(started) >= 3  # two workers (and multiprocessing's helpers)
         os.kill(proc.pid, signal.SIGKILL)  # the driver alone
         proc.wait(timeout=10)
         deadline = time.monotonic() + 10
-        while any(_alive(pid) for pid in children) and time.monotonic() < deadline:
+        while any(_alive(pid) for pid in started) and time.monotonic() < deadline:
             time.sleep(0.1)
-        left = [pid for pid in children if _alive(pid)]
+        left = [pid for pid in started if _alive(pid)]
     finally:
         with contextlib.suppress(ProcessLookupError):  # whatever survived a failed check
             os.killpg(proc.pid, signal.SIGKILL)
@@ -222,3 +241,16 @@ def test_ctrl_c_in_a_dask_local_sweep_is_one_line(tmp_path):
     assert "WARNING" not in err and "Traceback" not in err, err
     assert lines(err)[1:] == ["fieldseek: interrupted (every file written so far is whole)"], err
 
+
+
+def test_process_alive_counts_a_zombie_as_ended():
+    from fieldseek.experiment.backends import process_alive
+
+    assert process_alive(os.getpid())
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    deadline = time.monotonic() + 30
+    while _alive(child.pid) and time.monotonic() < deadline:  # exited, not yet reaped
+        time.sleep(0.05)
+    assert not process_alive(child.pid)
+    child.wait()
+    assert not process_alive(child.pid)

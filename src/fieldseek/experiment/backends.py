@@ -58,33 +58,68 @@ class BackendError(RuntimeError):
 PARENT_POLL_SECONDS = 0.5
 
 
-def _exit_when_orphaned(parent: int) -> None:
-    """Watchdog loop: end this process as soon as its parent is gone."""
+def process_alive(pid: int) -> bool:
+    """Tell whether process ``pid`` exists and is not a zombie.
+
+    Parameters
+    ----------
+    pid : int
+        A process id.
+
+    Returns
+    -------
+    bool
+        False once the process has ended (a zombie waiting to be reaped counts as ended, read
+        from ``/proc`` where there is one).
+    """
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
+            state = fh.read().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state not in ("Z", "X")
+
+
+def _exit_when_gone(pid: int) -> None:
+    """Watchdog loop: end this process as soon as process ``pid`` has ended."""
     while True:
-        if os.getppid() != parent:
+        if not process_alive(pid):
             os._exit(1)
         time.sleep(PARENT_POLL_SECONDS)
 
 
-def watch_parent() -> None:
-    """Make this (worker) process exit when the process that started it dies.
+def watch_parent(driver: int | None = None) -> None:
+    """Make this (worker) process exit when its driver dies.
 
-    A daemon thread polls ``os.getppid()`` every :data:`PARENT_POLL_SECONDS`: once the parent
-    is gone (killed with SIGKILL, say) the worker is re-parented and exits at once, so no
-    worker outlives its driver by more than a fraction of a second and the driver's
-    semaphores in ``/dev/shm`` are released by its resource tracker. Portable across POSIX
-    systems, and unaffected by which thread of the parent started the worker (unlike
-    ``prctl(PR_SET_PDEATHSIG)``, which fires when that thread ends).
+    A daemon thread checks every :data:`PARENT_POLL_SECONDS` that the driver is alive: once it
+    is gone (killed with SIGKILL, say) the worker exits at once, so no worker outlives its
+    driver by more than a fraction of a second and the driver's semaphores in ``/dev/shm``
+    are released by its resource tracker. Portable across POSIX systems, and unaffected by
+    which thread of the driver started the worker (unlike ``prctl(PR_SET_PDEATHSIG)``, which
+    fires when that thread ends).
+
+    Parameters
+    ----------
+    driver : int, optional
+        The driver's process id. Default: the parent process, which is the driver for the
+        ``spawn`` start method; a ``forkserver`` worker's parent is the fork server, which
+        lives as long as its workers do, so pass the driver's pid there.
     """
-    parent = os.getppid()
-    if parent <= 1:  # already orphaned (or started by init): nothing to watch
+    pid = os.getppid() if driver is None else driver
+    if pid <= 1:  # already orphaned (or started by init): nothing to watch
         return
-    threading.Thread(target=_exit_when_orphaned, args=(parent,), name="fieldseek-parent-watch",
+    threading.Thread(target=_exit_when_gone, args=(pid,), name="fieldseek-driver-watch",
                      daemon=True).start()
 
 
-def worker_setup(plugins: tuple[str, ...] = ()) -> None:
-    """Initializer of every pool worker: watch the parent, ignore Ctrl-C, import plugins.
+def worker_setup(plugins: tuple[str, ...] = (), driver: int | None = None) -> None:
+    """Initializer of every pool worker: watch the driver, ignore Ctrl-C, import plugins.
 
     Ctrl-C in a terminal sends SIGINT to the whole process group; the driver handles it (it
     stops the pool and prints one line), so the workers ignore it instead of each printing a
@@ -95,9 +130,11 @@ def worker_setup(plugins: tuple[str, ...] = ()) -> None:
     plugins : tuple of str, optional
         Plugin modules to import (:func:`fieldseek.plugins.load_plugins`); a module that fails
         here fails again, with its message, in each run that needs it.
+    driver : int, optional
+        The driver's process id (default: the parent; see :func:`watch_parent`).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    watch_parent()
+    watch_parent(driver)
     if plugins:
         from fieldseek.plugins import PluginError, load_plugins
 
@@ -215,7 +252,7 @@ class ProcessPoolBackend(Backend):
         self.description = f"process pool ({workers} worker{'s' * (workers > 1)}, {context})"
         self._executor: ProcessPoolExecutor | None = ProcessPoolExecutor(
             max_workers=workers, mp_context=multiprocessing.get_context(context),
-            initializer=_pool_initializer, initargs=(tuple(plugins), initializer))
+            initializer=_pool_initializer, initargs=(tuple(plugins), initializer, os.getpid()))
 
     def imap_unordered(self, fn: Callable[[T], R],
                        items: Iterable[T]) -> Iterator[tuple[T, R | None, BaseException | None]]:
@@ -267,9 +304,9 @@ class ProcessPoolBackend(Backend):
             self._executor = None
 
 
-def _pool_initializer(plugins: tuple[str, ...],
-                      initializer: Callable[[], object] | None) -> None:
-    worker_setup(plugins)
+def _pool_initializer(plugins: tuple[str, ...], initializer: Callable[[], object] | None,
+                      driver: int) -> None:
+    worker_setup(plugins, driver)
     if initializer is not None:
         initializer()
 

@@ -8,6 +8,7 @@ error curve with a 95% band per step, and paired tests of every strategy against
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -96,7 +97,7 @@ def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Seque
         return
     context = multiprocessing.get_context("forkserver")
     with ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                             initializer=worker_setup, initargs=(plugins,)) as pool:
+                             initializer=worker_setup, initargs=(plugins, os.getpid())) as pool:
         futures = [pool.submit(run_one, scenario, s, seed, plugins) for s, seed in pairs]
         try:
             for future in as_completed(futures):
