@@ -24,6 +24,11 @@ SOURCE = [20.0, 30.0]
         ({"run.seed": 10**23}, "run.seed"),
         ({"domain.size": [200_000, 10]}, "domain.size"),
         ({"domain.size": [20_000, 20_000]}, "domain.size"),
+        ({"domain.spacing": 1e300}, "domain.spacing"),
+        ({"robots.sensing": "footprint", "robots.footprint_half_width": 1e300},
+         "robots.footprint_half_width"),
+        ({"robots.count": 10**6}, "robots.count"),
+        ({"planner.candidates": 10**9}, "planner.candidates"),
     ],
 )
 def test_absurd_values_are_refused_with_one_line_naming_the_key(override, named):

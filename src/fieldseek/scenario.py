@@ -291,9 +291,15 @@ MAX_NODES = 100_000_000
 #: low enough that squares and sums over the grid stay finite in float64.
 MAX_MAGNITUDE = 1e12
 MAX_NOISE_STD = 1e6
+#: Largest node spacing (its square and the grid's extent must stay finite).
+MAX_SPACING = 1e6
+#: Largest team and number of Algorithm 1 candidates (both cost per step, in Python).
+MAX_ROBOTS = 10_000
+MAX_CANDIDATES = 10_000
 
 _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
-    "domain": {"size": pair(integer(3, MAX_AXIS_NODES)), "spacing": real(0.0, strict=True),
+    "domain": {"size": pair(integer(3, MAX_AXIS_NODES)),
+               "spacing": real(0.0, strict=True, hi=MAX_SPACING),
                "boundary": choice("dirichlet", "neumann")},
     "field": {"diffusion": real(0.0), "advection": pair(real()), "dt": real(0.0, strict=True),
               "scheme": choice("auto", "upwind", "central", "lax-wendroff"),
@@ -301,14 +307,15 @@ _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
     "field.sources": {"position": pair(real()), "amplitude": real(0.0, hi=MAX_MAGNITUDE),
                       "width": real(0.0, strict=True),
                       "emission": real(0.0, hi=MAX_MAGNITUDE)},
-    "robots": {"count": integer(3), "start": pair(real()),
+    "robots": {"count": integer(3, MAX_ROBOTS), "start": pair(real()),
                "formation_radius": real(0.0, strict=True), "speed": real(0.0, strict=True),
                "noise_std": real(0.0, hi=MAX_NOISE_STD), "sensing": choice("point", "footprint"),
                "footprint_half_width": real(0.0), "formation_gain": real(0.0, strict=True),
                "max_speed_ratio": real(1.0, strict=True), "dropout": real(0.0),
                "failure_step": integer(0)},
     "planner": {"strategy": text(), "source_limit": integer(0),
-                "destination_distance": real(0.0, strict=True), "candidates": integer(1),
+                "destination_distance": real(0.0, strict=True),
+                "candidates": integer(1, MAX_CANDIDATES),
                 "temperature": real(0.0, strict=True), "similarity": choice("printed", "centre"),
                 "distance_growth": real(1.0, strict=True), "stop_at_declared": boolean(),
                 "revisit_angle": real(0.0, strict=True), "revisit_slope": real(0.0),
@@ -363,6 +370,13 @@ def _check_size(sc: Scenario) -> None:
     if nx * ny > MAX_NODES:
         raise ScenarioError(f"domain.size = [{nx}, {ny}]: {nx * ny:,} nodes, more than the "
                             f"{MAX_NODES:,} allowed")
+
+
+def _check_footprint(sc: Scenario) -> None:
+    extent = max(sc.grid.extent)
+    if sc.robots.footprint_half_width > extent:
+        raise ScenarioError(f"robots.footprint_half_width = {sc.robots.footprint_half_width:g}: "
+                            f"larger than the domain ({extent:g})")
 
 
 def _check_geometry(sc: Scenario) -> None:
@@ -439,6 +453,7 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
         sections[section] = cls(**values)
     sc = Scenario(name=name, raw=copy.deepcopy(dict(tree)), base_dir=base_dir, **sections)
     _check_size(sc)
+    _check_footprint(sc)
     _check_geometry(sc)
     from fieldseek.field.simulation import initial_field, make_truth_stepper
 
