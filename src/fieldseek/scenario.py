@@ -113,9 +113,27 @@ class PlannerConfig:
 
 @dataclass(frozen=True)
 class EstimationConfig:
-    """Reconstruction settings."""
+    """Reconstruction settings: the mapper (``method``), what it learns, and its options.
 
+    ``fill`` applies to the ``paper`` mapper; ``ensemble`` and ``localization`` to ``enkf``.
+    ``identify`` lists the field parameters learned from the readings, starting from the
+    priors; the others are taken from ``[field]``, as the paper does.
+    """
+
+    method: str = "paper"
     fill: str = "local-model"
+    identify: tuple[str, ...] = ()
+    prior_diffusion: float = 0.05
+    prior_advection: tuple[float, float] = (0.0, 0.0)
+    ensemble: int = 32
+    localization: float = 15.0
+
+    def options(self) -> dict[str, Any]:
+        """The section as a plain dict, as mapper factories take it."""
+        return {"method": self.method, "fill": self.fill, "identify": self.identify,
+                "prior_diffusion": self.prior_diffusion,
+                "prior_advection": self.prior_advection, "ensemble": self.ensemble,
+                "localization": self.localization}
 
 
 @dataclass(frozen=True)
@@ -241,6 +259,16 @@ def pair(item: tuple[Check, str]) -> tuple[Check, str]:
     return check, "must be a list of two values that each " + text.removeprefix("must ")
 
 
+def subset(*options: str) -> tuple[Check, str]:
+    """A list of distinct strings, each one of ``options``."""
+    def check(v: Any) -> tuple[str, ...]:
+        if not isinstance(v, list | tuple) or len(set(v)) != len(v) or any(
+                not isinstance(x, str) or x not in options for x in v):
+            raise ValueError
+        return tuple(str(x) for x in v)
+    return check, "must be a list of distinct names from " + ", ".join(repr(o) for o in options)
+
+
 def boolean() -> tuple[Check, str]:
     """A TOML boolean."""
     def check(v: Any) -> bool:
@@ -282,7 +310,10 @@ _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
                 "gradient_significance": real(0.0), "window": integer(4),
                 "oscillation_ratio": real(0.0, strict=True), "rise_tolerance": real(0.0),
                 "lawnmower_direction": choice("x", "y"), "lawnmower_repeat": boolean()},
-    "estimation": {"fill": choice("interpolate", "local-model", "truth")},
+    "estimation": {"method": text(), "fill": choice("interpolate", "local-model", "truth"),
+                   "identify": subset("diffusion", "advection"),
+                   "prior_diffusion": real(0.0, strict=True), "prior_advection": pair(real()),
+                   "ensemble": integer(2), "localization": real(0.0, strict=True)},
     "run": {"steps": integer(1), "seed": integer(0), "record_every": integer(1)},
 }
 
@@ -356,6 +387,16 @@ def _check_planner(sc: Scenario) -> None:
         raise ScenarioError(f"{key}: {err}") from None
 
 
+def _check_mapper(sc: Scenario) -> None:
+    from fieldseek.estimation.mapper import build_mapper
+
+    try:
+        build_mapper(sc.estimation.method, sc.estimation.options())
+    except ValueError as err:
+        key = "estimation.method" if "method" in str(err) else "estimation"
+        raise ScenarioError(f"{key}: {err}") from None
+
+
 def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None) -> Scenario:
     """Validate a key tree (as parsed from TOML) into a :class:`Scenario`.
 
@@ -402,6 +443,7 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
 
     make_truth_stepper(sc)  # raises ScenarioError when no stable step exists
     _check_planner(sc)
+    _check_mapper(sc)
     if sc.field.initial != "sources":
         initial_field(sc)  # raises ScenarioError naming field.initial when the array is bad
     return sc

@@ -38,6 +38,9 @@ FILL_MODES = ("interpolate", "local-model", "truth")
 #: Integer code of each fill mode, as :func:`fill_kernel` takes it.
 FILL_CODES = {mode: code for code, mode in enumerate(FILL_MODES)}
 _INTERPOLATE, _LOCAL_MODEL = FILL_CODES["interpolate"], FILL_CODES["local-model"]
+#: The code that makes :func:`fill_kernel` fill nothing (a mapper other than ``paper`` takes
+#: the readings itself).
+NO_FILL = -1
 
 
 @numba.njit(cache=True)
@@ -123,7 +126,7 @@ def fill_kernel(mode: int, est: FloatArray, i0: int, j0: int, mask: np.ndarray,
     Parameters
     ----------
     mode : int
-        ``FILL_CODES[fill mode]``.
+        ``FILL_CODES[fill mode]``, or :data:`NO_FILL` to leave ``est`` untouched.
     est : ndarray, shape (nx, ny)
         The reconstruction, modified in place inside the box only.
     i0, j0 : int
@@ -143,7 +146,7 @@ def fill_kernel(mode: int, est: FloatArray, i0: int, j0: int, mask: np.ndarray,
     truth : ndarray, shape (nx, ny)
         The true field (read by the ``"truth"`` oracle only).
     """
-    if mask.size == 0:
+    if mask.size == 0 or mode == NO_FILL:
         return
     if mode == _INTERPOLATE:
         _interpolate_fill(est, i0, j0, mask, spacing, centre, mean, positions, readings)

@@ -10,7 +10,7 @@ scenario's key tree as JSON.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +46,14 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("snapshot_steps", ("snapshot",), "1", "step of each snapshot"),
     ("truth_snapshots", ("snapshot", "x", "y"), "1", "true field"),
     ("estimate_snapshots", ("snapshot", "x", "y"), "1", "reconstructed field"),
+    ("std_snapshots", ("snapshot", "x", "y"), "1",
+     "standard deviation of the reconstruction (NaN: the method has none)"),
+    ("diffusion_estimate", ("step",), "1", "diffusion coefficient theta used by the mapper"),
+    ("advection_estimate", ("step", "xy"), "1", "wind velocity v used by the mapper"),
+    ("source_estimates", ("source_estimate", "xy"), "1", "the mapper's sources at the end"),
 )
+#: Two-sigma coverage: the fraction of nodes with |z - ẑ| <= CALIBRATION_SIGMAS σ.
+CALIBRATION_SIGMAS = 2.0
 _MODES_ATTR = "mode_names"
 
 
@@ -96,6 +103,19 @@ class EpisodeResult:
         Wall time of the loop, seconds.
     scenario_tree : dict
         The scenario's key tree, for provenance.
+    estimation_method : str
+        The mapper's name (``estimation.method``).
+    std_snapshots : ndarray, shape (T, nx, ny)
+        The mapper's per-node standard deviation at the snapshots (NaN where it has none).
+    diffusion_estimate : ndarray, shape (K+1,); advection_estimate : ndarray, shape (K+1, 2)
+        The θ and v the mapper used at each step (estimated, or the scenario's).
+    source_estimates : ndarray, shape (S, 2)
+        The mapper's sources at the last step: an emitter where it emits, an initial plume
+        where its centre is then.
+    speed_clamps : int
+        Steps on which the planner asked for more than v_c and was clamped to it.
+    end_reason : str
+        ``"budget"``, or why the episode ended before its step budget.
     """
 
     scenario: str
@@ -128,6 +148,13 @@ class EpisodeResult:
     estimate_snapshots: FloatArray
     wall_seconds: float
     scenario_tree: dict[str, Any]
+    estimation_method: str = "paper"
+    std_snapshots: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    diffusion_estimate: FloatArray = field(default_factory=lambda: np.zeros(0))
+    advection_estimate: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    source_estimates: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    speed_clamps: int = 0
+    end_reason: str = "budget"
 
     @property
     def steps(self) -> int:
@@ -143,6 +170,23 @@ class EpisodeResult:
     def estimate_final(self) -> FloatArray:
         """Reconstruction at the last step, shape (nx, ny)."""
         return self.estimate_snapshots[-1]
+
+    @property
+    def estimate_std_final(self) -> FloatArray:
+        """The mapper's per-node standard deviation at the last step, shape (nx, ny)."""
+        return self.std_snapshots[-1]
+
+    @property
+    def calibration(self) -> FloatArray:
+        """Per snapshot, the fraction of nodes with |z − ẑ| ≤ 2σ, shape (T,); NaN without σ.
+
+        A calibrated σ puts this near 0.95 (for Gaussian errors).
+        """
+        err = np.abs(self.truth_snapshots - self.estimate_snapshots)
+        inside = err <= CALIBRATION_SIGMAS * self.std_snapshots
+        out = inside.mean(axis=(1, 2))
+        out[np.isnan(self.std_snapshots).any(axis=(1, 2))] = np.nan
+        return out
 
     def true_sources_at(self, step: int | np.ndarray) -> FloatArray:
         """True plume centres at ``step`` (shape (Q, 2)), or at each of several steps."""
@@ -180,6 +224,14 @@ class EpisodeResult:
             "source_positions": self.sources_found.tolist(),
             "source_errors": [float(e) for e in self.source_errors],
             "path_length": self.path_length,
+            "estimation_method": self.estimation_method,
+            "diffusion_estimate": float(self.diffusion_estimate[-1]),
+            "advection_estimate": [float(a) for a in self.advection_estimate[-1]],
+            "source_estimates": self.source_estimates.tolist(),
+            "final_std_mean": _finite_or_none(float(np.mean(self.estimate_std_final))),
+            "final_calibration": _finite_or_none(float(self.calibration[-1])),
+            "speed_clamps": int(self.speed_clamps),
+            "end_reason": self.end_reason,
             "wall_seconds": wall,
             "steps_per_second": self.steps / wall if wall > 0 else float("inf"),
         }
@@ -203,6 +255,8 @@ class EpisodeResult:
                                       attrs={"units": "1", "long_name": "simulation time"})
         attrs = {"Conventions": "CF-1.8", "title": "fieldseek episode",
                  "scenario": self.scenario, "strategy": self.strategy, "seed": int(self.seed),
+                 "estimation_method": self.estimation_method,
+                 "speed_clamps": int(self.speed_clamps), "end_reason": self.end_reason,
                  "dt": float(self.dt), "spacing": float(self.grid.spacing),
                  "wall_seconds": float(self.wall_seconds), "fieldseek_version": __version__,
                  "scenario_toml_json": json.dumps(self.scenario_tree), _MODES_ATTR: names}
@@ -227,6 +281,9 @@ class EpisodeResult:
         return cls(scenario=str(ds.attrs["scenario"]), strategy=str(ds.attrs["strategy"]),
                    seed=int(ds.attrs["seed"]), dt=float(ds.attrs["dt"]), grid=grid,
                    mode=mode, wall_seconds=float(ds.attrs["wall_seconds"]),
+                   estimation_method=str(ds.attrs["estimation_method"]),
+                   speed_clamps=int(ds.attrs["speed_clamps"]),
+                   end_reason=str(ds.attrs["end_reason"]),
                    scenario_tree=json.loads(str(ds.attrs["scenario_toml_json"])), **arrays)
 
     def equals(self, other: EpisodeResult, *, ignore_wall_time: bool = True) -> bool:
@@ -236,8 +293,14 @@ class EpisodeResult:
                 continue
             a, b = getattr(self, f.name), getattr(other, f.name)
             if isinstance(a, np.ndarray):
-                if a.shape != b.shape or not np.array_equal(a, b):
+                nan_ok = a.dtype.kind == "f"  # NaN marks "no σ": equal to itself here
+                if a.shape != b.shape or not np.array_equal(a, b, equal_nan=nan_ok):
                     return False
             elif a != b:
                 return False
         return True
+
+
+def _finite_or_none(x: float) -> float | None:
+    """``x``, or None where it is NaN or infinite (JSON has no NaN)."""
+    return x if np.isfinite(x) else None

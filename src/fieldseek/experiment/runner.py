@@ -28,11 +28,12 @@ import numpy as np
 
 from fieldseek.estimation.kalman import CooperativeKF
 from fieldseek.estimation.kalman import init as kf_init
-from fieldseek.estimation.reconstruction import FILL_CODES, ViewScopeFill
+from fieldseek.estimation.mapper import Mapper, MappingContext, Readings, build_mapper
+from fieldseek.estimation.paper import PaperMapper
+from fieldseek.estimation.reconstruction import NO_FILL
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.field.grid import FloatArray
-from fieldseek.field.pde import make_stepper
 from fieldseek.field.simulation import initial_field, make_truth_stepper, snapshot_steps
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
 from fieldseek.planning.registry import build_planner
@@ -48,6 +49,13 @@ MIN_FILTER_NOISE_STD = 1e-4
 #: ``progress(done_steps, total_steps)`` is called after every step when given.
 ProgressCallback = Callable[[int, int], None]
 
+#: A commanded speed above ``(1 + SPEED_TOLERANCE) v_c`` is clamped to v_c and counted.
+SPEED_TOLERANCE = 1e-9
+
+
+class EpisodeError(RuntimeError):
+    """An episode cannot go on (a non-finite field, a planner that breaks its protocol)."""
+
 
 @dataclass
 class _Recorder:
@@ -59,6 +67,7 @@ class _Recorder:
     snapshot_marks: list[int]
     truth_snapshots: FloatArray
     estimate_snapshots: FloatArray
+    std_snapshots: FloatArray
     snapshots_taken: int = 0
 
     @classmethod
@@ -66,9 +75,10 @@ class _Recorder:
                  record_every: int) -> _Recorder:
         n = steps + 1
         marks = snapshot_steps(steps, record_every)
+        stack = (len(marks) + 1, *shape)
         return cls(np.zeros((n, len(sk.COLUMNS))), np.zeros((n, robots, 2)),
-                   np.empty(n, dtype=object), marks, np.zeros((len(marks) + 1, *shape)),
-                   np.zeros((len(marks) + 1, *shape)))
+                   np.empty(n, dtype=object), marks, np.zeros(stack), np.zeros(stack),
+                   np.zeros(stack))
 
     def column(self, index: int, n: int) -> FloatArray:
         """Steps 0..n-1 of one column of the table (a contiguous copy)."""
@@ -78,9 +88,10 @@ class _Recorder:
         """Steps 0..n-1 of two adjacent columns as an (n, 2) array (x, y)."""
         return self.table[:n, first : first + 2].copy()
 
-    def snapshot(self, truth: FloatArray, estimate: FloatArray) -> None:
+    def snapshot(self, truth: FloatArray, estimate: FloatArray, std: FloatArray) -> None:
         self.truth_snapshots[self.snapshots_taken] = truth
         self.estimate_snapshots[self.snapshots_taken] = estimate
+        self.std_snapshots[self.snapshots_taken] = std
         self.snapshots_taken += 1
 
 
@@ -127,12 +138,13 @@ def load_step_kernels() -> float:
     start = time.perf_counter()
     tiny = load_scenario("paper").with_overrides(_WARM_UP_OVERRIDES)
     planner = build_planner("proposed", tiny.planner.options())
-    _EpisodeLoop(tiny, planner, 0, tiny.run.steps).run(None)
+    _EpisodeLoop(tiny, planner, PaperMapper(), 0, tiny.run.steps).run(None)
     return time.perf_counter() - start
 
 
 def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | None = None,
                 steps: int | None = None, planner: Planner | None = None,
+                method: str | None = None, mapper: Mapper | None = None,
                 progress: ProgressCallback | None = None) -> EpisodeResult:
     """Run one closed-loop episode: seek, explore, reconstruct.
 
@@ -149,6 +161,11 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
     planner : Planner, optional
         A planner object to use instead of building ``strategy`` from the registry (its
         ``name`` is recorded as the strategy).
+    method : str, optional
+        A registered reconstruction method (default: ``estimation.method``).
+    mapper : Mapper, optional
+        A mapper object to use instead of building ``method`` from the registry (its
+        ``name`` is recorded as the method).
     progress : callable, optional
         ``progress(done, total)`` after every step.
 
@@ -157,6 +174,12 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
     EpisodeResult
         Every recorded array; the episode ends at the step budget or when the planner says
         it is done (Ω visited, or ``planner.source_limit`` sources declared).
+
+    Raises
+    ------
+    EpisodeError
+        When the true field or the map becomes non-finite, or the planner breaks its
+        protocol; the message names the cause and the step.
     """
     strategy = scenario.planner.strategy if strategy is None else strategy
     seed = scenario.run.seed if seed is None else int(seed)
@@ -165,8 +188,11 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
         planner = build_planner(strategy, scenario.planner.options())
     else:
         strategy = planner.name
+    if mapper is None:
+        est = scenario.estimation
+        mapper = build_mapper(est.method if method is None else method, est.options())
     load_step_kernels()
-    loop = _EpisodeLoop(scenario, planner, seed, budget)
+    loop = _EpisodeLoop(scenario, planner, mapper, seed, budget)
     start = time.perf_counter()
     last = loop.run(progress)
     wall = time.perf_counter() - start
@@ -178,16 +204,22 @@ class _EpisodeLoop:
 
     All array state lives in buffers allocated here; each step is two compiled calls
     (:mod:`fieldseek.experiment.step_kernels`) around the Python planner, plus the two PDE
-    steps.
+    steps. The ``paper`` mapper's fill runs inside the first call and its propagation is a
+    plain ping-pong of its buffers (its readable path is :class:`PaperMapper`'s
+    ``update``/``forecast``, which a test checks against this one); any other mapper is
+    driven through its ``update`` and ``forecast``.
     """
 
-    def __init__(self, sc: Scenario, planner: Planner, seed: int, budget: int) -> None:
-        self.sc, self.planner, self.budget = sc, planner, budget
-        sensor_seq, planner_seq = np.random.SeedSequence(seed).spawn(2)
+    def __init__(self, sc: Scenario, planner: Planner, mapper: Mapper, seed: int,
+                 budget: int) -> None:
+        self.sc, self.planner, self.mapper, self.budget = sc, planner, mapper, budget
+        sensor_seq, planner_seq, mapper_seq = np.random.SeedSequence(seed).spawn(3)
         self.sensor_rng = np.random.default_rng(sensor_seq)
         self.planner_rng = np.random.default_rng(planner_seq)
+        self.mapper_rng = np.random.default_rng(mapper_seq)
         self._build_fields()
         self._build_team()
+        self._build_mapper()
         self.visited = VisitedMap(sc.grid)
         self.visited_buffers = self.visited.kernel_buffers()  # marked by observe_kernel
         self.ctx = self._planning_context()
@@ -195,20 +227,35 @@ class _EpisodeLoop:
                                       sc.run.record_every)
         self.snapshot_set = frozenset(self.rec.snapshot_marks)
         self.events: list[tuple[int, Command]] = []
+        self.declared = np.zeros((0, 2))
+        self.speed_clamps = 0
+        self.end_reason = "budget"
 
     def _build_fields(self) -> None:
-        """Truth, reconstruction, their spare buffers and steppers (no sources in the estimate)."""
+        """The true field, its spare buffer and its stepper."""
         sc = self.sc
         self.truth = initial_field(sc)
-        self.estimate = np.zeros(sc.grid.shape)
         self.spare_truth = np.empty(sc.grid.shape)
-        self.spare_estimate = np.empty(sc.grid.shape)
         self.truth_stepper = make_truth_stepper(sc)
-        self.estimate_stepper = self.truth_stepper
-        if self.truth_stepper.source_per_substep is not None:
-            f = sc.field
-            self.estimate_stepper = make_stepper(sc.grid, f.diffusion, f.advection, f.dt,
-                                                 sc.domain.boundary, f.scheme)
+
+    def _build_mapper(self) -> None:
+        """The mapper's context and initial state; the ``paper`` fast path when it applies."""
+        sc = self.sc
+        f, est = sc.field, sc.estimation
+        self.map_ctx = MappingContext(
+            grid=sc.grid, boundary=sc.domain.boundary, scheme=f.scheme, dt=f.dt,
+            diffusion=f.diffusion, advection=np.asarray(f.advection, dtype=np.float64),
+            noise_std=max(sc.robots.noise_std, MIN_FILTER_NOISE_STD), steps=self.budget,
+            identify=est.identify, prior_diffusion=est.prior_diffusion,
+            prior_advection=np.asarray(est.prior_advection, dtype=np.float64))
+        self.map_state = self.mapper.init(self.map_ctx, self.mapper_rng)
+        # Exactly the built-in class: a subclass may override update/forecast.
+        self.paper_fast_path = type(self.mapper) is PaperMapper
+        fill = self.mapper.fill_code if isinstance(self.mapper, PaperMapper) else NO_FILL
+        self.ints[sk.FILL_MODE] = fill if self.paper_fast_path else NO_FILL
+        self.nan_std = np.full(sc.grid.shape, np.nan)
+        # Only the paper's "truth" fill (an oracle for studies) is handed the true field.
+        self.wants_oracle = isinstance(self.mapper, PaperMapper) and self.mapper.fill == "truth"
 
     def _build_team(self) -> None:
         """Robots in formation, their sensors, filter and the kernels' settings and buffers."""
@@ -238,7 +285,7 @@ class _EpisodeLoop:
             dt=f.dt, extent=grid.extent, theta_dt=f.diffusion * f.dt,
             wind=(float(f.advection[0]), float(f.advection[1])),
             footprint=sensing == "footprint", min_readings=kf.min_readings,
-            fill_mode=FILL_CODES[ViewScopeFill(sc.estimation.fill).mode])
+            fill_mode=NO_FILL)  # set by _build_mapper
 
     def _planning_context(self) -> PlanningContext:
         sc, robots = self.sc, self.sc.robots
@@ -251,21 +298,58 @@ class _EpisodeLoop:
                                advection=np.asarray(sc.field.advection, dtype=np.float64))
 
     def _observe(self, k: int) -> Observation:
-        """Sense, update the filter, mark and fill Γ, record step k; return the observation."""
+        """Sense, update the filter and the map, mark Γ, record step k; return the observation."""
         self.sensor_rng.standard_normal(out=self.normals)
         if self.uniforms.size:
             self.sensor_rng.random(out=self.uniforms)
         visited, sums = self.visited_buffers
-        rec = self.rec
-        sk.observe_kernel(self.truth, self.estimate, self.positions, self.active, self.normals,
+        rec, state = self.rec, self.map_state
+        sk.observe_kernel(self.truth, state.mean, self.positions, self.active, self.normals,
                           self.uniforms, self.readings, self.kf_mean, self.kf_cov,
                           self.kf_centre, *self.kf_scratch, visited, sums, rec.table,
                           rec.robots, k, self.floats, self.ints)
+        row = rec.table[k]
+        if not self.paper_fast_path:
+            state = self.map_state = self.mapper.update(state, self._readings(k), self.map_ctx)
+            sk.error_row_kernel(self.truth, state.mean, row)
+            row[sk.DIFFUSION] = state.diffusion
+            row[sk.ADVECTION_X], row[sk.ADVECTION_Y] = state.advection
+        self._check_finite(k, row)
         if k in self.snapshot_set:
-            rec.snapshot(self.truth, self.estimate)
-        return Observation(step=k, centre=rec.table[k, sk.CENTRE_X : sk.CENTRE_Y + 1].copy(),
+            rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path
+                         else state.std)
+        return Observation(step=k, centre=row[sk.CENTRE_X : sk.CENTRE_Y + 1].copy(),
                            value=float(self.kf_mean[0]), gradient=self.kf_mean[1:3].copy(),
-                           gradient_cov=self.kf_cov[1:3, 1:3].copy(), visited=self.visited)
+                           gradient_cov=self.kf_cov[1:3, 1:3].copy(), visited=self.visited,
+                           map=state)
+
+    def _readings(self, k: int) -> Readings:
+        """The readings of step ``k`` by the reporting robots, as a mapper takes them."""
+        act = self.active
+        row = self.rec.table[k]
+        return Readings(step=k, positions=self.positions[act], values=self.readings[act],
+                        noise_std=self.map_ctx.noise_std,
+                        centre=row[sk.CENTRE_X : sk.CENTRE_Y + 1].copy(),
+                        filter_mean=self.kf_mean.copy(), declared=self.declared,
+                        oracle=self.truth if self.wants_oracle else None)
+
+    def _check_finite(self, k: int, row: FloatArray) -> None:
+        """Stop with one line when the truth or the map is no longer finite.
+
+        The row's sums run over every node, so a NaN or inf anywhere shows in them: no extra
+        pass over the grid.
+        """
+        if math.isfinite(row[sk.VALUE_TRUE]) and math.isfinite(row[sk.MAPPING_ERROR]):
+            return
+        f = self.sc.field
+        with np.errstate(over="ignore", invalid="ignore"):
+            mass = float(np.abs(self.truth).sum())
+        if not math.isfinite(mass):
+            raise EpisodeError(
+                f"the true field became non-finite at step {k} (field.diffusion = "
+                f"{f.diffusion:g}, field.advection = {list(f.advection)}, field.dt = "
+                f"{f.dt:g}): its values overflowed")
+        raise EpisodeError(f"mapper {self.mapper.name!r} produced a non-finite map at step {k}")
 
     def _move(self, k: int, velocity: FloatArray) -> None:
         """Move the team by the planner's command, predict the filter, step both fields."""
@@ -278,13 +362,20 @@ class _EpisodeLoop:
         if not (math.isfinite(v[0]) and math.isfinite(v[1])):
             raise ValueError(f"planner {self.planner.name!r} returned a non-finite velocity "
                              f"{v.tolist()} at step {k}")
+        speed, limit = math.hypot(v[0], v[1]), self.ctx.speed
+        if speed > limit * (1.0 + SPEED_TOLERANCE):
+            v = v * (limit / speed)  # a new array: the planner's is not modified
+            self.speed_clamps += 1
         sk.move_kernel(self.positions, self.offsets, self.active, v, self.kf_mean, self.kf_cov,
                        self.kf_centre, *self.kf_scratch, self.process_noise, self.rec.table, k,
                        self.floats)
         self.truth, self.spare_truth = self.truth_stepper.advance_into(self.truth,
                                                                        self.spare_truth)
-        self.estimate, self.spare_estimate = self.estimate_stepper.advance_into(
-            self.estimate, self.spare_estimate)
+        if self.paper_fast_path:
+            st = self.map_state
+            st.mean, st.spare = st.stepper.advance_into(st.mean, st.spare)
+        else:
+            self.map_state = self.mapper.forecast(self.map_state, self.map_ctx)
 
     def _fail_robot_if_due(self, k: int) -> None:
         step = self.sc.robots.failure_step
@@ -299,23 +390,42 @@ class _EpisodeLoop:
         for k in range(self.budget + 1):
             self._fail_robot_if_due(k)
             obs = self._observe(k)
-            plan_state, cmd = self.planner.step(plan_state, obs, self.ctx, self.planner_rng)
+            plan_state, cmd = self._plan(plan_state, obs)
             self.rec.mode[k] = cmd.mode
             if cmd.destination is not None or cmd.source is not None:
                 self.events.append((k, cmd))
-            if k == self.budget or cmd.done:
+                if cmd.source is not None:
+                    self.declared = np.vstack([self.declared, cmd.source.position[None]])
+            if k == self.budget:
+                return k
+            if cmd.done:
+                self.end_reason = f"planner done at step {k} ({cmd.mode})"
                 return k
             self._move(k, cmd.velocity)
             if progress is not None:
                 progress(k + 1, self.budget)
         return self.budget
 
+    def _plan(self, plan_state: object, obs: Observation) -> tuple[object, Command]:
+        """One planner step, with its protocol checked (a pair ``(state, Command)``)."""
+        out = self.planner.step(plan_state, obs, self.ctx, self.planner_rng)
+        if not (isinstance(out, tuple) and len(out) == 2 and isinstance(out[1], Command)):
+            raise EpisodeError(
+                f"planner {self.planner.name!r} returned {type(out).__name__} at step "
+                f"{obs.step}; Planner.step must return a pair (state, Command) "
+                "(see fieldseek.planning.base.Planner)")
+        return out
+
     def result(self, strategy: str, seed: int, last: int, wall: float) -> EpisodeResult:
         """Package the recorded arrays, truncated to steps 0..last."""
-        rec, sc = self.rec, self.sc
+        rec, sc, state = self.rec, self.sc, self.map_state
         n = last + 1
+        if self.paper_fast_path:  # constant parameters: written once, not every step
+            rec.table[:n, sk.DIFFUSION] = state.diffusion
+            rec.table[:n, sk.ADVECTION_X : sk.ADVECTION_Y + 1] = state.advection
         if rec.snapshot_marks[rec.snapshots_taken - 1] != last:
-            rec.snapshot(self.truth, self.estimate)
+            rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path
+                         else state.std)
             marks = [*rec.snapshot_marks[: rec.snapshots_taken - 1], last]
         else:
             marks = rec.snapshot_marks[: rec.snapshots_taken]
@@ -341,4 +451,9 @@ class _EpisodeLoop:
             snapshot_steps=np.array(marks, dtype=np.int64),
             truth_snapshots=rec.truth_snapshots[:t],  # the recorder is dropped: no copy
             estimate_snapshots=rec.estimate_snapshots[:t],
-            wall_seconds=wall, scenario_tree=sc.raw)
+            wall_seconds=wall, scenario_tree=sc.raw,
+            estimation_method=self.mapper.name, std_snapshots=rec.std_snapshots[:t],
+            diffusion_estimate=col(sk.DIFFUSION, n),
+            advection_estimate=pair(sk.ADVECTION_X, n),
+            source_estimates=np.asarray(state.sources, dtype=np.float64).reshape(-1, 2),
+            speed_clamps=self.speed_clamps, end_reason=self.end_reason)

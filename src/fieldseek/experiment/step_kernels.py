@@ -33,14 +33,16 @@ from fieldseek.robots.dynamics import euler_kernel
 from fieldseek.robots.formation import control_kernel
 from fieldseek.robots.sensors import clean_reading_kernel, noise_and_faults_kernel
 
-__all__ = ["COLUMNS", "move_kernel", "observe_kernel", "settings"]
+__all__ = ["COLUMNS", "error_row_kernel", "move_kernel", "observe_kernel", "settings"]
 
 #: Per-step quantities in the columns of the runner's table (one row per step).
 COLUMNS = ("mapping_error", "normalized_error", "rmse", "centre_x", "centre_y",
            "value_estimate", "value_std", "gradient_x", "gradient_y", "gradient_std_x",
-           "gradient_std_y", "value_true", "gradient_true_x", "gradient_true_y", "coverage")
+           "gradient_std_y", "value_true", "gradient_true_x", "gradient_true_y", "coverage",
+           "diffusion_estimate", "advection_estimate_x", "advection_estimate_y")
 (MAPPING_ERROR, NORMALIZED_ERROR, RMSE, CENTRE_X, CENTRE_Y, VALUE, VALUE_STD, GRAD_X, GRAD_Y,
- GRAD_STD_X, GRAD_STD_Y, VALUE_TRUE, GRAD_TRUE_X, GRAD_TRUE_Y, COVERAGE) = range(len(COLUMNS))
+ GRAD_STD_X, GRAD_STD_Y, VALUE_TRUE, GRAD_TRUE_X, GRAD_TRUE_Y, COVERAGE, DIFFUSION, ADVECTION_X,
+ ADVECTION_Y) = range(len(COLUMNS))
 
 #: Indices of the float settings.
 (SPACING, HALF_WIDTH, NOISE_STD, DROPOUT, MEASUREMENT_VAR, FOOTPRINT_VAR, GAIN, MAX_SPEED, DT,
@@ -87,7 +89,7 @@ def settings(*, spacing: float, half_width: float, noise_std: float, dropout: fl
     min_readings : int
         Fewest valid readings for a filter update.
     fill_mode : int
-        ``FILL_CODES`` of the view-scope fill.
+        ``FILL_CODES`` of the view-scope fill (``NO_FILL`` when the mapper is not ``paper``).
 
     Returns
     -------
@@ -181,13 +183,28 @@ def observe_kernel(truth: FloatArray, estimate: FloatArray, positions: FloatArra
 
 
 @numba.njit(cache=True)
-def _record_row(truth: FloatArray, estimate: FloatArray, kf_mean: FloatArray,
-                kf_cov: FloatArray, cx: float, cy: float, spacing: float,
-                visited_sums: np.ndarray, row: FloatArray) -> None:
+def error_row_kernel(truth: FloatArray, estimate: FloatArray, row: FloatArray) -> None:
+    """Write the mapping error, its normalised value and the RMSE of ``estimate`` into ``row``.
+
+    Parameters
+    ----------
+    truth, estimate : ndarray, shape (nx, ny)
+        True field and map.
+    row : ndarray, shape (len(COLUMNS),)
+        One row of the runner's table; columns ``MAPPING_ERROR``, ``NORMALIZED_ERROR`` and
+        ``RMSE`` are written.
+    """
     abs_err, sq_err, mass = error_sums_kernel(truth, estimate)
     row[MAPPING_ERROR] = abs_err
     row[NORMALIZED_ERROR] = abs_err / mass if mass > 0.0 else np.nan
     row[RMSE] = np.sqrt(sq_err / truth.size)
+
+
+@numba.njit(cache=True)
+def _record_row(truth: FloatArray, estimate: FloatArray, kf_mean: FloatArray,
+                kf_cov: FloatArray, cx: float, cy: float, spacing: float,
+                visited_sums: np.ndarray, row: FloatArray) -> None:
+    error_row_kernel(truth, estimate, row)
     row[CENTRE_X], row[CENTRE_Y] = cx, cy
     row[VALUE], row[VALUE_STD] = kf_mean[0], np.sqrt(kf_cov[0, 0])
     row[GRAD_X], row[GRAD_Y] = kf_mean[1], kf_mean[2]

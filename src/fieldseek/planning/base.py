@@ -95,6 +95,10 @@ class Observation:
         Covariance of ``gradient`` from the filter, (concentration / domain unit)².
     visited : VisitedMap
         Nodes covered by Γ so far; maintained by the runner, only read by the planner.
+    map : MapState, optional
+        The mapper's state after this step's readings (its ``mean``, per-node ``std``,
+        ``diffusion``, ``advection`` and ``sources``); read-only for the planner. None when
+        the planner is driven without a mapper.
     """
 
     step: int
@@ -103,6 +107,7 @@ class Observation:
     gradient: FloatArray
     gradient_cov: FloatArray
     visited: VisitedMap
+    map: Any = None
 
 
 @dataclass(frozen=True)

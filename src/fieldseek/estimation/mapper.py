@@ -1,0 +1,317 @@
+"""The mapper interface: the field reconstruction as a pluggable component beside the planner.
+
+A *mapper* turns the robots' readings into a map of the whole field. Like a planner it is a
+small frozen dataclass of hyperparameters (so a sweep over methods is a list of objects), and
+its state is created by :meth:`Mapper.init` and threaded explicitly through
+:meth:`Mapper.update` (assimilate one step's readings) and :meth:`Mapper.forecast` (carry the
+map across one step of the field's evolution). The runner drives it, the recorder observes
+its :class:`MapState`, and planners may read that state (``Observation.map``).
+
+A mapper owns the arrays of its state: it may update them in place and returns the state;
+nobody else writes to them. The same state, readings and generator give the same map.
+
+Built-in mappers, by ``estimation.method``:
+
+``"paper"`` (:mod:`fieldseek.estimation.paper`)
+    The paper's reconstruction (Section III-C): PDE propagation with the known θ and v, and
+    the view-scope Γ overwritten each step. It has no uncertainty model: its ``std`` is NaN.
+``"plume"`` (:mod:`fieldseek.estimation.plume`)
+    Source-term estimation: the field as the PDE's evolution of a few plumes whose number,
+    positions and strengths are fitted to every reading so far.
+``"enkf"`` (:mod:`fieldseek.estimation.enkf`)
+    A shape-free ensemble Kalman filter over the grid with the PDE as its forecast.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from fieldseek.field.grid import FloatArray, Grid
+from fieldseek.field.pde import FieldStepper, make_stepper
+
+__all__ = [
+    "IDENTIFIABLE",
+    "MapState",
+    "Mapper",
+    "MapperFactory",
+    "MapperRegistry",
+    "MappingContext",
+    "Readings",
+    "available_mappers",
+    "build_mapper",
+    "register_mapper",
+]
+
+#: Field parameters a mapper can be asked to learn from the readings (``estimation.identify``).
+IDENTIFIABLE = ("diffusion", "advection")
+
+
+@dataclass(frozen=True)
+class MappingContext:
+    """Static facts of an episode that a mapper may use.
+
+    Parameters
+    ----------
+    grid : Grid
+        The node grid of Ω.
+    boundary : str
+        The walls: ``"dirichlet"`` or ``"neumann"`` (or another boundary the stepper knows).
+    scheme : str
+        The advection scheme of ``field.scheme`` (``"auto"`` resolves per θ and v).
+    dt : float
+        Step length t_s, time units.
+    diffusion : float
+        The scenario's θ, domain units² per unit time: the value to use when θ is not
+        identified (the paper hands it to the reconstruction).
+    advection : ndarray, shape (2,)
+        The scenario's wind v, domain units per unit time (the same, for v).
+    noise_std : float
+        The readings' noise standard deviation, concentration units.
+    steps : int
+        The episode's step budget K.
+    identify : tuple of str, optional
+        Parameters to learn from the readings alone, a subset of :data:`IDENTIFIABLE`.
+    prior_diffusion : float, optional
+        Starting θ where ``"diffusion"`` is identified.
+    prior_advection : ndarray, shape (2,), optional
+        Starting v where ``"advection"`` is identified.
+    """
+
+    grid: Grid
+    boundary: str
+    scheme: str
+    dt: float
+    diffusion: float
+    advection: FloatArray
+    noise_std: float
+    steps: int
+    identify: tuple[str, ...] = ()
+    prior_diffusion: float = 0.05
+    prior_advection: FloatArray = field(default_factory=lambda: np.zeros(2))
+
+    @property
+    def start_diffusion(self) -> float:
+        """θ the mapper starts from: the prior when identified, else the scenario's."""
+        return self.prior_diffusion if "diffusion" in self.identify else self.diffusion
+
+    @property
+    def start_advection(self) -> FloatArray:
+        """The wind the mapper starts from: the prior when identified, else the scenario's."""
+        v = self.prior_advection if "advection" in self.identify else self.advection
+        return np.asarray(v, dtype=np.float64).copy()
+
+    def stepper(self, diffusion: float | None = None,
+                advection: FloatArray | None = None) -> FieldStepper:
+        """The project's PDE stepper on this grid and walls (no source term).
+
+        Parameters
+        ----------
+        diffusion : float, optional
+            θ (default: :attr:`start_diffusion`).
+        advection : ndarray, shape (2,), optional
+            v (default: :attr:`start_advection`).
+
+        Returns
+        -------
+        FieldStepper
+            Substeps automatically where ``dt`` exceeds the stability limit.
+        """
+        theta = self.start_diffusion if diffusion is None else float(diffusion)
+        v = self.start_advection if advection is None else np.asarray(advection, np.float64)
+        return make_stepper(self.grid, theta, v, self.dt, self.boundary, self.scheme)
+
+
+@dataclass(frozen=True)
+class Readings:
+    """One step's measurements, as the mapper receives them.
+
+    Parameters
+    ----------
+    step : int
+        Step index k (time ``k * dt``).
+    positions : ndarray, shape (M, 2)
+        Where each reading was taken, domain units (the reporting robots).
+    values : ndarray, shape (M,)
+        The readings, concentration units; NaN where a reading is missing.
+    noise_std : float
+        Their noise standard deviation, concentration units.
+    centre : ndarray, shape (2,)
+        The formation centre r_c, domain units.
+    filter_mean : ndarray, shape (6,)
+        The cooperative filter's ``[z, z_x, z_y, z_xx, z_xy, z_yy]`` at ``centre`` after this
+        step's update (the paper's fill of Γ uses it).
+    declared : ndarray, shape (S, 2), optional
+        Sources the planner has declared so far, domain units (a mapper may seed its model
+        with them).
+    oracle : ndarray, shape (nx, ny), optional
+        The true field, given only for the ``"truth"`` fill of the ``paper`` mapper (an
+        oracle for studies); None otherwise.
+    """
+
+    step: int
+    positions: FloatArray
+    values: FloatArray
+    noise_std: float
+    centre: FloatArray
+    filter_mean: FloatArray
+    declared: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    oracle: FloatArray | None = None
+
+
+class MapState(Protocol):
+    """What every mapper's state exposes (read-only for everyone but its mapper)."""
+
+    @property
+    def mean(self) -> FloatArray:
+        """The map ẑ, shape (nx, ny), concentration units."""
+        ...
+
+    @property
+    def std(self) -> FloatArray:
+        """Per-node standard deviation of ẑ, shape (nx, ny); NaN where the method has none."""
+        ...
+
+    @property
+    def diffusion(self) -> float:
+        """The θ the map is propagated with (estimated or given)."""
+        ...
+
+    @property
+    def advection(self) -> FloatArray:
+        """The v the map is propagated with, shape (2,)."""
+        ...
+
+    @property
+    def sources(self) -> FloatArray:
+        """The method's sources now, shape (S, 2), domain units.
+
+        An emitter where it emits, an initial plume where its centre is at this step (empty
+        when the method has no source model).
+        """
+        ...
+
+
+class Mapper(Protocol):
+    """A field reconstruction method (functional: state passed explicitly)."""
+
+    @property
+    def name(self) -> str:
+        """Method name, as in ``estimation.method``."""
+        ...
+
+    def init(self, ctx: MappingContext, rng: np.random.Generator) -> Any:
+        """Return the initial state (a :class:`MapState`) for an episode."""
+        ...
+
+    def update(self, state: Any, readings: Readings, ctx: MappingContext) -> Any:
+        """Assimilate one step's readings; return the state.
+
+        Parameters
+        ----------
+        state : MapState
+            The state after the previous forecast (from :meth:`init` on step 0).
+        readings : Readings
+            This step's readings (NaN where missing).
+        ctx : MappingContext
+            Static facts of the episode.
+
+        Returns
+        -------
+        MapState
+            The state whose ``mean`` is the map at this step, given the readings so far.
+        """
+        ...
+
+    def forecast(self, state: Any, ctx: MappingContext) -> Any:
+        """Carry the map across one step ``dt`` of the field's evolution; return the state."""
+        ...
+
+
+#: ``factory(options) -> Mapper``; ``options`` is the scenario's ``[estimation]`` table.
+MapperFactory = Callable[[Mapping[str, Any]], Mapper]
+
+
+class MapperRegistry:
+    """A name → mapper-factory table (the counterpart of the planners' registry)."""
+
+    def __init__(self) -> None:
+        self._factories: dict[str, MapperFactory] = {}
+
+    def register(self, name: str, factory: MapperFactory) -> None:
+        """Register (or replace) the factory of method ``name``."""
+        if not name:
+            raise ValueError("mapper name must be a non-empty string")
+        self._factories[name] = factory
+
+    def names(self) -> list[str]:
+        """Return the registered method names, sorted."""
+        _register_builtins(self)
+        return sorted(self._factories)
+
+    def build(self, name: str, options: Mapping[str, Any]) -> Mapper:
+        """Build method ``name`` from ``options``; ``ValueError`` for an unknown name."""
+        _register_builtins(self)
+        if name not in self._factories:
+            raise ValueError(f"unknown estimation method {name!r}; known methods: "
+                             f"{', '.join(self.names())}")
+        return self._factories[name](options)
+
+
+def _register_builtins(registry: MapperRegistry) -> None:
+    # Imported on first use: the method modules import this one.
+    if "paper" in registry._factories:
+        return
+    from fieldseek.estimation import builtin_mappers
+
+    for name, factory in builtin_mappers().items():
+        registry._factories.setdefault(name, factory)
+
+
+DEFAULT_MAPPERS = MapperRegistry()
+"""The process-wide registry behind the module-level functions."""
+
+
+def register_mapper(name: str, factory: MapperFactory) -> None:
+    """Register a mapper factory under ``name`` in the default registry.
+
+    Parameters
+    ----------
+    name : str
+        Method name, as used in ``[estimation] method`` and ``--methods``.
+    factory : callable
+        ``factory(options) -> Mapper``; ``options`` is the scenario's ``[estimation]`` table
+        and the factory must ignore the keys it does not know.
+    """
+    DEFAULT_MAPPERS.register(name, factory)
+
+
+def available_mappers() -> list[str]:
+    """Return the names of the registered mappers, sorted."""
+    return DEFAULT_MAPPERS.names()
+
+
+def build_mapper(name: str, options: Mapping[str, Any]) -> Mapper:
+    """Build the mapper of method ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A registered method name.
+    options : mapping
+        The scenario's ``[estimation]`` table.
+
+    Returns
+    -------
+    Mapper
+        A frozen mapper object.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name (the message lists the known ones).
+    """
+    return DEFAULT_MAPPERS.build(name, options)
