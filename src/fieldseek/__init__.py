@@ -10,6 +10,8 @@ The public API::
 """
 
 from fieldseek._version import __version__
+from fieldseek.errors import EpisodeError
+from fieldseek.estimation.mapper import available_mappers, build_mapper, register_mapper
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.experiment.runner import run_episode
 from fieldseek.field.simulation import simulate_field
@@ -17,7 +19,8 @@ from fieldseek.planning.registry import available_strategies, build_planner, reg
 from fieldseek.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
 
 __all__ = [
-    "EpisodeResult", "Scenario", "ScenarioError", "__version__", "available_strategies",
-    "build_planner", "builtin_scenarios", "load_scenario", "register_strategy", "run_episode",
-    "simulate_field",
+    "EpisodeError", "EpisodeResult", "Scenario", "ScenarioError", "__version__",
+    "available_mappers", "available_strategies", "build_mapper", "build_planner",
+    "builtin_scenarios", "load_scenario", "register_mapper", "register_strategy",
+    "run_episode", "simulate_field",
 ]

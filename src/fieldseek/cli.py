@@ -13,12 +13,15 @@ import click
 import numpy as np
 
 from fieldseek._version import __version__
+from fieldseek.errors import EpisodeError
 from fieldseek.scenario import Scenario, ScenarioError, load_scenario
 
 #: Exit status for bad input (as argparse and click use).
 EXIT_BAD_INPUT = 2
 #: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
 EXIT_INTERRUPTED = 130
+#: Exit status when a run fails at run time (not bad input): e.g. a field that overflows.
+EXIT_RUN_FAILED = 1
 
 
 def _scenario(name: str) -> Scenario:
@@ -89,6 +92,22 @@ def _strategy_names(text: str, option: str = "--strategies") -> list[str]:
     return names
 
 
+def _method_names(text: str, option: str = "--methods") -> list[str]:
+    from fieldseek.estimation.mapper import available_mappers
+
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    known = available_mappers()
+    for name in names:
+        if name not in known:
+            raise click.BadParameter(f"unknown method {name!r}; known: {', '.join(known)}",
+                                     param_hint=option)
+    if not names:
+        raise click.BadParameter("give at least one method", param_hint=option)
+    if len(set(names)) != len(names):
+        raise click.BadParameter(f"a method is named twice in {text!r}", param_hint=option)
+    return names
+
+
 def _strategy_name(text: str) -> str:
     names = _strategy_names(text, "--strategy")
     if len(names) > 1:
@@ -106,9 +125,12 @@ def _strategy_name(text: str) -> str:
               help="Step budget K (default: the scenario's run.steps).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<scenario>-<strategy>-<seed>).")
+@click.option("--method", default=None,
+              help="Reconstruction method (mapper), e.g. paper, plume, enkf "
+                   "(default: the scenario's estimation.method).")
 @click.option("--no-animation", is_flag=True, help="Skip the GIF (it takes a few seconds).")
 def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None,
-        out: Path | None, no_animation: bool) -> None:
+        out: Path | None, method: str | None, no_animation: bool) -> None:
     """Run one episode on SCENARIO; write summary.json, result.nc and figures."""
     from fieldseek.experiment.io import write_json
     from fieldseek.experiment.runner import run_episode
@@ -116,11 +138,13 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
 
     sc = _scenario(scenario)
     strategy = sc.planner.strategy if strategy is None else _strategy_name(strategy)
+    if method is not None:
+        (method,) = _method_names(method, "--method")
     seed = sc.run.seed if seed is None else seed
     out = Path("runs") / f"{sc.name}-{strategy}-{seed}" if out is None else out
     budget = sc.run.steps if steps is None else steps
     with _progress_bar(budget, "episode") as bar:
-        res = run_episode(sc, strategy=strategy, seed=seed, steps=budget,
+        res = run_episode(sc, strategy=strategy, seed=seed, steps=budget, method=method,
                           progress=lambda done, total: bar.update(1))
     summary = {**res.summary(), "scenario_source": scenario}
     res.save(out / "result.nc")
@@ -130,17 +154,35 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
         figs = [plotting.plot_trajectory(res, out / "figures" / "trajectory.png"),
                 plotting.plot_concentration(res, out / "figures" / "concentration.png"),
                 plotting.plot_mapping_error({res.strategy: res.mapping_error},
-                                            out / "figures" / "mapping_error.png")]
+                                            out / "figures" / "mapping_error.png"),
+                plotting.plot_map_quality(res, out / "figures" / "map_quality.png")]
     else:
         figs = save_run_figures(res, out / "figures")
     write_json(out / "summary.json", summary)
-    click.echo(f"{sc.name} / {strategy} / seed {seed}: {res.steps} steps, final mapping error "
+    click.echo(f"{sc.name} / {strategy} / {res.estimation_method} / seed {seed}: "
+               f"{res.steps} steps, final mapping error "
                f"{summary['final_mapping_error']:.1f} (normalised "
                f"{summary['final_normalized_error']:.3f}), coverage {summary['coverage']:.3f}, "
                f"{summary['sources_found']} sources declared, "
                f"{summary['steps_per_second']:.0f} steps/s")
+    _echo_run_notes(summary)
     click.echo(f"wrote {out / 'summary.json'}, {out / 'result.nc'} and "
                f"{len(figs)} figures in {out / 'figures'}")
+
+
+def _echo_run_notes(summary: dict[str, Any]) -> None:
+    """The lines a run adds when it has a map's σ, learned parameters, or ended early."""
+    if summary["final_calibration"] is not None:
+        click.echo(f"  map: mean σ {summary['final_std_mean']:.3g}, "
+                   f"|z - ẑ| <= 2σ on {100 * summary['final_calibration']:.1f}% of nodes; "
+                   f"θ = {summary['diffusion_estimate']:.4g}, v = "
+                   f"[{summary['advection_estimate'][0]:.3g}, "
+                   f"{summary['advection_estimate'][1]:.3g}]")
+    if summary["speed_clamps"]:
+        click.echo(f"  note: the planner asked for more than v_c on {summary['speed_clamps']} "
+                   "steps; clamped to v_c", err=True)
+    if summary["end_reason"] != "budget":
+        click.echo(f"  note: the episode ended early: {summary['end_reason']}", err=True)
 
 
 @cli.command()
@@ -151,10 +193,13 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
               help="Number of seeds (0..N-1), the same for every strategy.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Worker processes (default: the number of CPUs).")
+@click.option("--methods", default=None,
+              help="Comma-separated reconstruction methods to cross with the strategies, "
+                   "e.g. paper,plume,enkf (default: the scenario's estimation.method).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<scenario>-compare).")
 def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
-            out: Path | None) -> None:
+            methods: str | None, out: Path | None) -> None:
     """Compare strategies over many seeds on SCENARIO (the paper's Fig. 5 with statistics)."""
     import os
 
@@ -163,24 +208,30 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
     from fieldseek.plotting import plot_mapping_error
 
     sc = _scenario(scenario)
-    names = _strategy_names(strategies)
+    strategy_list = _strategy_names(strategies)
+    method_list = None if methods is None else _method_names(methods)
     seed_list = list(range(seeds))
     workers = workers or os.cpu_count() or 1
     out = Path("runs") / f"{sc.name}-compare" if out is None else out
-    with _progress_bar(len(names) * seeds, "episodes") as bar:
-        doc = compare_strategies(sc, names, seed_list, workers,
-                                 on_outcome=lambda _: bar.update(1))
+    arms = len(strategy_list) * (1 if method_list is None else len(method_list))
+    with _progress_bar(arms * seeds, "episodes") as bar:
+        doc = compare_strategies(sc, strategy_list, seed_list, workers,
+                                 on_outcome=lambda _: bar.update(1), methods=method_list)
+    names = list(doc["strategies"])
     curves = {n: np.array(doc["strategies"][n]["mean_curve"]) for n in names}
     bands = {n: (np.array(doc["strategies"][n]["band95"][0]),
                  np.array(doc["strategies"][n]["band95"][1])) for n in names}
     plot_mapping_error(curves, out / "figures" / "mapping_error.png", sc.field.dt, bands,
                        title=f"{sc.name}: mean mapping error over {seeds} seeds (95% band)")
     write_json(out / "comparison.json", doc)
+    width = max(len(n) for n in names)
     for n in names:
         f = doc["strategies"][n]["final_mapping_error"]
-        click.echo(f"{n:>10s}: final mapping error {f['mean']:8.1f} ± {f['std']:6.1f}  "
-                   f"95% CI [{f['ci95'][0]:.1f}, {f['ci95'][1]:.1f}]")
-    for pair, p in doc["paired"].items():
+        e = doc["strategies"][n]["final_normalized_error"]
+        click.echo(f"{n:>{width}s}: final mapping error {f['mean']:8.1f} ± {f['std']:6.1f}  "
+                   f"95% CI [{f['ci95'][0]:.1f}, {f['ci95'][1]:.1f}]  normalised "
+                   f"{e['mean']:.3f}")
+    for pair, p in {**doc["paired"], **doc.get("paired_methods", {})}.items():
         click.echo(f"  {pair}: mean {p['mean_difference']:.1f}, 95% CI "
                    f"[{p['ci95'][0]:.1f}, {p['ci95'][1]:.1f}], paired t p = {p['t_pvalue']:.2g}")
     click.echo(f"wrote {out / 'comparison.json'} and {out / 'figures' / 'mapping_error.png'}")
@@ -203,6 +254,9 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as err:
         click.echo(f"fieldseek: error: {err}", err=True)
         return EXIT_BAD_INPUT
+    except EpisodeError as err:
+        click.echo(f"fieldseek: run failed: {err}", err=True)
+        return EXIT_RUN_FAILED
     except (click.exceptions.Abort, KeyboardInterrupt):
         click.echo("fieldseek: interrupted (every file written so far is whole)", err=True)
         return EXIT_INTERRUPTED

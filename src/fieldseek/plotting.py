@@ -268,13 +268,76 @@ def save_animation(result: EpisodeResult, path: str | Path, fps: int = 8) -> Pat
         duration=int(1000 / fps), loop=0))
 
 
+#: Colour map of the error and standard-deviation maps (sequential, zero at white).
+ERROR_CMAP = "magma_r"
+
+
+def _map_panel(fig: Figure, ax: plt.Axes, grid: Grid, z: FloatArray, title: str, label: str,
+               cmap: str, vmax: float) -> None:
+    img = ax.imshow(z.T, origin="lower", extent=field_extent(grid), cmap=cmap, vmin=0.0,
+                    vmax=max(vmax, 1e-12))
+    fig.colorbar(img, ax=ax, shrink=0.8, label=label)
+    ax.set_title(title)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+
+
+def plot_map_quality(result: EpisodeResult, path: str | Path) -> Path:
+    """The final map beside its error |z − ẑ| and its standard deviation σ, with colourbars.
+
+    The true sources (where they are at the last step) are marked on every panel. A method
+    without an uncertainty model (``paper``) gets a note in place of the σ map.
+
+    Parameters
+    ----------
+    result : EpisodeResult
+        A finished episode.
+    path : str or Path
+        PNG to write.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    grid, k = result.grid, int(result.snapshot_steps[-1])
+    truth, est, std = result.truth_final, result.estimate_final, result.estimate_std_final
+    err = np.abs(truth - est)
+    fig, axes = plt.subplots(1, 3, figsize=(14.5, 4.4))
+    top = max(float(truth.max()), float(est.max()))
+    _map_panel(fig, axes[0], grid, np.clip(est, 0.0, None), "map ẑ", "concentration",
+               FIELD_CMAP, top)
+    _map_panel(fig, axes[1], grid, err, f"error |z − ẑ| (e_M = {err.sum():.4g})",
+               "concentration", ERROR_CMAP, float(err.max()))
+    if np.isfinite(std).all():
+        cal = float(result.calibration[-1])
+        _map_panel(fig, axes[2], grid, std, f"σ ({100 * cal:.0f}% of nodes within 2σ)",
+                   "concentration", ERROR_CMAP, max(float(std.max()), float(err.max()) / 2))
+    else:
+        axes[2].axis("off")
+        axes[2].text(0.5, 0.5, f"method {result.estimation_method!r}\nhas no uncertainty model",
+                     ha="center", va="center", transform=axes[2].transAxes)
+    where = result.true_sources_at(k)
+    for ax in axes[: 3 if np.isfinite(std).all() else 2]:
+        ax.plot(where[:, 0], where[:, 1], "c+", ms=10, mew=2, label="true source")
+        if len(result.source_estimates):
+            ax.plot(result.source_estimates[:, 0], result.source_estimates[:, 1], "gx", ms=8,
+                    mew=2, label="mapper's source")
+    axes[0].legend(loc="upper left", fontsize=8)
+    fig.suptitle(f"{result.scenario} / {result.strategy} / {result.estimation_method}: "
+                 f"the map at t = {k * result.dt:g} (step {k})")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
 def save_run_figures(result: EpisodeResult, folder: str | Path) -> list[Path]:
-    """Every figure of ``fieldseek run``: trajectory, concentration, mapping error, GIF."""
+    """Every figure of ``fieldseek run``: trajectory, concentration, mapping error, map, GIF."""
     folder = Path(folder)
     return [
         plot_trajectory(result, folder / "trajectory.png"),
         plot_concentration(result, folder / "concentration.png"),
         plot_mapping_error({result.strategy: result.mapping_error}, folder / "mapping_error.png",
                            result.dt),
+        plot_map_quality(result, folder / "map_quality.png"),
         save_animation(result, folder / "animation.gif"),
     ]

@@ -1,8 +1,11 @@
-"""Strategies × seeds on one scenario: the paper's Fig. 5 with statistics.
+"""Strategies (× reconstruction methods) × seeds on one scenario: Fig. 5 with statistics.
 
-``compare_strategies`` runs every (strategy, seed) pair, in parallel worker processes when
-asked, and aggregates the final mapping errors (mean, std, 95% t-interval), the mean mapping
-error curve with a 95% band per step, and paired tests of every strategy against the first.
+``compare_strategies`` runs every (arm, seed) pair, in parallel worker processes when asked,
+and aggregates the final mapping errors (mean, std, 95% t-interval), the mean mapping error
+curve with a 95% band per step, and paired tests of every arm against the first. An *arm* is a
+strategy with the scenario's mapper, or, when several ``methods`` are given, a
+``strategy+method`` pair; then every strategy's methods are also compared pairwise with its
+first method (``paired_methods``).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from fieldseek.scenario import Scenario
 DEFAULT_STRATEGIES = ("proposed", "lawnmower", "random")
 #: Summary keys aggregated per strategy besides the final mapping error.
 AGGREGATED_KEYS = ("final_normalized_error", "coverage", "sources_found", "path_length",
-                   "steps_per_second")
+                   "steps_per_second", "final_calibration", "final_std_mean")
 
 
 @dataclass(frozen=True)
@@ -34,9 +37,21 @@ class EpisodeOutcome:
     seed: int
     summary: dict[str, Any]
     mapping_error: list[float]
+    method: str | None = None
+
+    @property
+    def arm(self) -> str:
+        """``strategy``, or ``strategy+method`` when the method was chosen for it."""
+        return arm_name(self.strategy, self.method)
 
 
-def run_one(scenario: Scenario, strategy: str, seed: int) -> EpisodeOutcome:
+def arm_name(strategy: str, method: str | None) -> str:
+    """Name of a comparison arm: ``strategy`` or ``strategy+method``."""
+    return strategy if method is None else f"{strategy}+{method}"
+
+
+def run_one(scenario: Scenario, strategy: str, seed: int,
+            method: str | None = None) -> EpisodeOutcome:
     """Run one episode and keep its outcome (top-level, so worker processes can pickle it).
 
     Parameters
@@ -47,19 +62,29 @@ def run_one(scenario: Scenario, strategy: str, seed: int) -> EpisodeOutcome:
         A registered strategy name.
     seed : int
         The episode's seed.
+    method : str, optional
+        A registered reconstruction method (default: the scenario's ``estimation.method``).
 
     Returns
     -------
     EpisodeOutcome
         Its summary and mapping-error curve.
     """
-    res = run_episode(scenario, strategy=strategy, seed=seed)
-    return EpisodeOutcome(strategy, seed, res.summary(), res.mapping_error.tolist())
+    res = run_episode(scenario, strategy=strategy, seed=seed, method=method)
+    return EpisodeOutcome(strategy, seed, res.summary(), res.mapping_error.tolist(), method)
+
+
+def _arms(strategies: Sequence[str],
+          methods: Sequence[str] | None) -> list[tuple[str, str | None]]:
+    if not methods:
+        return [(s, None) for s in strategies]
+    return [(s, m) for s in strategies for m in methods]
 
 
 def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Sequence[int],
-                     workers: int = 1) -> Iterator[EpisodeOutcome]:
-    """Yield the outcome of every (strategy, seed) pair as it completes.
+                     workers: int = 1,
+                     methods: Sequence[str] | None = None) -> Iterator[EpisodeOutcome]:
+    """Yield the outcome of every (arm, seed) pair as it completes.
 
     Parameters
     ----------
@@ -71,20 +96,22 @@ def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Seque
         Seeds; every strategy runs every seed (paired comparisons).
     workers : int, optional
         Worker processes (1: in this process).
+    methods : sequence of str, optional
+        Reconstruction methods; every strategy runs with each (default: the scenario's).
 
     Yields
     ------
     EpisodeOutcome
         In completion order.
     """
-    pairs = [(s, seed) for s in strategies for seed in seeds]
+    runs = [(s, m, seed) for s, m in _arms(strategies, methods) for seed in seeds]
     if workers <= 1:
-        for s, seed in pairs:
-            yield run_one(scenario, s, seed)
+        for s, m, seed in runs:
+            yield run_one(scenario, s, seed, m)
         return
     context = multiprocessing.get_context("forkserver")
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(run_one, scenario, s, seed) for s, seed in pairs]
+        futures = [pool.submit(run_one, scenario, s, seed, m) for s, m, seed in runs]
         for future in as_completed(futures):
             yield future.result()
 
@@ -100,7 +127,8 @@ def _curve_stats(curves: list[list[float]]) -> tuple[list[float], list[float], l
 
 
 def aggregate(scenario_name: str, seeds: Sequence[int], strategies: Sequence[str],
-              outcomes: Sequence[EpisodeOutcome]) -> dict[str, Any]:
+              outcomes: Sequence[EpisodeOutcome],
+              methods: Sequence[str] | None = None) -> dict[str, Any]:
     """The ``comparison.json`` document (DESIGN.md §4) from a list of outcomes.
 
     Parameters
@@ -112,18 +140,22 @@ def aggregate(scenario_name: str, seeds: Sequence[int], strategies: Sequence[str
     strategies : sequence of str
         The strategies, in order; the first is compared pairwise with each other.
     outcomes : sequence of EpisodeOutcome
-        One per (strategy, seed), any order.
+        One per (arm, seed), any order.
+    methods : sequence of str, optional
+        The reconstruction methods each strategy ran with, in order (None: the scenario's).
 
     Returns
     -------
     dict
-        ``{"scenario", "seeds", "strategies": {name: {"final_mapping_error": {"mean", "std",
-        "ci95", "values"}, "mean_curve", "band95", <other keys>}}, "paired": {...}}``.
+        ``{"scenario", "seeds", "strategies": {arm: {"final_mapping_error": {"mean", "std",
+        "ci95", "values"}, "mean_curve", "band95", <other keys>}}, "paired": {...}}``, and
+        ``"methods"`` and ``"paired_methods"`` when methods were given.
     """
-    by_key = {(o.strategy, o.seed): o for o in outcomes}
+    by_key = {(o.arm, o.seed): o for o in outcomes}
+    arms = [arm_name(s, m) for s, m in _arms(strategies, methods)]
     doc: dict[str, Any] = {"scenario": scenario_name, "seeds": list(seeds), "strategies": {}}
     finals: dict[str, list[float]] = {}
-    for name in strategies:
+    for name in arms:
         runs = [by_key[(name, seed)] for seed in seeds]
         finals[name] = [float(o.summary["final_mapping_error"]) for o in runs]
         mean_curve, lo, hi = _curve_stats([o.mapping_error for o in runs])
@@ -134,23 +166,31 @@ def aggregate(scenario_name: str, seeds: Sequence[int], strategies: Sequence[str
             "band95": [lo, hi],
         }
         for key in AGGREGATED_KEYS:
-            entry[key] = summarize([float(o.summary[key]) for o in runs]).as_dict()
+            entry[key] = summarize([np.nan if o.summary[key] is None else float(o.summary[key])
+                                    for o in runs]).as_dict()
         doc["strategies"][name] = entry
-    first = strategies[0]
-    doc["paired"] = {}
-    for other in strategies[1:]:
-        pc = paired_comparison(finals[first], finals[other])
-        doc["paired"][f"{first} - {other}"] = {
-            "n": pc.n, "mean_difference": pc.mean_difference, "ci95": list(pc.ci95),
+    doc["paired"] = {f"{arms[0]} - {other}": _paired(finals, arms[0], other)
+                     for other in arms[1:]}
+    if methods:
+        doc["methods"] = list(methods)
+        doc["paired_methods"] = {
+            f"{arm_name(s, methods[0])} - {arm_name(s, m)}":
+                _paired(finals, arm_name(s, methods[0]), arm_name(s, m))
+            for s in strategies for m in methods[1:]}
+    return doc
+
+
+def _paired(finals: dict[str, list[float]], first: str, other: str) -> dict[str, Any]:
+    pc = paired_comparison(finals[first], finals[other])
+    return {"n": pc.n, "mean_difference": pc.mean_difference, "ci95": list(pc.ci95),
             "t_pvalue": pc.t_pvalue, "wilcoxon_pvalue": pc.wilcoxon_pvalue,
             f"{first}_better": pc.a_better}
-    return doc
 
 
 def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_STRATEGIES,
                        seeds: Sequence[int] = tuple(range(20)), workers: int = 1,
-                       on_outcome: Callable[[EpisodeOutcome], None] | None = None
-                       ) -> dict[str, Any]:
+                       on_outcome: Callable[[EpisodeOutcome], None] | None = None,
+                       methods: Sequence[str] | None = None) -> dict[str, Any]:
     """Run and aggregate a comparison; see :func:`aggregate` for the document returned.
 
     Parameters
@@ -165,6 +205,8 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
         Worker processes.
     on_outcome : callable, optional
         Called with each outcome as it arrives (e.g. to advance a progress bar).
+    methods : sequence of str, optional
+        Reconstruction methods to cross with the strategies (default: the scenario's).
 
     Returns
     -------
@@ -172,8 +214,8 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
         The ``comparison.json`` document.
     """
     outcomes = []
-    for outcome in iterate_outcomes(scenario, strategies, seeds, workers):
+    for outcome in iterate_outcomes(scenario, strategies, seeds, workers, methods):
         outcomes.append(outcome)
         if on_outcome is not None:
             on_outcome(outcome)
-    return aggregate(scenario.name, seeds, strategies, outcomes)
+    return aggregate(scenario.name, seeds, strategies, outcomes, methods)

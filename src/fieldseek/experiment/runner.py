@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fieldseek.errors import EpisodeError
 from fieldseek.estimation.kalman import CooperativeKF
 from fieldseek.estimation.kalman import init as kf_init
 from fieldseek.estimation.mapper import Mapper, MappingContext, Readings, build_mapper
@@ -51,10 +52,6 @@ ProgressCallback = Callable[[int, int], None]
 
 #: A commanded speed above ``(1 + SPEED_TOLERANCE) v_c`` is clamped to v_c and counted.
 SPEED_TOLERANCE = 1e-9
-
-
-class EpisodeError(RuntimeError):
-    """An episode cannot go on (a non-finite field, a planner that breaks its protocol)."""
 
 
 @dataclass

@@ -1,0 +1,78 @@
+"""The command line's reconstruction options: ``run --method``, ``compare --methods``, and a
+run that fails at run time (exit 1, one line)."""
+
+import json
+from dataclasses import dataclass
+
+import pytest
+
+from fieldseek.cli import EXIT_BAD_INPUT, EXIT_RUN_FAILED, main
+from fieldseek.estimation.mapper import register_mapper
+from fieldseek.estimation.paper import PaperMapper
+
+
+@dataclass(frozen=True)
+class SlowPaper(PaperMapper):
+    """The paper's numerics through the generic mapper path (same map, other name)."""
+
+    name: str = "slow-paper"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _registered():
+    register_mapper("slow-paper", lambda options: SlowPaper(fill=options.get("fill",
+                                                                          "local-model")))
+
+
+def test_run_records_the_method_and_draws_the_map_quality_figure(tmp_path, capsys):
+    out = tmp_path / "r"
+    code = main(["run", "paper", "--steps", "30", "--method", "slow-paper", "--out", str(out),
+                 "--no-animation"])
+    stdout = capsys.readouterr().out
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["estimation_method"] == "slow-paper"
+    assert summary["final_calibration"] is None  # the paper's numerics carry no σ
+    assert "/ slow-paper /" in stdout
+    assert (out / "figures" / "map_quality.png").stat().st_size > 1000
+
+
+def test_compare_crosses_strategies_with_methods_and_pairs_the_methods(tmp_path, capsys):
+    out = tmp_path / "c"
+    code = main(["compare", "paper", "--strategies", "proposed,random", "--methods",
+                 "paper,slow-paper", "--seeds", "2", "--workers", "1", "--out", str(out)])
+    assert code == 0
+    doc = json.loads((out / "comparison.json").read_text())
+    assert set(doc["strategies"]) == {"proposed+paper", "proposed+slow-paper", "random+paper",
+                                      "random+slow-paper"}
+    assert doc["methods"] == ["paper", "slow-paper"]
+    # The same numerics through the two paths: every paired difference is exactly zero.
+    for pair in ("proposed+paper - proposed+slow-paper", "random+paper - random+slow-paper"):
+        assert doc["paired_methods"][pair]["mean_difference"] == 0.0
+    assert "proposed+paper - random+paper" in doc["paired"]
+    assert "proposed+slow-paper" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("args", "named"), [
+    (["run", "paper", "--method", "nope"], "--method"),
+    (["compare", "paper", "--methods", "paper,nope"], "--methods"),
+    (["compare", "paper", "--methods", "paper,paper"], "--methods"),
+])
+def test_bad_methods_exit_2_naming_the_option(args, named, capsys, tmp_path):
+    code = main([*args, "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT
+    assert named in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_field_that_overflows_fails_with_exit_1_and_one_line(tmp_path, capsys):
+    scenario = tmp_path / "hot.toml"
+    scenario.write_text('name = "hot"\n[domain]\nsize = [30, 30]\n[robots]\nstart = [8.0, 8.0]\n'
+                        '[[field.sources]]\nposition = [15.0, 15.0]\namplitude = 1e300\n'
+                        'emission = 1e307\n')
+    code = main(["run", str(scenario), "--steps", "20", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == EXIT_RUN_FAILED
+    assert "non-finite" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o" / "summary.json").exists()
