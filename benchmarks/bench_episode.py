@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import fieldseek as fs
+from fieldseek.estimation.paper import PaperMapper
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.runner import _EpisodeLoop
 from fieldseek.planning.base import Command, Observation, PlanningContext
@@ -67,7 +68,8 @@ def _per_call(fn: Callable[[], object], n: int) -> float:
 
 def part_seconds(sc: fs.Scenario, n: int = 3000) -> dict[str, float]:
     """Each part of one step alone, on the state of a fresh ``proposed`` episode."""
-    loop = _EpisodeLoop(sc, build_planner("proposed", sc.planner.options()), 0, sc.run.steps)
+    loop = _EpisodeLoop(sc, build_planner("proposed", sc.planner.options()), PaperMapper(), 0,
+                        sc.run.steps)
     truth, spare = loop.truth, loop.spare_truth
 
     def pde() -> None:
