@@ -222,3 +222,17 @@ def test_netcdf_round_trip_keeps_the_mapper_fields(small_scenario, tmp_path):
     back = fs.EpisodeResult.load(res.save(tmp_path / "r.nc"))
     assert back.equals(res, ignore_wall_time=False)
     assert back.estimation_method == "constant"
+
+
+def test_result_file_labels_snapshots_by_step_compresses_and_names_units(small_scenario,
+                                                                         tmp_path):
+    import xarray as xr
+
+    res = fs.run_episode(small_scenario, strategy="random", seed=0)
+    path = res.save(tmp_path / "r.nc")
+    with xr.open_dataset(path) as ds:
+        last = int(res.snapshot_steps[-1])
+        np.testing.assert_array_equal(ds["truth_snapshots"].sel(snapshot=last), res.truth_final)
+        assert ds["center"].attrs["units"] == "m" and ds["x"].attrs["units"] == "m"
+        assert ds["diffusion_estimate"].attrs["units"] == "m2 s-1"
+        assert ds["truth_snapshots"].encoding.get("zlib") is True

@@ -20,9 +20,9 @@ def grid_coords(grid: Grid) -> dict[str, xr.DataArray]:
     """CF coordinate variables ``x`` and ``y`` of the grid's nodes."""
     x, y = grid.coordinates()
     return {
-        "x": xr.DataArray(x, dims="x", attrs={"units": "1", "long_name": "x position",
+        "x": xr.DataArray(x, dims="x", attrs={"units": "m", "long_name": "x position",
                                               "axis": "X"}),
-        "y": xr.DataArray(y, dims="y", attrs={"units": "1", "long_name": "y position",
+        "y": xr.DataArray(y, dims="y", attrs={"units": "m", "long_name": "y position",
                                               "axis": "Y"}),
     }
 
@@ -49,13 +49,22 @@ def snapshots_dataset(grid: Grid, times: FloatArray, snapshots: Mapping[str, Flo
     """
     coords: dict[str, Any] = dict(grid_coords(grid))
     coords["time"] = xr.DataArray(np.asarray(times, dtype=np.float64), dims="time",
-                                  attrs={"units": "1", "long_name": "simulation time"})
+                                  attrs={"units": "s", "long_name": "simulation time"})
     data = {name: xr.DataArray(np.asarray(v), dims=("time", "x", "y"),
                                attrs={"units": "1", "long_name": name.replace("_", " ")})
             for name, v in snapshots.items()}
     return xr.Dataset(data, coords=coords, attrs={"Conventions": "CF-1.8", **attrs})
 
 
+#: zlib level of every numeric variable: 4 is within a few per cent of the best ratio at a
+#: fraction of level 9's time (a 400² result: 79 MB uncompressed, ~19 MB).
+COMPRESSION_LEVEL = 4
+
+
 def save_dataset(ds: xr.Dataset, path: str | Path) -> Path:
-    """Write a dataset to netCDF atomically."""
-    return write_atomic(path, lambda tmp: ds.to_netcdf(tmp, engine=NETCDF_ENGINE))
+    """Write a dataset to netCDF atomically, its numeric variables zlib-compressed."""
+    encoding = {name: {"zlib": True, "complevel": COMPRESSION_LEVEL}
+                for name, var in ds.data_vars.items()
+                if var.ndim > 0 and var.dtype.kind in "fiu"}
+    return write_atomic(path, lambda tmp: ds.to_netcdf(tmp, engine=NETCDF_ENGINE,
+                                                       encoding=encoding))

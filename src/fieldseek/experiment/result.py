@@ -23,34 +23,39 @@ from fieldseek.experiment.netcdf import NETCDF_ENGINE, grid_coords, save_dataset
 from fieldseek.field.grid import FloatArray, Grid
 
 #: (name, dims, units, long name) of every array variable.
+#: Units in files: a domain unit is written as a metre and a time unit as a second (CF needs
+#: a unit; fieldseek's own are unnamed); concentration is in the scenario's own units ("1").
+_LENGTH, _TIME, _SPEED, _PER_LENGTH, _AREA_RATE = "m", "s", "m s-1", "m-1", "m2 s-1"
+#: (name, dims, units, long name) of every array variable.
 _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("mapping_error", ("step",), "1", "mapping error e_M of eq. (11)"),
     ("normalized_error", ("step",), "1", "mapping error over sum of |z|"),
     ("rmse", ("step",), "1", "root-mean-square reconstruction error"),
-    ("center", ("step", "xy"), "1", "formation centre r_c"),
-    ("robots", ("step", "robot", "xy"), "1", "robot positions"),
+    ("center", ("step", "xy"), _LENGTH, "formation centre r_c"),
+    ("robots", ("step", "robot", "xy"), _LENGTH, "robot positions"),
     ("value_estimate", ("step",), "1", "filter estimate of z at r_c"),
     ("value_true", ("step",), "1", "true z at r_c"),
     ("value_std", ("step",), "1", "filter standard deviation of z at r_c"),
-    ("gradient_std", ("step", "xy"), "1", "filter standard deviation of grad z at r_c"),
-    ("gradient_estimate", ("step", "xy"), "1", "filter estimate of grad z at r_c"),
-    ("gradient_true", ("step", "xy"), "1", "true grad z at r_c"),
+    ("gradient_std", ("step", "xy"), _PER_LENGTH, "filter standard deviation of grad z at r_c"),
+    ("gradient_estimate", ("step", "xy"), _PER_LENGTH, "filter estimate of grad z at r_c"),
+    ("gradient_true", ("step", "xy"), _PER_LENGTH, "true grad z at r_c"),
     ("coverage", ("step",), "1", "visited fraction of the domain"),
-    ("destinations", ("destination", "xy"), "1", "chosen destinations"),
+    ("destinations", ("destination", "xy"), _LENGTH, "chosen destinations"),
     ("destination_steps", ("destination",), "1", "step each destination was chosen"),
-    ("sources_found", ("source", "xy"), "1", "declared source positions"),
+    ("sources_found", ("source", "xy"), _LENGTH, "declared source positions"),
     ("source_steps", ("source",), "1", "step each source was declared"),
     ("source_values", ("source",), "1", "estimated concentration at declaration"),
-    ("true_sources", ("true_source", "xy"), "1", "true plume centres at step 0"),
-    ("true_source_velocity", ("true_source", "xy"), "1", "velocity of each true plume centre"),
+    ("true_sources", ("true_source", "xy"), _LENGTH, "true plume centres at step 0"),
+    ("true_source_velocity", ("true_source", "xy"), _SPEED,
+     "velocity of each true plume centre"),
     ("snapshot_steps", ("snapshot",), "1", "step of each snapshot"),
     ("truth_snapshots", ("snapshot", "x", "y"), "1", "true field"),
     ("estimate_snapshots", ("snapshot", "x", "y"), "1", "reconstructed field"),
     ("std_snapshots", ("snapshot", "x", "y"), "1",
      "standard deviation of the reconstruction (NaN: the method has none)"),
-    ("diffusion_estimate", ("step",), "1", "diffusion coefficient theta used by the mapper"),
-    ("advection_estimate", ("step", "xy"), "1", "wind velocity v used by the mapper"),
-    ("source_estimates", ("source_estimate", "xy"), "1", "the mapper's sources at the end"),
+    ("diffusion_estimate", ("step",), _AREA_RATE, "diffusion coefficient theta used by the mapper"),
+    ("advection_estimate", ("step", "xy"), _SPEED, "wind velocity v used by the mapper"),
+    ("source_estimates", ("source_estimate", "xy"), _LENGTH, "the mapper's sources at the end"),
 )
 #: Two-sigma coverage: the fraction of nodes with |z - ẑ| <= CALIBRATION_SIGMAS σ.
 CALIBRATION_SIGMAS = 2.0
@@ -252,7 +257,10 @@ class EpisodeResult:
         coords["step"] = xr.DataArray(np.arange(self.steps + 1), dims="step",
                                       attrs={"long_name": "time step k"})
         coords["time"] = xr.DataArray(np.arange(self.steps + 1) * self.dt, dims="step",
-                                      attrs={"units": "1", "long_name": "simulation time"})
+                                      attrs={"units": _TIME, "long_name": "simulation time"})
+        # Label the snapshots by their step, so that ``ds.sel(snapshot=300)`` works.
+        coords["snapshot"] = xr.DataArray(np.asarray(self.snapshot_steps), dims="snapshot",
+                                          attrs={"long_name": "step of the snapshot"})
         attrs = {"Conventions": "CF-1.8", "title": "fieldseek episode",
                  "scenario": self.scenario, "strategy": self.strategy, "seed": int(self.seed),
                  "estimation_method": self.estimation_method,
