@@ -205,7 +205,7 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
 
     from fieldseek.experiment.compare import compare_strategies
     from fieldseek.experiment.io import write_json
-    from fieldseek.plotting import plot_mapping_error
+    from fieldseek.plotting import plot_mapping_error, plot_paired_differences
 
     sc = _scenario(scenario)
     strategy_list = _strategy_names(strategies)
@@ -223,6 +223,11 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
                  np.array(doc["strategies"][n]["band95"][1])) for n in names}
     plot_mapping_error(curves, out / "figures" / "mapping_error.png", sc.field.dt, bands,
                        title=f"{sc.name}: mean mapping error over {seeds} seeds (95% band)")
+    pairs = {**doc["paired"], **doc.get("paired_methods", {})}
+    values = {n: np.array(doc["strategies"][n]["final_mapping_error"]["values"]) for n in names}
+    plot_paired_differences({p: values[p.split(" - ")[0]] - values[p.split(" - ")[1]]
+                             for p in pairs}, out / "figures" / "paired_differences.png",
+                            title=f"{sc.name}: paired differences over {seeds} seeds")
     write_json(out / "comparison.json", doc)
     width = max(len(n) for n in names)
     for n in names:
@@ -231,10 +236,11 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
         click.echo(f"{n:>{width}s}: final mapping error {f['mean']:8.1f} ± {f['std']:6.1f}  "
                    f"95% CI [{f['ci95'][0]:.1f}, {f['ci95'][1]:.1f}]  normalised "
                    f"{e['mean']:.3f}")
-    for pair, p in {**doc["paired"], **doc.get("paired_methods", {})}.items():
+    for pair, p in pairs.items():
         click.echo(f"  {pair}: mean {p['mean_difference']:.1f}, 95% CI "
                    f"[{p['ci95'][0]:.1f}, {p['ci95'][1]:.1f}], paired t p = {p['t_pvalue']:.2g}")
-    click.echo(f"wrote {out / 'comparison.json'} and {out / 'figures' / 'mapping_error.png'}")
+    click.echo(f"wrote {out / 'comparison.json'} and {out / 'figures'}/"
+               "{mapping_error,paired_differences}.png")
 
 
 def _register_study_commands() -> None:

@@ -6,6 +6,7 @@ Every figure is written atomically.
 
 from __future__ import annotations
 
+import zlib
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -35,8 +36,44 @@ def field_extent(grid: Grid) -> tuple[float, float, float, float]:
     return (-h, lx + h, -h, ly + h)
 
 
-def show_field(ax: plt.Axes, grid: Grid, z: FloatArray, vmax: float | None = None) -> None:
-    """Draw a field on ``ax`` with x right and y up.
+#: Colour of each built-in strategy in every figure (the paper's Fig. 5: proposed red,
+#: lawn-mower green, random black); others cycle through :data:`OTHER_COLOURS`.
+STRATEGY_COLOURS = {"proposed": "red", "lawnmower": "green", "random": "black",
+                    "gradient": "orange"}
+OTHER_COLOURS = ("tab:blue", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan",
+                 "tab:gray")
+
+
+def strategy_colour(name: str, others: list[str] | None = None) -> str:
+    """The colour of a strategy (or a ``strategy+method`` arm) in every figure.
+
+    Parameters
+    ----------
+    name : str
+        Strategy name, or ``strategy+method``: the arm takes its strategy's colour.
+    others : list of str, optional
+        Names that have no fixed colour, in the order they get one of :data:`OTHER_COLOURS`.
+
+    Returns
+    -------
+    str
+        A matplotlib colour.
+    """
+    base = name.split("+", 1)[0]
+    if base in STRATEGY_COLOURS:
+        return STRATEGY_COLOURS[base]
+    # a stable index (Python's str hash changes from process to process)
+    index = others.index(base) if others and base in others else zlib.crc32(base.encode())
+    return OTHER_COLOURS[index % len(OTHER_COLOURS)]
+
+
+#: Line styles of the reconstruction methods when one figure shows several.
+METHOD_STYLES = ("-", "--", ":", "-.")
+
+
+def show_field(ax: plt.Axes, grid: Grid, z: FloatArray, vmax: float | None = None,
+               colourbar: bool = True) -> None:
+    """Draw a field on ``ax`` with x right and y up, with a colourbar.
 
     Parameters
     ----------
@@ -48,11 +85,22 @@ def show_field(ax: plt.Axes, grid: Grid, z: FloatArray, vmax: float | None = Non
         The field.
     vmax : float, optional
         Top of the colour scale (default: the field's maximum).
+    colourbar : bool, optional
+        Draw a colourbar beside the axes (default True).
     """
-    ax.imshow(z.T, origin="lower", extent=field_extent(grid), cmap=FIELD_CMAP, vmin=0.0,
-              vmax=vmax if vmax is not None else max(float(z.max()), 1e-12))
+    img = ax.imshow(z.T, origin="lower", extent=field_extent(grid), cmap=FIELD_CMAP, vmin=0.0,
+                    vmax=vmax if vmax is not None else max(float(z.max()), 1e-12))
+    if colourbar:
+        ax.figure.colorbar(img, ax=ax, shrink=0.8, label="concentration")
     ax.set_xlabel("x")
     ax.set_ylabel("y")
+
+
+def mark_sources(ax: plt.Axes, positions: FloatArray) -> None:
+    """Mark true source positions (shape (Q, 2), domain units) with cyan crosses."""
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    if len(pos):
+        ax.plot(pos[:, 0], pos[:, 1], "c+", ms=10, mew=2, label="true source")
 
 
 def save_figure(fig: Figure, path: str | Path) -> Path:
@@ -88,14 +136,16 @@ def save_snapshot_strip(grid: Grid, times: FloatArray, frames: FloatArray, path:
         The written file.
     """
     picks = np.unique(np.linspace(0, len(times) - 1, min(panels, len(times))).round().astype(int))
-    fig, axes = plt.subplots(1, len(picks), figsize=(3.2 * len(picks), 3.4), squeeze=False)
+    # constrained layout keeps the suptitle, labels and the shared colourbar inside the figure
+    fig, axes = plt.subplots(1, len(picks), figsize=(3.3 * len(picks) + 1.0, 3.6),
+                             squeeze=False, layout="constrained")
     vmax = float(frames[picks].max()) or 1.0
     for ax, k in zip(axes[0], picks, strict=True):
-        show_field(ax, grid, frames[k], vmax)
+        show_field(ax, grid, frames[k], vmax, colourbar=False)
         ax.set_title(f"t = {times[k]:g}")
+    fig.colorbar(axes[0, 0].images[0], ax=axes[0].tolist(), shrink=0.85, label="concentration")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
     return save_figure(fig, path)
 
 
@@ -129,10 +179,13 @@ def plot_trajectory(result: EpisodeResult, path: str | Path, panels: int = 3) ->
     grid = result.grid
     picks = np.unique(np.linspace(0, len(result.snapshot_steps) - 1,
                                   min(panels, len(result.snapshot_steps))).round().astype(int))
-    fig, axes = plt.subplots(1, 1 + len(picks), figsize=(4.2 * (1 + len(picks)), 4.2),
+    fig, axes = plt.subplots(1, 1 + len(picks), figsize=(4.6 * (1 + len(picks)), 4.2),
                              squeeze=False)
     ax = axes[0, 0]
-    show_field(ax, grid, result.truth_final)
+    last = int(result.snapshot_steps[-1])
+    vmax = float(result.truth_snapshots.max()) or 1.0
+    show_field(ax, grid, result.truth_final, vmax)
+    mark_sources(ax, result.true_sources_at(last))
     ax.scatter(result.center[:, 0], result.center[:, 1], s=4, c=_mode_colours(result.mode))
     ax.scatter(*result.center[0], marker="o", s=50, facecolors="none", edgecolors="cyan",
                label="start")
@@ -143,13 +196,16 @@ def plot_trajectory(result: EpisodeResult, path: str | Path, panels: int = 3) ->
         ax.scatter(result.destinations[:, 0], result.destinations[:, 1], marker="x", s=40,
                    c="magenta", label="destination")
     ax.legend(loc="upper left", fontsize=7)
-    ax.set_title(f"{result.strategy}: path (seek black, explore red)")
-    vmax = float(result.truth_snapshots.max()) or 1.0
+    modes = set(result.mode.tolist())
+    legend = ("seek black, explore red" if modes <= set(MODE_COLOURS)
+              else f"{', '.join(sorted(modes))} steps in white")
+    ax.set_title(f"{result.strategy}: path ({legend});\ntruth at t = {last * result.dt:g}",
+                 fontsize=10)
     for a, k in zip(axes[0, 1:], picks, strict=True):
         show_field(a, grid, result.estimate_snapshots[k], vmax)
         step = int(result.snapshot_steps[k])
         a.plot(result.center[: step + 1, 0], result.center[: step + 1, 1], lw=0.6, c="white")
-        a.set_title(f"reconstruction, k = {step}")
+        a.set_title(f"{result.estimation_method} map, k = {step}")
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -196,12 +252,15 @@ def plot_mapping_error(curves: dict[str, FloatArray], path: str | Path, dt: floa
     Path
         The written file.
     """
-    colours = {"proposed": "red", "lawnmower": "green", "random": "black", "gradient": "orange"}
     fig, ax = plt.subplots(figsize=(7.0, 4.0))
+    others = sorted({n.split("+", 1)[0] for n in curves} - set(STRATEGY_COLOURS))
+    methods = list(dict.fromkeys(n.split("+", 1)[1] for n in curves if "+" in n))
     for name, curve in curves.items():
         steps = np.arange(len(curve))
-        colour = colours.get(name)
-        ax.plot(steps, curve, label=name, c=colour, lw=1.4)
+        colour = strategy_colour(name, others)
+        style = (METHOD_STYLES[methods.index(name.split("+", 1)[1]) % len(METHOD_STYLES)]
+                 if "+" in name else "-")
+        ax.plot(steps, curve, label=name, c=colour, ls=style, lw=1.4)
         if bands and name in bands:
             lo, hi = bands[name]
             ax.fill_between(steps, lo, hi, color=colour, alpha=0.2, lw=0)
@@ -244,7 +303,8 @@ def save_animation(result: EpisodeResult, path: str | Path, fps: int = 8) -> Pat
     fig, (left, right) = plt.subplots(1, 2, figsize=(8.4, 4.2), dpi=ANIMATION_DPI)
     panels = []
     for ax, frames, label in ((left, result.truth_snapshots, "truth"),
-                              (right, result.estimate_snapshots, "reconstruction")):
+                              (right, result.estimate_snapshots,
+                               f"{result.estimation_method} map")):
         show_field(ax, grid, frames[0], vmax)
         (dot,) = ax.plot([], [], "o", ms=3, c="red")
         panels.append((ax.images[0], frames, dot))
@@ -319,13 +379,82 @@ def plot_map_quality(result: EpisodeResult, path: str | Path) -> Path:
                      ha="center", va="center", transform=axes[2].transAxes)
     where = result.true_sources_at(k)
     for ax in axes[: 3 if np.isfinite(std).all() else 2]:
-        ax.plot(where[:, 0], where[:, 1], "c+", ms=10, mew=2, label="true source")
+        mark_sources(ax, where)
         if len(result.source_estimates):
             ax.plot(result.source_estimates[:, 0], result.source_estimates[:, 1], "gx", ms=8,
                     mew=2, label="mapper's source")
     axes[0].legend(loc="upper left", fontsize=8)
     fig.suptitle(f"{result.scenario} / {result.strategy} / {result.estimation_method}: "
                  f"the map at t = {k * result.dt:g} (step {k})")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_coverage(result: EpisodeResult, path: str | Path) -> Path:
+    """Visited fraction of Ω and normalised mapping error over the run.
+
+    Parameters
+    ----------
+    result : EpisodeResult
+        A finished episode.
+    path : str or Path
+        PNG to write.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    steps = np.arange(result.steps + 1)
+    colour = strategy_colour(result.strategy)
+    ax.plot(steps, result.coverage, c=colour, lw=1.4, label="coverage (visited fraction)")
+    ax.plot(steps, result.normalized_error, c=colour, ls="--", lw=1.2,
+            label=f"normalised e_M ({result.estimation_method})")
+    ax.set_ylim(0.0, max(1.05, float(np.nanmax(result.normalized_error)) * 1.05))
+    ax.set_xlabel("step k")
+    ax.set_ylabel("fraction")
+    ax.set_title(f"{result.scenario} / {result.strategy}: coverage and mapping error")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_paired_differences(differences: dict[str, FloatArray], path: str | Path,
+                            title: str = "paired differences of the final e_M") -> Path:
+    """Strip plot of per-seed paired differences, one row per pair, with the mean and 95% CI.
+
+    Parameters
+    ----------
+    differences : dict of str to ndarray, shape (n,)
+        ``"a - b"`` → the final e_M of ``a`` minus that of ``b`` on each seed.
+    path : str or Path
+        PNG to write.
+    title : str, optional
+        Axes title.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    from fieldseek.experiment.stats import summarize
+
+    fig, ax = plt.subplots(figsize=(7.0, 1.2 + 0.6 * max(len(differences), 1)))
+    rng = np.random.default_rng(0)  # jitter only: the figure is the same on every call
+    for row, (name, diff) in enumerate(differences.items()):
+        d = np.asarray(diff, dtype=np.float64)
+        ax.scatter(d, row + rng.uniform(-0.15, 0.15, d.size), s=14, alpha=0.7,
+                   c=strategy_colour(name.split(" - ", 1)[1]))
+        s = summarize(d)
+        if s.n:
+            ax.errorbar([s.mean], [row], xerr=[[s.mean - s.ci95[0]], [s.ci95[1] - s.mean]],
+                        fmt="D", c="black", capsize=4, ms=5)
+    ax.axvline(0.0, c="gray", lw=0.8)
+    ax.set_yticks(range(len(differences)), list(differences))
+    ax.set_xlabel("per-seed difference of the final e_M (negative: the first is better)")
+    ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -339,5 +468,6 @@ def save_run_figures(result: EpisodeResult, folder: str | Path) -> list[Path]:
         plot_mapping_error({result.strategy: result.mapping_error}, folder / "mapping_error.png",
                            result.dt),
         plot_map_quality(result, folder / "map_quality.png"),
+        plot_coverage(result, folder / "coverage.png"),
         save_animation(result, folder / "animation.gif"),
     ]

@@ -236,7 +236,7 @@ def draw_figures(out_dir: str | Path, sweep: Sweep | None = None) -> list[Path]:
     list of Path
         The written figures (none when the sweep has no axis).
     """
-    from fieldseek.plotting import plt, save_figure
+    from fieldseek.plotting import plt, save_figure, strategy_colour
 
     sweep = read_manifest(out_dir) if sweep is None else sweep
     if not sweep.axes:
@@ -270,7 +270,8 @@ def draw_figures(out_dir: str | Path, sweep: Sweep | None = None) -> list[Path]:
             # categorical x: offset the lines a little so their error bars do not overlap
             shift = 0.0 if numeric else 0.06 * (n_line - (len(lines) - 1) / 2)
             ax.errorbar([x + shift for x in xs], means, yerr=[lo, hi], marker="o", capsize=4,
-                        label=line or None, linestyle="-" if numeric else "none")
+                        label=line or None, linestyle="-" if numeric else "none",
+                        color=strategy_colour(line, lines) if line else None)
         if not numeric or len(xs) <= 12:
             ax.set_xticks(xs, labels)
         ax.set_xlabel(name)
