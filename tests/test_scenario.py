@@ -97,3 +97,40 @@ def test_with_overrides_leaves_the_original_alone():
     other = sc.with_overrides({"robots.count": 6, "run.seed": 3})
     assert other.robots.count == 6 and other.run.seed == 3
     assert sc.robots.count == 4 and sc.run.seed == 0
+
+
+def test_failure_step_with_three_robots_is_refused_in_one_line():
+    # The runner fails a robot only while more than 3 are active: with 3 the key did nothing.
+    sc = fs.load_scenario("paper")
+    with pytest.raises(ScenarioError) as info:
+        sc.with_overrides({"robots.count": 3, "robots.failure_step": 1})
+    assert "robots.failure_step" in str(info.value) and "\n" not in str(info.value)
+    assert sc.with_overrides({"robots.count": 3}).robots.failure_step == 0
+    assert sc.with_overrides({"robots.count": 4, "robots.failure_step": 1}).robots.count == 4
+
+
+@pytest.mark.parametrize(
+    ("override", "ok"),
+    [
+        ({"robots.dropout": 1.0}, False),
+        ({"robots.dropout": 0.999}, True),
+        ({"robots.dropout": 0.0}, True),
+        ({"robots.max_speed_ratio": 1.0}, False),
+        ({"robots.max_speed_ratio": 0.5}, False),
+        ({"robots.max_speed_ratio": 1.001}, True),
+        ({"robots.count": 3}, True),
+        ({"field.diffusion": 0.0}, True),
+    ],
+)
+def test_scenario_bounds_at_their_edges(override, ok):
+    sc = fs.load_scenario("paper")
+    if ok:
+        got = sc.with_overrides(override)
+        for dotted, value in override.items():
+            section, key = dotted.split(".")
+            assert getattr(getattr(got, section), key) == (
+                tuple(value) if isinstance(value, list) else value)
+        return
+    with pytest.raises(ScenarioError) as info:
+        sc.with_overrides(override)
+    assert next(iter(override)) in str(info.value) and "\n" not in str(info.value)

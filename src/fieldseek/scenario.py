@@ -27,6 +27,11 @@ import numpy as np
 from fieldseek.field.grid import FloatArray, Grid
 
 
+#: The filter needs this many robots reporting: ``robots.failure_step`` stops one robot only
+#: while more than this many are active, so it needs ``robots.count`` above it.
+MIN_ACTIVE_ROBOTS = 3
+
+
 class ScenarioError(ValueError):
     """A scenario key or value is invalid; the message names it."""
 
@@ -342,6 +347,11 @@ def _check_geometry(sc: Scenario) -> None:
             f"robots.formation_radius = {margin:g}: the formation does not fit in the domain")
     if sc.robots.dropout >= 1.0:
         raise ScenarioError(f"robots.dropout = {sc.robots.dropout}: must be below 1")
+    if sc.robots.failure_step > 0 and sc.robots.count <= MIN_ACTIVE_ROBOTS:
+        raise ScenarioError(
+            f"robots.failure_step = {sc.robots.failure_step}: needs robots.count > "
+            f"{MIN_ACTIVE_ROBOTS} (a robot fails only while more than {MIN_ACTIVE_ROBOTS} are "
+            f"active; robots.count = {sc.robots.count})")
     if sc.field.initial == "sources" and not sc.field.sources:
         raise ScenarioError("field.sources: initial = 'sources' needs at least one source")
 
