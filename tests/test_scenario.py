@@ -134,3 +134,17 @@ def test_scenario_bounds_at_their_edges(override, ok):
     with pytest.raises(ScenarioError) as info:
         sc.with_overrides(override)
     assert next(iter(override)) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_outflow_boundary_is_a_scenario_choice(tmp_path):
+    z = np.random.default_rng(0).random((100, 100))
+    np.save(tmp_path / "z.npy", z)
+    sc = fs.load_scenario("advection").with_overrides(
+        {"domain.boundary": "outflow", "field.initial": str(tmp_path / "z.npy")})
+    assert sc.domain.boundary == "outflow"
+    from fieldseek.field.simulation import make_truth_stepper
+
+    assert make_truth_stepper(sc).boundary == "outflow"
+    np.testing.assert_array_equal(fs.simulate_field(sc, steps=0), z)  # walls kept, not zeroed
+    after = fs.simulate_field(sc, steps=5)
+    assert after.sum() < z.sum() and np.all(after[-1] > 0)  # mass leaves east and north

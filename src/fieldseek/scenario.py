@@ -26,7 +26,6 @@ import numpy as np
 
 from fieldseek.field.grid import FloatArray, Grid
 
-
 #: The filter needs this many robots reporting: ``robots.failure_step`` stops one robot only
 #: while more than this many are active, so it needs ``robots.count`` above it.
 MIN_ACTIVE_ROBOTS = 3
@@ -266,7 +265,7 @@ def text() -> tuple[Check, str]:
 
 _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
     "domain": {"size": pair(integer(3)), "spacing": real(0.0, strict=True),
-               "boundary": choice("dirichlet", "neumann")},
+               "boundary": choice("dirichlet", "neumann", "outflow")},
     "field": {"diffusion": real(0.0), "advection": pair(real()), "dt": real(0.0, strict=True),
               "scheme": choice("auto", "upwind", "central", "lax-wendroff"),
               "initial": text()},

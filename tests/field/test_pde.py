@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import fieldseek as fs
 from fieldseek.field.grid import Grid
-from fieldseek.field.pde import make_stepper, substep_reference
+from fieldseek.field.pde import BOUNDARIES, make_stepper, substep_reference
 from fieldseek.field.sources import gaussian_sources
 from fieldseek.field.stencil import (
     Coefficients,
@@ -106,7 +106,7 @@ def test_upwind_obeys_maximum_principle_and_positivity(theta, vx, vy, seed):
 
 
 @settings(max_examples=30, deadline=None)
-@given(scheme=st.sampled_from(SCHEMES), boundary=st.sampled_from(["dirichlet", "neumann"]),
+@given(scheme=st.sampled_from(SCHEMES), boundary=st.sampled_from(BOUNDARIES),
        theta=st.floats(0.01, 1.0), vx=st.floats(-1.0, 1.0), vy=st.floats(-1.0, 1.0),
        source=st.booleans(), seed=st.integers(0, 2**16))
 def test_compiled_kernel_equals_numpy_reference(scheme, boundary, theta, vx, vy, source, seed):
@@ -210,3 +210,65 @@ def test_five_point_path_equals_numpy_reference(scheme, boundary):
     out = np.empty_like(z)
     stepper.substep(z, out)
     np.testing.assert_allclose(out, substep_reference(z, stepper), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("wind", [(0.3, 0.2), (-0.3, 0.2), (0.25, -0.35), (-0.2, -0.1)])
+def test_outflow_kernel_equals_numpy_reference(scheme, wind):
+    # Every wall is an outflow wall for some sign of the wind: all four are exercised.
+    grid = Grid(14, 11, 0.8)
+    rng = np.random.default_rng(3)
+    stepper = make_stepper(grid, 0.05, wind, 0.5, "outflow", scheme, rng.random(grid.shape))
+    z = rng.random(grid.shape)
+    out = np.empty_like(z)
+    stepper.substep(z, out)
+    np.testing.assert_allclose(out, substep_reference(z, stepper), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_outflow_mass_balance_is_the_outward_wind_flux(scheme):
+    # Interior faces conserve; the only change of mass is what the wind carries out through
+    # the downwind walls, max(c·n, 0) z_wall per outer face (nothing comes in upwind).
+    grid = Grid(20, 16, 1.0)
+    cx, cy = 0.3, -0.2
+    stepper = make_stepper(grid, 0.1, (cx, cy), 1.0, "outflow", scheme)
+    assert stepper.substeps == 1
+    z = np.random.default_rng(5).random(grid.shape)
+    out = stepper.substep(z, np.empty_like(z))
+    leaving = cx * z[-1, :].sum() + (-cy) * z[:, 0].sum()
+    assert out.sum() == pytest.approx(z.sum() - leaving, rel=1e-13)
+
+
+def test_outflow_without_wind_is_neumann():
+    grid = Grid(16, 12, 0.5)
+    z = np.random.default_rng(2).random(grid.shape)
+    a = make_stepper(grid, 0.05, (0.0, 0.0), 0.5, "outflow").advance(z.copy(), 5)
+    b = make_stepper(grid, 0.05, (0.0, 0.0), 0.5, "neumann").advance(z.copy(), 5)
+    np.testing.assert_array_equal(a, b)
+
+
+def _plume_into_the_east_wall(boundary: str, nx: int) -> np.ndarray:
+    grid = Grid(nx, 41, 1.0)
+    z = gaussian(grid, (40.0, 20.0), 4.0)
+    make_stepper(grid, 0.1, (0.5, 0.0), 1.0, boundary).advance(z, 60)  # centre reaches x = 70
+    return z
+
+
+def test_plume_leaves_through_an_outflow_wall_without_piling_up():
+    # A plume blown into the east wall (x = 70 on a 71-node grid): an outflow wall lets it
+    # leave as if the domain went on (a grid twice as long is the reference); a Neumann wall
+    # piles it up, a Dirichlet wall pins the wall to zero.
+    free = _plume_into_the_east_wall("outflow", 141)[:71]
+    outflow = _plume_into_the_east_wall("outflow", 71)
+    neumann = _plume_into_the_east_wall("neumann", 71)
+    start = gaussian(Grid(71, 41, 1.0), (40.0, 20.0), 4.0).sum()
+    # Measured: 52.7 % of the mass left (free plume: 52.6 %), wall max 0.463 (free 0.460,
+    # Neumann 3.57), largest difference from the free plume 0.6 % of its peak.
+    assert outflow.sum() < 0.55 * start < neumann.sum()
+    assert outflow.sum() == pytest.approx(free.sum(), rel=0.01)
+    assert neumann.sum() == pytest.approx(start, rel=1e-12)
+    wall = slice(64, 71)
+    assert outflow[wall].max() < 0.2 * neumann[wall].max()
+    assert outflow[wall].max() <= free[wall].max() * 1.02
+    # Zero gradient: close to the free plume up to the wall.
+    assert np.abs(outflow - free).max() < 0.012 * free.max()

@@ -25,6 +25,19 @@ Schemes (``scheme=``)
     ``"lax-wendroff"`` where the cell Péclet number of the effective diffusion is at most 2,
     otherwise ``"upwind"``. With ``v = 0`` every scheme reduces to the same 5-point diffusion.
 
+Boundaries (``boundary=``)
+--------------------------
+``"dirichlet"``
+    z = 0 on the perimeter nodes (the paper's (3)).
+``"neumann"``
+    Zero flux through the outer faces of the perimeter cells: mass is conserved, and a wind
+    blowing into a wall piles the plume up against it.
+``"outflow"``
+    Zero gradient across the outer faces: no diffusive flux, and the wind carries mass out
+    where it blows outward, at the rate ``max(v·n, 0) z_wall / Δ`` (upwind at the wall for
+    every scheme, so first order there). Where the wind blows inward it brings clean air (no
+    flux), so mass only leaves: a plume leaves with the wind instead of piling up.
+
 The time step is split into ``substeps`` equal substeps when ``dt`` exceeds the stability limit
 (:func:`stable_dt`), so that a run never blows up; :class:`FieldStepper` reports the count.
 """
@@ -50,7 +63,7 @@ from fieldseek.field.stencil import (
 __all__ = ["BOUNDARIES", "SCHEMES", "FieldStepper", "make_stepper", "stable_dt",
            "substep_reference"]
 
-BOUNDARIES = ("dirichlet", "neumann")
+BOUNDARIES = ("dirichlet", "neumann", "outflow")
 
 #: Values below this magnitude are flushed to zero: subnormals cost ~60× per operation.
 SUBNORMAL_FLUSH = 1e-300
@@ -155,9 +168,21 @@ def _face_flux_y(z: FloatArray, i: int, j: int, d: float, cx: float, cy: float,
 
 @numba.njit(cache=True)
 def _wall_node(z: FloatArray, i: int, j: int, d: float, cx: float, cy: float,
-               scheme: int) -> float:
+               scheme: int, outflow: bool) -> float:
     nx, ny = z.shape
     net = 0.0
+    if outflow:
+        # Outer faces: zero gradient (no diffusion), the wind carries z_wall out where it
+        # blows outward and brings nothing in where it blows inward.
+        zw = z[i, j]
+        if i == 0:
+            net -= max(-cx, 0.0) * zw
+        if i == nx - 1:
+            net -= max(cx, 0.0) * zw
+        if j == 0:
+            net -= max(-cy, 0.0) * zw
+        if j == ny - 1:
+            net -= max(cy, 0.0) * zw
     if i > 0:
         net += _face_flux_x(z, i - 1, j, d, cx, cy, scheme)
     if i < nx - 1:
@@ -171,15 +196,18 @@ def _wall_node(z: FloatArray, i: int, j: int, d: float, cx: float, cy: float,
 
 @numba.njit(cache=True)
 def _perimeter_kernel(z: FloatArray, d: float, cx: float, cy: float, scheme: int,
-                      neumann: bool, src: FloatArray, use_src: bool, out: FloatArray) -> None:
+                      boundary: int, src: FloatArray, use_src: bool, out: FloatArray) -> None:
+    # boundary: 0 Dirichlet (z = 0), 1 Neumann (zero flux), 2 outflow (see the module docs).
     nx, ny = z.shape
+    walls = boundary != 0
+    outflow = boundary == 2
     for i in range(nx):
         for j in (0, ny - 1):
-            out[i, j] = _wall_node(z, i, j, d, cx, cy, scheme) if neumann else 0.0
+            out[i, j] = _wall_node(z, i, j, d, cx, cy, scheme, outflow) if walls else 0.0
     for j in range(1, ny - 1):
         for i in (0, nx - 1):
-            out[i, j] = _wall_node(z, i, j, d, cx, cy, scheme) if neumann else 0.0
-    if not neumann:
+            out[i, j] = _wall_node(z, i, j, d, cx, cy, scheme, outflow) if walls else 0.0
+    if not walls:
         return
     for i in range(nx):
         for j in (0, ny - 1):
@@ -200,14 +228,14 @@ def _substep_kernel(z: FloatArray, stencil: FloatArray, perimeter: FloatArray,
     """One substep: the interior stencil, then the perimeter (one dispatch for both).
 
     ``perimeter`` holds ``(d, cx, cy)``; ``flags`` holds (five-point stencil, scheme code,
-    Neumann walls, use the source term).
+    boundary code (0 Dirichlet, 1 Neumann, 2 outflow), use the source term).
     """
     use_src = flags[3] != 0
     if flags[0] != 0:
         _interior5_kernel(z, stencil, src, use_src, out)
     else:
         _interior_kernel(z, stencil, src, use_src, out)
-    _perimeter_kernel(z, perimeter[0], perimeter[1], perimeter[2], flags[1], flags[2] != 0,
+    _perimeter_kernel(z, perimeter[0], perimeter[1], perimeter[2], flags[1], flags[2],
                       src, use_src, out)
 
 
@@ -231,7 +259,7 @@ class FieldStepper:
     stability_limit : float
         Largest stable substep, time units.
     boundary : str
-        "dirichlet" or "neumann".
+        "dirichlet", "neumann" or "outflow".
     """
 
     grid: Grid
@@ -254,7 +282,7 @@ class FieldStepper:
         five_point = not self._stencil[::2, ::2].any()
         use_src = self.source_per_substep is not None
         self._flags = np.array([five_point, _SCHEME_CODES[c.scheme],
-                                self.boundary == "neumann", use_src], dtype=np.int64)
+                                BOUNDARIES.index(self.boundary), use_src], dtype=np.int64)
         self._scratch = np.zeros(self.grid.shape)
         self._src = (np.ascontiguousarray(self.source_per_substep) if use_src
                      else np.zeros((1, 1)))
@@ -338,8 +366,9 @@ def make_stepper(
         Wind velocity v, domain units per unit time.
     dt : float
         Step length t_s, time units (> 0).
-    boundary : {"dirichlet", "neumann"}
-        z = 0 on ∂Ω (the paper's (3)) or zero flux through walls.
+    boundary : {"dirichlet", "neumann", "outflow"}
+        z = 0 on ∂Ω (the paper's (3)), zero flux through walls, or zero-gradient walls that
+        the wind carries mass out through (see the module docstring).
     scheme : {"auto", "upwind", "central", "lax-wendroff"}
         Advection scheme (see the module docstring).
     source : ndarray, shape (nx, ny), optional
@@ -420,6 +449,12 @@ def substep_reference(z: FloatArray, stepper: FieldStepper) -> FloatArray:
     net[:-1, :] -= fx
     net[:, 1:] += fy
     net[:, :-1] -= fy
+    if stepper.boundary == "outflow":  # the wind carries z_wall out through outer faces
+        c = stepper.coefficients
+        net[0, :] -= max(-c.cx, 0.0) * z[0, :]
+        net[-1, :] -= max(c.cx, 0.0) * z[-1, :]
+        net[:, 0] -= max(-c.cy, 0.0) * z[:, 0]
+        net[:, -1] -= max(c.cy, 0.0) * z[:, -1]
     out = z + net
     if stepper.source_per_substep is not None:
         out += stepper.source_per_substep
