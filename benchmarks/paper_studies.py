@@ -63,7 +63,7 @@ def finals(sc: fs.Scenario, strategy: str, seeds: Sequence[int], workers: int
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     outs = sorted(iterate_outcomes(sc, [strategy], seeds, workers), key=lambda o: o.seed)
     err = np.array([o.summary["final_mapping_error"] for o in outs])
-    both = np.array([len(o.summary["source_errors"]) >= 2
+    both = np.array([o.summary["true_sources_found"] >= 2
                      and sorted(o.summary["source_errors"])[1] <= 3.0 for o in outs])
     found = np.array([o.summary["sources_found"] for o in outs])
     return err, both, found

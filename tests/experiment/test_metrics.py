@@ -1,7 +1,12 @@
 import numpy as np
 import pytest
 
-from fieldseek.experiment.metrics import mapping_errors, match_sources, path_length
+from fieldseek.experiment.metrics import (
+    classify_sources,
+    mapping_errors,
+    match_sources,
+    path_length,
+)
 
 
 def test_mapping_error_of_perfect_and_zero_estimates():
@@ -31,3 +36,27 @@ def test_match_sources_is_the_optimal_assignment():
 def test_path_length():
     assert path_length(np.array([[0, 0], [3, 4], [3, 5]])) == pytest.approx(6.0)
     assert path_length(np.array([[1.0, 1.0]])) == 0.0
+
+
+def test_classify_sources_matches_each_declaration_to_its_nearest_source():
+    true = np.array([[25.0, 25.0], [75.0, 30.0], [50.0, 78.0]])
+    declared = np.array([[26.0, 25.0], [25.0, 27.3], [75.0, 30.5], [90.0, 95.0]])
+    m = classify_sources(declared, true, radius=6.0)
+    np.testing.assert_allclose(m.errors[:3], [1.0, 2.3, 0.5])
+    np.testing.assert_array_equal(m.nearest, [0, 0, 1, 2])
+    np.testing.assert_array_equal(m.found, [True, True, True, False])
+    np.testing.assert_array_equal(m.duplicate, [False, True, False, False])
+    assert (m.true_sources_found, m.duplicate_declarations, m.false_declarations) == (2, 1, 1)
+    # One-to-one matching forces the duplicate onto the third source, 53 cells away.
+    assert match_sources(declared[:3], true).max() > 50.0
+    empty = classify_sources(np.zeros((0, 2)), true, radius=6.0)
+    assert empty.errors.size == 0 and empty.true_sources_found == 0
+
+
+def test_classify_sources_measures_to_a_segment_and_per_declaration_positions():
+    start = np.array([[[0.0, 0.0]], [[0.0, 0.0]], [[0.0, 0.0]]])  # (S=3, Q=1, 2)
+    end = np.array([[[10.0, 0.0]], [[10.0, 0.0]], [[0.0, 0.0]]])
+    declared = np.array([[4.0, 3.0], [13.0, 4.0], [3.0, 4.0]])
+    m = classify_sources(declared, start, end, radius=4.5)
+    np.testing.assert_allclose(m.errors, [3.0, 5.0, 5.0])  # beside, beyond the end, a point
+    np.testing.assert_array_equal(m.found, [True, False, False])

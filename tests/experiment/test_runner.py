@@ -152,8 +152,9 @@ def test_paper_proposed_finds_both_sources_and_gradient_finds_one():
     both = 0
     for seed in range(20):
         res = fs.run_episode(sc, strategy="proposed", seed=seed)
-        errors = res.source_errors
-        if len(errors) >= 2 and np.all(np.sort(errors)[:2] <= 3.0):
+        m = res.source_match
+        first = m.errors[m.found & ~m.duplicate]  # the first declaration of each true source
+        if len(first) >= 2 and np.all(np.sort(first)[:2] <= 3.0):
             both += 1
     assert both >= 18
     for seed in range(3):
@@ -207,3 +208,57 @@ print(sorted(k for k, n in loaded().items() if n != before.get(k)))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "[]"
+
+
+def _with_declarations(res, positions, steps):
+    import dataclasses
+
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    return dataclasses.replace(res, sources_found=pos, source_steps=np.asarray(steps),
+                               source_values=np.ones(len(pos)))
+
+
+def test_a_duplicate_declaration_is_counted_and_does_not_move_another_match():
+    # Three sources; a second declaration of the first must not be matched one-to-one to
+    # the third source (that reported a declaration 2.3 cells from a source as 56 away).
+    res = fs.run_episode(fs.load_scenario("three-sources"), steps=1)
+    res = _with_declarations(res, [[26.0, 25.0], [25.0, 27.3], [75.0, 30.5], [90.0, 95.0]],
+                             [10, 20, 30, 40])
+    np.testing.assert_allclose(res.source_errors[:3], [1.0, 2.3, 0.5])
+    s = res.summary()
+    assert s["sources_found"] == 4 and len(s["source_errors"]) == 4
+    assert (s["true_sources_found"], s["duplicate_declarations"], s["false_declarations"]) == (
+        2, 1, 1)
+
+
+def test_an_emitters_maximum_downwind_is_matched_to_its_wake():
+    # An emitter stays put but its plume maximum lies downwind; an initial plume drifts.
+    sc = fs.load_scenario("advection").with_overrides({"field.sources": [
+        {"position": [25.0, 35.0], "emission": 0.1},
+        {"position": [55.0, 70.0]}]})
+    res = fs.run_episode(sc, steps=1)
+    v = np.array(sc.field.advection)
+    downwind = np.array([25.0, 35.0]) + 14.0 * v / np.linalg.norm(v)  # 14 cells downwind
+    drifted = np.array([55.0, 70.0]) + v * 300
+    res = _with_declarations(res, [downwind, drifted + [1.0, 0.0], [55.0, 70.0]],
+                             [300, 300, 300])
+    np.testing.assert_allclose(res.source_errors[:2], [0.0, 1.0], atol=1e-9)
+    # Where the drifting plume was: 33.5 from it now, 20 from the end of the emitter's wake.
+    assert res.source_errors[2] == pytest.approx(20.0)
+    s = res.summary()
+    assert (s["true_sources_found"], s["duplicate_declarations"], s["false_declarations"]) == (
+        2, 0, 1)
+
+
+def test_emitting_sources_in_a_wind_are_declared_once():
+    # An emitter's maximum stays at a fixed point downwind while declared plumes are looked
+    # for where the wind has carried them: before the planner also looked where a source was
+    # declared, these runs declared the two emitters 4-5 times each.
+    sc = fs.load_scenario("advection")
+    sc = sc.with_overrides({"run.steps": 600, "field.sources": [
+        {"position": list(s.position), "emission": 0.1} for s in sc.field.sources]})
+    for seed in range(3):
+        s = fs.run_episode(sc, seed=seed).summary()
+        assert s["sources_found"] == 2, s["source_positions"]
+        assert (s["true_sources_found"], s["duplicate_declarations"]) == (2, 0)
+        assert max(s["source_errors"]) <= 1.0  # measured 0.0-0.2 from the emitters' wakes

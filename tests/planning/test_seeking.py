@@ -170,3 +170,24 @@ def test_declared_sources_drift_with_the_wind():
     assert moved[0].step == 4 and moved[0].value == 3.0
     still = dataclasses.replace(ctx, advection=np.zeros(2))
     assert drifted(src, 14, still) is src
+
+
+def test_declared_sources_are_looked_for_drifted_and_where_declared():
+    from fieldseek.field.grid import Grid
+    from fieldseek.planning.base import DeclaredSource, PlanningContext, declared_positions
+    from fieldseek.planning.seeking import near_declared
+
+    ctx = PlanningContext(grid=Grid(60, 60, 1.0), speed=1.0, dt=1.0, margin=3.0,
+                          start=np.array([5.0, 5.0]), scope_width=6.0, source_limit=None,
+                          advection=np.array([0.1, 0.05]))
+    src = (DeclaredSource(np.array([20.0, 20.0]), step=0, value=1.0),)
+    here = declared_positions(src, 200, ctx)
+    np.testing.assert_allclose([s.position for s in here], [[40.0, 30.0], [20.0, 20.0]])
+    # A maximum where an emitter was declared and one where a drifting plume now is are
+    # both the same source; halfway between is not.
+    assert near_declared(np.array([21.0, 20.0]), here, 5.0)
+    assert near_declared(np.array([39.0, 30.0]), here, 5.0)
+    assert not near_declared(np.array([30.0, 25.0]), here, 5.0)
+    still = PlanningContext(grid=ctx.grid, speed=1.0, dt=1.0, margin=3.0, start=ctx.start,
+                            scope_width=6.0, source_limit=None)
+    assert declared_positions(src, 200, still) is src

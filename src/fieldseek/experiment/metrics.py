@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numba
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -85,6 +88,102 @@ def match_sources(declared: FloatArray, true: FloatArray) -> FloatArray:
     cost = np.linalg.norm(d[:, None, :] - t, axis=2)
     rows, cols = linear_sum_assignment(cost)
     return cost[rows, cols]
+
+
+@dataclass(frozen=True)
+class SourceMatch:
+    """Declared sources matched to true ones, each to its nearest (see :func:`classify_sources`).
+
+    Attributes
+    ----------
+    errors : ndarray, shape (S,)
+        Distance of each declaration to its nearest true source, domain units.
+    nearest : ndarray of int, shape (S,)
+        Index of that true source (-1 when there is none).
+    found : ndarray of bool, shape (S,)
+        The declaration is within the found radius of its nearest true source.
+    duplicate : ndarray of bool, shape (S,)
+        Found, but an earlier declaration already found the same true source.
+    """
+
+    errors: FloatArray
+    nearest: np.ndarray
+    found: np.ndarray
+    duplicate: np.ndarray
+
+    @property
+    def true_sources_found(self) -> int:
+        """Number of distinct true sources some declaration found."""
+        return int(np.unique(self.nearest[self.found]).size)
+
+    @property
+    def duplicate_declarations(self) -> int:
+        """Declarations of a true source already found by an earlier one."""
+        return int(self.duplicate.sum())
+
+    @property
+    def false_declarations(self) -> int:
+        """Declarations within the found radius of no true source."""
+        return int((~self.found).sum())
+
+
+def _per_declaration(positions: FloatArray, s: int) -> FloatArray:
+    """Positions of shape (Q, 2) or (S, Q, 2) as (S, Q, 2)."""
+    p = positions.reshape(1, -1, 2) if positions.ndim < 3 else positions
+    return np.broadcast_to(p, (s, p.shape[1], 2))
+
+
+def classify_sources(declared: FloatArray, start: FloatArray, end: FloatArray | None = None,
+                     radius: float = math.inf) -> SourceMatch:
+    """Match each declaration to its nearest true source; count found and duplicates.
+
+    A true source is a point, or a segment from ``start`` to ``end`` (the wake of an
+    emitting source: its plume maximum lies downwind of it). Each declaration is matched to
+    the true source nearest to it, with no one-to-one constraint, so that a second
+    declaration of one source cannot push the first onto another source (the optimal
+    one-to-one assignment of :func:`match_sources` does exactly that when sources are
+    declared twice). Declarations are taken in the given (time) order.
+
+    Parameters
+    ----------
+    declared : ndarray, shape (S, 2)
+        Declared positions in the order they were declared, domain units.
+    start : ndarray, shape (Q, 2) or (S, Q, 2)
+        True source positions, domain units; with three dimensions, ``start[i]`` are the
+        positions to compare declaration ``i`` with (e.g. at its declaration step).
+    end : ndarray, same shape as ``start``, optional
+        Other ends of segments (None: points).
+    radius : float, optional
+        A declaration within this distance of its nearest true source found it, domain units.
+
+    Returns
+    -------
+    SourceMatch
+        Per-declaration distances, nearest source, found and duplicate flags.
+    """
+    d = np.asarray(declared, dtype=np.float64).reshape(-1, 2)
+    a = np.asarray(start, dtype=np.float64)
+    s = d.shape[0]
+    if a.size == 0 or s == 0:
+        empty = np.zeros(s, dtype=bool)
+        return SourceMatch(np.full(s, np.inf), np.full(s, -1, dtype=np.int64), empty, empty)
+    a = _per_declaration(a, s)
+    b = a if end is None else _per_declaration(np.asarray(end, dtype=np.float64), s)
+    ab = b - a
+    ap = d[:, None, :] - a
+    length2 = np.einsum("sqk,sqk->sq", ab, ab)
+    t = np.clip(np.einsum("sqk,sqk->sq", ap, ab) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    dist = np.linalg.norm(ap - t[..., None] * ab, axis=2)  # (S, Q)
+    nearest = dist.argmin(axis=1)
+    errors = dist[np.arange(s), nearest]
+    found = errors <= radius
+    duplicate = np.zeros(s, dtype=bool)
+    seen: set[int] = set()
+    for i in range(s):  # S declarations, a handful: not a loop over grid cells
+        if found[i]:
+            duplicate[i] = int(nearest[i]) in seen
+            seen.add(int(nearest[i]))
+    return SourceMatch(errors, nearest.astype(np.int64), found, duplicate)
 
 
 def path_length(centre: FloatArray) -> float:

@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from fieldseek._version import __version__
-from fieldseek.experiment.metrics import match_sources, path_length
+from fieldseek.experiment.metrics import SourceMatch, classify_sources, path_length
 from fieldseek.experiment.netcdf import NETCDF_ENGINE, grid_coords, save_dataset
 from fieldseek.field.grid import FloatArray, Grid
 
@@ -48,6 +48,8 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("estimate_snapshots", ("snapshot", "x", "y"), "1", "reconstructed field"),
 )
 _MODES_ATTR = "mode_names"
+#: A declaration within this many view-scope widths of a true source found it.
+SOURCE_FOUND_SCOPE_WIDTHS = 1.0
 
 
 @dataclass
@@ -150,14 +152,32 @@ class EpisodeResult:
         return self.true_sources + self.true_source_velocity * t
 
     @property
-    def source_errors(self) -> FloatArray:
-        """Distance of each declared source to a true plume centre *when it was declared*.
+    def source_match(self) -> SourceMatch:
+        """Each declared source matched to its nearest true source *when it was declared*.
 
-        One-to-one optimal matching (Hungarian) of declarations to true sources; shape (S',)
-        with S' = min(S, Q).
+        A drifting plume is its centre at the declaration step; an emitting source is the
+        segment from its position downwind to where the wind has carried its release since
+        step 0 (its plume's maximum lies downwind of it). A declaration within
+        ``SOURCE_FOUND_SCOPE_WIDTHS`` view-scope widths (2 x formation radius) of its nearest
+        true source found it; a later one of the same source is a duplicate.
         """
+        tree = self.scenario_tree
+        wind = np.asarray(tree.get("field", {}).get("advection", (0.0, 0.0)), dtype=np.float64)
+        radius = float(tree.get("robots", {}).get("formation_radius", 3.0))
         where = self.true_sources_at(self.source_steps)  # (S, Q, 2)
-        return match_sources(self.sources_found, where)
+        t = np.asarray(self.source_steps, dtype=np.float64)[:, None, None] * self.dt
+        wake = where + (wind - self.true_source_velocity) * t  # = where, but for emitters
+        return classify_sources(self.sources_found, where, wake,
+                                SOURCE_FOUND_SCOPE_WIDTHS * 2.0 * radius)
+
+    @property
+    def source_errors(self) -> FloatArray:
+        """Distance of each declared source to its nearest true source, shape (S,).
+
+        See :attr:`source_match`: nearest, not one-to-one, so a duplicate declaration neither
+        vanishes nor pushes another declaration onto a source it is far from.
+        """
+        return self.source_match.errors
 
     @property
     def path_length(self) -> float:
@@ -167,6 +187,7 @@ class EpisodeResult:
     def summary(self) -> dict[str, Any]:
         """The JSON-ready summary (the keys of ``summary.json``, DESIGN.md §4)."""
         wall = float(self.wall_seconds)
+        match = self.source_match
         return {
             "scenario": self.scenario,
             "strategy": self.strategy,
@@ -178,7 +199,10 @@ class EpisodeResult:
             "coverage": float(self.coverage[-1]),
             "sources_found": int(len(self.sources_found)),
             "source_positions": self.sources_found.tolist(),
-            "source_errors": [float(e) for e in self.source_errors],
+            "source_errors": [float(e) for e in match.errors],
+            "true_sources_found": match.true_sources_found,
+            "duplicate_declarations": match.duplicate_declarations,
+            "false_declarations": match.false_declarations,
             "path_length": self.path_length,
             "wall_seconds": wall,
             "steps_per_second": self.steps / wall if wall > 0 else float("inf"),

@@ -26,6 +26,8 @@ __all__ = [
     "Planner",
     "PlanningContext",
     "clamp_velocity",
+    "declared_positions",
+    "drifted",
     "travel_velocity",
 ]
 
@@ -54,7 +56,9 @@ class PlanningContext:
         Stop once this many sources are declared (None: never).
     advection : ndarray, shape (2,), optional
         The field's wind v, domain units per unit time (zero by default). Plumes drift with
-        it, so a declared source is looked for at ``position + v (t - t_declared)``.
+        it, so a declared source is looked for at ``position + v (t - t_declared)``, and,
+        since an emitting source's maximum stays put, also where it was declared
+        (:func:`declared_positions`).
     """
 
     grid: Grid
@@ -150,6 +154,35 @@ def drifted(sources: tuple[DeclaredSource, ...], step: int,
         return sources
     return tuple(DeclaredSource(s.position + v * ((step - s.step) * ctx.dt), s.step, s.value)
                  for s in sources)
+
+
+def declared_positions(sources: tuple[DeclaredSource, ...], step: int,
+                       ctx: PlanningContext) -> tuple[DeclaredSource, ...]:
+    """Where a declared source's maximum may be at ``step``: drifted with the wind, or put.
+
+    A declared maximum is either an initial plume, which drifts with the wind, or the
+    plume of an emitting source, whose maximum stays at a fixed point downwind of it. The
+    planner does not know which, so it looks for each declared source at both places: a
+    maximum near either is the same source, and a gradient pointing at either points at a
+    known source.
+
+    Parameters
+    ----------
+    sources : tuple of DeclaredSource
+        Sources as declared.
+    step : int
+        The current step.
+    ctx : PlanningContext
+        Supplies the wind ``advection`` and ``dt``.
+
+    Returns
+    -------
+    tuple of DeclaredSource
+        The drifted sources (:func:`drifted`) followed by the sources where they were
+        declared; the input itself when there is no wind (both places coincide).
+    """
+    moved = drifted(sources, step, ctx)
+    return moved if moved is sources else (*moved, *sources)
 
 
 @dataclass(frozen=True)
