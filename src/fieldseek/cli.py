@@ -148,16 +148,7 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
                           progress=lambda done, total: bar.update(1))
     summary = {**res.summary(), "scenario_source": scenario}
     res.save(out / "result.nc")
-    if no_animation:
-        from fieldseek import plotting
-
-        figs = [plotting.plot_trajectory(res, out / "figures" / "trajectory.png"),
-                plotting.plot_concentration(res, out / "figures" / "concentration.png"),
-                plotting.plot_mapping_error({res.strategy: res.mapping_error},
-                                            out / "figures" / "mapping_error.png"),
-                plotting.plot_map_quality(res, out / "figures" / "map_quality.png")]
-    else:
-        figs = save_run_figures(res, out / "figures")
+    figs = save_run_figures(res, out / "figures", animation=not no_animation)
     write_json(out / "summary.json", summary)
     click.echo(f"{sc.name} / {strategy} / {res.estimation_method} / seed {seed}: "
                f"{res.steps} steps, final mapping error "

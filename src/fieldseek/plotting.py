@@ -459,15 +459,34 @@ def plot_paired_differences(differences: dict[str, FloatArray], path: str | Path
     return save_figure(fig, path)
 
 
-def save_run_figures(result: EpisodeResult, folder: str | Path) -> list[Path]:
-    """Every figure of ``fieldseek run``: trajectory, concentration, mapping error, map, GIF."""
+def save_run_figures(result: EpisodeResult, folder: str | Path,
+                     animation: bool = True) -> list[Path]:
+    """Every figure of ``fieldseek run``.
+
+    Parameters
+    ----------
+    result : EpisodeResult
+        A finished episode.
+    folder : str or Path
+        Where to write them.
+    animation : bool, optional
+        Also write the GIF (a few seconds).
+
+    Returns
+    -------
+    list of Path
+        ``trajectory.png``, ``concentration.png``, ``mapping_error.png``, ``map_quality.png``,
+        ``coverage.png`` and ``animation.gif``.
+    """
     folder = Path(folder)
-    return [
+    paths = [
         plot_trajectory(result, folder / "trajectory.png"),
         plot_concentration(result, folder / "concentration.png"),
         plot_mapping_error({result.strategy: result.mapping_error}, folder / "mapping_error.png",
                            result.dt),
         plot_map_quality(result, folder / "map_quality.png"),
         plot_coverage(result, folder / "coverage.png"),
-        save_animation(result, folder / "animation.gif"),
     ]
+    if animation:
+        paths.append(save_animation(result, folder / "animation.gif"))
+    return paths

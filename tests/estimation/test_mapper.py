@@ -236,3 +236,18 @@ def test_result_file_labels_snapshots_by_step_compresses_and_names_units(small_s
         assert ds["center"].attrs["units"] == "m" and ds["x"].attrs["units"] == "m"
         assert ds["diffusion_estimate"].attrs["units"] == "m2 s-1"
         assert ds["truth_snapshots"].encoding.get("zlib") is True
+
+
+def test_an_episode_that_ends_early_says_why(small_scenario):
+    limited = small_scenario.with_overrides({"planner.source_limit": 1})
+    res = fs.run_episode(limited, strategy="proposed", seed=0)
+    assert res.steps < limited.run.steps
+    assert res.end_reason.startswith("planner.source_limit = 1 sources declared, at step")
+    crowded = fs.load_scenario("paper").with_overrides({
+        "domain.size": [40, 40], "robots.start": [20.0, 20.0], "robots.formation_radius": 18.0,
+        "field.sources": [{"position": [20.0, 20.0]}]})
+    res = fs.run_episode(crowded, strategy="proposed", seed=0)
+    assert res.steps < crowded.run.steps
+    assert "Algorithm 1 found no unvisited destination" in res.summary()["end_reason"]
+    full = fs.run_episode(small_scenario, strategy="lawnmower", seed=0, steps=5)
+    assert full.end_reason == "budget"

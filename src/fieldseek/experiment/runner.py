@@ -396,7 +396,8 @@ class _EpisodeLoop:
             if k == self.budget:
                 return k
             if cmd.done:
-                self.end_reason = f"planner done at step {k} ({cmd.mode})"
+                why = cmd.reason or f"planner {self.planner.name!r} said done ({cmd.mode})"
+                self.end_reason = f"{why}, at step {k} of {self.budget}"
                 return k
             self._move(k, cmd.velocity)
             if progress is not None:

@@ -207,6 +207,9 @@ class Command:
         Set on the step a destination is chosen, domain units.
     source : DeclaredSource, optional
         Set on the step a source is declared.
+    reason : str, optional
+        With ``done``: why the planner ends the episode, in a few words (recorded as the
+        result's ``end_reason`` and printed by the command line).
     """
 
     velocity: FloatArray
@@ -214,6 +217,7 @@ class Command:
     done: bool = False
     destination: FloatArray | None = None
     source: DeclaredSource | None = None
+    reason: str | None = None
 
 
 class Planner(Protocol):

@@ -190,7 +190,8 @@ class LawnmowerPlanner:
         wp, idx = state.waypoints, state.index
         if _same_point(state.reference, wp[idx]) and idx == len(wp) - 1:
             if not self.repeat:
-                return state, Command(_command(state.reference, obs, ctx), self.name, True)
+                return state, Command(_command(state.reference, obs, ctx), self.name, True,
+                                      reason="the lawn-mower sweep is complete")
             wp, idx = wp[::-1].copy(), min(1, len(wp) - 1)
         ref = _advance(state.reference, wp[idx], ctx.step_length)
         if _same_point(ref, wp[idx]) and idx < len(wp) - 1:

@@ -48,6 +48,15 @@ def _limit_reached(count: int, ctx: PlanningContext) -> bool:
     return ctx.source_limit is not None and count >= ctx.source_limit
 
 
+def _limit_reason(ctx: PlanningContext) -> str:
+    return f"planner.source_limit = {ctx.source_limit} sources declared"
+
+
+#: Why ``proposed`` ends when Algorithm 1 and its fallbacks find nowhere to go.
+NOWHERE_TO_GO = ("Algorithm 1 found no unvisited destination the formation can reach (every "
+                 "candidate, the grown rings and the nearest unvisited node failed)")
+
+
 def _declare(peak: FloatArray, obs: Observation) -> DeclaredSource:
     return DeclaredSource(position=np.asarray(peak, dtype=np.float64), step=obs.step,
                           value=float(obs.value))
@@ -160,7 +169,8 @@ class ProposedPlanner:
         sources = state.sources if source is None else (*state.sources, source)
         state = ProposedState(mode="seek", seek=seek_state, sources=sources)
         if source is not None and _limit_reached(len(sources), ctx):
-            return _finished(state), Command(np.zeros(2), "seek", True, None, source)
+            return _finished(state), Command(np.zeros(2), "seek", True, None, source,
+                                             _limit_reason(ctx))
         if event == "climb":
             return state, Command(v, "seek", source=source)
         return self._explore(state, obs, ctx, rng, source)
@@ -171,7 +181,8 @@ class ProposedPlanner:
     ) -> tuple[ProposedState, Command]:
         choice = select_destination(obs.centre, obs.visited, ctx.margin, self.destination, rng)
         if choice.destination is None:
-            return _finished(state), Command(np.zeros(2), "seek", True, None, source)
+            return _finished(state), Command(np.zeros(2), "seek", True, None, source,
+                                             NOWHERE_TO_GO)
         dest = choice.destination
         ideal = math.hypot(dest[0] - obs.centre[0], dest[1] - obs.centre[1]) / ctx.step_length
         budget = math.ceil(EXPLORE_BUDGET_FACTOR * ideal) + 1
@@ -241,11 +252,13 @@ class GradientPlanner:
         """
         if state.sources:
             done = _limit_reached(len(state.sources), ctx)
-            return state, Command(np.zeros(2), "seek", done=done)
+            return state, Command(np.zeros(2), "seek", done=done,
+                                  reason=_limit_reason(ctx) if done else None)
         seek_state, v, event, peak = seek_step(state.seek, obs, (), self.seek, ctx)
         if event != "source" or peak is None:
             return GradientState(seek=seek_state), Command(v, "seek")
         source = _declare(peak, obs)
         state = GradientState(seek=seek_state, sources=(source,))
         done = _limit_reached(1, ctx)
-        return state, Command(np.zeros(2), "seek", done=done, source=source)
+        return state, Command(np.zeros(2), "seek", done=done, source=source,
+                              reason=_limit_reason(ctx) if done else None)
