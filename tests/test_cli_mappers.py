@@ -66,12 +66,10 @@ def test_bad_methods_exit_2_naming_the_option(args, named, capsys, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_a_field_that_overflows_fails_with_exit_1_and_one_line(tmp_path, capsys):
-    scenario = tmp_path / "hot.toml"
-    scenario.write_text('name = "hot"\n[domain]\nsize = [30, 30]\n[robots]\nstart = [8.0, 8.0]\n'
-                        '[[field.sources]]\nposition = [15.0, 15.0]\namplitude = 1e300\n'
-                        'emission = 1e307\n')
-    code = main(["run", str(scenario), "--steps", "20", "--out", str(tmp_path / "o")])
+def test_a_field_that_overflows_fails_with_exit_1_and_one_line(tmp_path, capsys,
+                                                               overflowing_truth):
+    overflowing_truth(at=5)
+    code = main(["run", "paper", "--steps", "20", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert code == EXIT_RUN_FAILED
     assert "non-finite" in err and len(err.strip().splitlines()) == 1

@@ -180,11 +180,11 @@ def test_a_planner_returning_a_bare_command_gets_a_message_naming_the_protocol(s
         fs.run_episode(small_scenario, seed=0, steps=3, planner=Bare())
 
 
-def test_a_field_that_overflows_stops_with_one_line_naming_the_cause(small_scenario):
-    sc = small_scenario.with_overrides({"field.sources": [
-        {"position": [15.0, 18.0], "amplitude": 1e300, "width": 5.0, "emission": 1e307}]})
-    with pytest.raises(EpisodeError, match="true field became non-finite at step"):
-        fs.run_episode(sc, seed=0)
+def test_a_field_that_overflows_stops_with_one_line_naming_the_cause(small_scenario,
+                                                                     overflowing_truth):
+    overflowing_truth(at=7)
+    with pytest.raises(EpisodeError, match="true field became non-finite at step 7 "):
+        fs.run_episode(small_scenario, seed=0)
 
 
 def test_a_mapper_that_goes_non_finite_is_named(small_scenario):
