@@ -14,6 +14,7 @@ import numpy as np
 
 from fieldseek._version import __version__
 from fieldseek.errors import EpisodeError
+from fieldseek.experiment.metrics import ERROR_TARGETS
 from fieldseek.scenario import Scenario, ScenarioError, load_scenario
 
 #: Exit status for bad input (as argparse and click use).
@@ -187,10 +188,13 @@ def _echo_run_notes(summary: dict[str, Any]) -> None:
 @click.option("--methods", default=None,
               help="Comma-separated reconstruction methods to cross with the strategies, "
                    "e.g. paper,plume,enkf (default: the scenario's estimation.method).")
+@click.option("--error-target", type=click.Choice([f"{x:g}" for x in ERROR_TARGETS]),
+              default="0.05", show_default=True,
+              help="Normalised e_M whose steps-to-reach (median, 95% CI) is printed.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<scenario>-compare).")
 def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
-            methods: str | None, out: Path | None) -> None:
+            methods: str | None, error_target: str, out: Path | None) -> None:
     """Compare strategies over many seeds on SCENARIO (the paper's Fig. 5 with statistics)."""
     import os
 
@@ -224,14 +228,21 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
     for n in names:
         f = doc["strategies"][n]["final_mapping_error"]
         e = doc["strategies"][n]["final_normalized_error"]
+        t = doc["strategies"][n]["steps_to_error"][error_target]
         click.echo(f"{n:>{width}s}: final mapping error {f['mean']:8.1f} ± {f['std']:6.1f}  "
                    f"95% CI [{f['ci95'][0]:.1f}, {f['ci95'][1]:.1f}]  normalised "
-                   f"{e['mean']:.3f}")
+                   f"{e['mean']:.3f}; steps to {error_target}: median {_step(t['median'])} "
+                   f"[{_step(t['ci95'][0])}, {_step(t['ci95'][1])}] ({t['reached']}/{t['n']} "
+                   "reached)")
     for pair, p in pairs.items():
         click.echo(f"  {pair}: mean {p['mean_difference']:.1f}, 95% CI "
                    f"[{p['ci95'][0]:.1f}, {p['ci95'][1]:.1f}], paired t p = {p['t_pvalue']:.2g}")
     click.echo(f"wrote {out / 'comparison.json'} and {out / 'figures'}/"
                "{mapping_error,paired_differences}.png")
+
+
+def _step(k: float | None) -> str:
+    return "never" if k is None else f"{k:.0f}"
 
 
 def _register_study_commands() -> None:

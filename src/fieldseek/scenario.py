@@ -108,6 +108,7 @@ class PlannerConfig:
 
     strategy: str = "proposed"
     source_limit: int = 0
+    confidence: float = 0.0
     given: tuple[tuple[str, Any], ...] = ()
 
     def options(self) -> dict[str, Any]:
@@ -273,6 +274,18 @@ def subset(*options: str) -> tuple[Check, str]:
     return check, "must be a list of distinct names from " + ", ".join(repr(o) for o in options)
 
 
+def positive_list() -> tuple[Check, str]:
+    """A non-empty list of finite numbers > 0."""
+    def check(v: Any) -> list[float]:
+        if not isinstance(v, list | tuple) or not v:
+            raise ValueError
+        values = [_number(x) for x in v]
+        if min(values) <= 0.0:
+            raise ValueError
+        return values
+    return check, "must be a non-empty list of numbers > 0"
+
+
 def boolean() -> tuple[Check, str]:
     """A TOML boolean."""
     def check(v: Any) -> bool:
@@ -313,7 +326,9 @@ _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
                 "duplicate_radius": real(0.0, strict=True),
                 "gradient_significance": real(0.0), "window": integer(4),
                 "oscillation_ratio": real(0.0, strict=True), "rise_tolerance": real(0.0),
-                "lawnmower_direction": choice("x", "y"), "lawnmower_repeat": boolean()},
+                "lawnmower_direction": choice("x", "y"), "lawnmower_repeat": boolean(),
+                "informative_radii": positive_list(), "informative_candidates": integer(1),
+                "informative_temperature": real(0.0), "confidence": real(0.0)},
     "estimation": {"method": text(), "fill": choice("interpolate", "local-model", "truth"),
                    "identify": subset("diffusion", "advection"),
                    "prior_diffusion": real(0.0, strict=True), "prior_advection": pair(real()),
@@ -442,7 +457,7 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
         if section == "field":
             values["sources"] = _sources(table)
         if section == "planner":
-            own = {"strategy", "source_limit"}
+            own = {"strategy", "source_limit", "confidence"}
             values = {**{k: v for k, v in values.items() if k in own},
                       "given": tuple(sorted((k, v) for k, v in values.items() if k not in own))}
         sections[section] = cls(**values)

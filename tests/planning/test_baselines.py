@@ -101,7 +101,8 @@ def test_registry():
     assert p.seek.stop_at_declared is False  # type: ignore[attr-defined]
     lm = build_planner("lawnmower", {"lawnmower_direction": "y", "candidates": 3})
     assert lm.direction == "y"  # type: ignore[attr-defined]
-    with pytest.raises(ValueError, match=r"'spiral'.*gradient, lawnmower, proposed, random"):
+    known = "gradient, informative, lawnmower, proposed, random"
+    with pytest.raises(ValueError, match=rf"'spiral'.*{known}"):
         build_planner("spiral", {})
     with pytest.raises(ValueError, match="candidates"):
         build_planner("proposed", {"candidates": 2.5})

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from fieldseek.experiment.runner import run_episode
-from fieldseek.experiment.stats import paired_comparison, summarize
+from fieldseek.experiment.stats import median_with_interval, paired_comparison, summarize
 from fieldseek.scenario import Scenario
 
 #: The strategies ``fieldseek compare`` runs by default (the paper's Fig. 5).
@@ -165,6 +165,9 @@ def aggregate(scenario_name: str, seeds: Sequence[int], strategies: Sequence[str
             "mean_curve": mean_curve,
             "band95": [lo, hi],
         }
+        entry["steps_to_error"] = {
+            target: median_with_interval([_steps(o.summary, target) for o in runs]).as_dict()
+            for target in runs[0].summary.get("steps_to_error", {})}
         for key in AGGREGATED_KEYS:
             entry[key] = summarize([np.nan if o.summary[key] is None else float(o.summary[key])
                                     for o in runs]).as_dict()
@@ -178,6 +181,12 @@ def aggregate(scenario_name: str, seeds: Sequence[int], strategies: Sequence[str
                 _paired(finals, arm_name(s, methods[0]), arm_name(s, m))
             for s in strategies for m in methods[1:]}
     return doc
+
+
+def _steps(summary: dict[str, Any], target: str) -> float:
+    """A run's steps to a normalised error, +inf where it never got there."""
+    k = summary["steps_to_error"][target]
+    return float("inf") if k is None else float(k)
 
 
 def _paired(finals: dict[str, list[float]], first: str, other: str) -> dict[str, Any]:

@@ -11,6 +11,10 @@ from scipy.optimize import linear_sum_assignment
 
 from fieldseek.field.grid import FloatArray
 
+#: Normalised mapping errors whose first step reached (and kept) the summary reports
+#: (``EpisodeResult.steps_to_error``).
+ERROR_TARGETS = (0.5, 0.2, 0.1, 0.05, 0.02)
+
 
 @numba.njit(cache=True, fastmath={"reassoc"})
 def error_sums_kernel(truth: FloatArray, estimate: FloatArray) -> tuple[float, float, float]:

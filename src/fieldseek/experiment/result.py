@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from fieldseek._version import __version__
-from fieldseek.experiment.metrics import SourceMatch, classify_sources, path_length
+from fieldseek.experiment.metrics import ERROR_TARGETS, SourceMatch, classify_sources, path_length
 from fieldseek.experiment.netcdf import NETCDF_ENGINE, grid_coords, save_dataset
 from fieldseek.field.grid import FloatArray, Grid
 
@@ -56,6 +56,8 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("diffusion_estimate", ("step",), _AREA_RATE, "diffusion coefficient theta used by the mapper"),
     ("advection_estimate", ("step", "xy"), _SPEED, "wind velocity v used by the mapper"),
     ("source_estimates", ("source_estimate", "xy"), _LENGTH, "the mapper's sources at the end"),
+    ("expected_error", ("step",), "1",
+     "the mapper's own expected normalised mapping error, sqrt(2/pi) sum(std) / sum(|map|)"),
 )
 #: Two-sigma coverage: the fraction of nodes with |z - ẑ| <= CALIBRATION_SIGMAS σ.
 CALIBRATION_SIGMAS = 2.0
@@ -123,6 +125,10 @@ class EpisodeResult:
         Steps on which the planner asked for more than v_c and was clamped to it.
     end_reason : str
         ``"budget"``, or why the episode ended before its step budget.
+    expected_error : ndarray, shape (K+1,)
+        The mapper's own estimate of its normalised e_M, √(2/π) Σσ / Σ|ẑ| (NaN without σ).
+    confidence_step : int
+        Step at which ``planner.confidence`` ended the episode (-1: it did not).
     """
 
     scenario: str
@@ -162,6 +168,8 @@ class EpisodeResult:
     source_estimates: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     speed_clamps: int = 0
     end_reason: str = "budget"
+    expected_error: FloatArray = field(default_factory=lambda: np.zeros(0))
+    confidence_step: int = -1
 
     @property
     def steps(self) -> int:
@@ -194,6 +202,25 @@ class EpisodeResult:
         out = inside.mean(axis=(1, 2))
         out[np.isnan(self.std_snapshots).any(axis=(1, 2))] = np.nan
         return out
+
+    def steps_to_error(self, target: float) -> int | None:
+        """First step from which the normalised e_M stays at or below ``target`` (None: never).
+
+        Parameters
+        ----------
+        target : float
+            Normalised mapping error, e.g. 0.05.
+
+        Returns
+        -------
+        int or None
+            The step k, or None when the last step is above ``target``.
+        """
+        above = np.flatnonzero(~(self.normalized_error <= target))
+        if above.size == 0:
+            return 0
+        last = int(above[-1])
+        return None if last == self.steps else last + 1
 
     def true_sources_at(self, step: int | np.ndarray) -> FloatArray:
         """True plume centres at ``step`` (shape (Q, 2)), or at each of several steps."""
@@ -261,6 +288,8 @@ class EpisodeResult:
             "final_calibration": _finite_or_none(float(self.calibration[-1])),
             "speed_clamps": int(self.speed_clamps),
             "end_reason": self.end_reason,
+            "confidence_step": None if self.confidence_step < 0 else int(self.confidence_step),
+            "steps_to_error": {f"{x:g}": self.steps_to_error(x) for x in ERROR_TARGETS},
             "wall_seconds": wall,
             "steps_per_second": self.steps / wall if wall > 0 else float("inf"),
         }
@@ -289,6 +318,7 @@ class EpisodeResult:
                  "scenario": self.scenario, "strategy": self.strategy, "seed": int(self.seed),
                  "estimation_method": self.estimation_method,
                  "speed_clamps": int(self.speed_clamps), "end_reason": self.end_reason,
+                 "confidence_step": int(self.confidence_step),
                  "dt": float(self.dt), "spacing": float(self.grid.spacing),
                  "wall_seconds": float(self.wall_seconds), "fieldseek_version": __version__,
                  "scenario_toml_json": json.dumps(self.scenario_tree), _MODES_ATTR: names}
@@ -316,6 +346,7 @@ class EpisodeResult:
                    estimation_method=str(ds.attrs["estimation_method"]),
                    speed_clamps=int(ds.attrs["speed_clamps"]),
                    end_reason=str(ds.attrs["end_reason"]),
+                   confidence_step=int(ds.attrs["confidence_step"]),
                    scenario_tree=json.loads(str(ds.attrs["scenario_toml_json"])), **arrays)
 
     def equals(self, other: EpisodeResult, *, ignore_wall_time: bool = True) -> bool:

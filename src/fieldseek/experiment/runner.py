@@ -227,6 +227,7 @@ class _EpisodeLoop:
         self.declared = np.zeros((0, 2))
         self.speed_clamps = 0
         self.end_reason = "budget"
+        self.confidence_step = -1
 
     def _build_fields(self) -> None:
         """The true field, its spare buffer and its stepper."""
@@ -311,6 +312,7 @@ class _EpisodeLoop:
             sk.error_row_kernel(self.truth, state.mean, row)
             row[sk.DIFFUSION] = state.diffusion
             row[sk.ADVECTION_X], row[sk.ADVECTION_Y] = state.advection
+            row[sk.EXPECTED_ERROR] = sk.expected_error_kernel(state.std, state.mean)
         self._check_finite(k, row)
         if k in self.snapshot_set:
             rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path
@@ -395,6 +397,8 @@ class _EpisodeLoop:
                     self.declared = np.vstack([self.declared, cmd.source.position[None]])
             if k == self.budget:
                 return k
+            if self._confident(k):
+                return k
             if cmd.done:
                 why = cmd.reason or f"planner {self.planner.name!r} said done ({cmd.mode})"
                 self.end_reason = f"{why}, at step {k} of {self.budget}"
@@ -403,6 +407,17 @@ class _EpisodeLoop:
             if progress is not None:
                 progress(k + 1, self.budget)
         return self.budget
+
+    def _confident(self, k: int) -> bool:
+        """``planner.confidence`` reached: the map's expected normalised e_M is below it."""
+        threshold = self.sc.planner.confidence
+        expected = self.rec.table[k, sk.EXPECTED_ERROR]
+        if threshold <= 0.0 or not expected <= threshold:  # NaN (no σ) never ends a run
+            return False
+        self.confidence_step = k
+        self.end_reason = (f"the map is confident: expected normalised e_M {expected:.3g} <= "
+                           f"planner.confidence = {threshold:g}, at step {k} of {self.budget}")
+        return True
 
     def _plan(self, plan_state: object, obs: Observation) -> tuple[object, Command]:
         """One planner step, with its protocol checked (a pair ``(state, Command)``)."""
@@ -421,6 +436,7 @@ class _EpisodeLoop:
         if self.paper_fast_path:  # constant parameters: written once, not every step
             rec.table[:n, sk.DIFFUSION] = state.diffusion
             rec.table[:n, sk.ADVECTION_X : sk.ADVECTION_Y + 1] = state.advection
+            rec.table[:n, sk.EXPECTED_ERROR] = np.nan  # no σ
         if rec.snapshot_marks[rec.snapshots_taken - 1] != last:
             rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path
                          else state.std)
@@ -454,4 +470,5 @@ class _EpisodeLoop:
             diffusion_estimate=col(sk.DIFFUSION, n),
             advection_estimate=pair(sk.ADVECTION_X, n),
             source_estimates=np.asarray(state.sources, dtype=np.float64).reshape(-1, 2),
-            speed_clamps=self.speed_clamps, end_reason=self.end_reason)
+            speed_clamps=self.speed_clamps, end_reason=self.end_reason,
+            expected_error=col(sk.EXPECTED_ERROR, n), confidence_step=self.confidence_step)

@@ -111,3 +111,68 @@ def paired_comparison(a: ArrayLike, b: ArrayLike) -> PairedComparison:
     t_p = float(sps.ttest_rel(x, y).pvalue) if d.size > 1 and np.any(d != d[0]) else float("nan")
     w_p = float(sps.wilcoxon(x, y).pvalue) if d.size > 1 and np.any(d != 0) else float("nan")
     return PairedComparison(s.n, s.mean, s.ci95, t_p, w_p, int(np.sum(d < 0)))
+
+
+@dataclass(frozen=True)
+class MedianSummary:
+    """Median of a sample that may hold "never" (+inf), with a distribution-free interval.
+
+    Attributes
+    ----------
+    n : int
+        Sample size (NaN dropped; +inf kept as "not reached").
+    reached : int
+        Values that are finite.
+    median : float
+        Sample median (+inf when at least half the values are +inf).
+    ci95 : tuple of float
+        Order-statistic interval of the median at ``CONFIDENCE`` (binomial, no
+        distributional assumption; +inf ends where too few runs reached).
+    """
+
+    n: int
+    reached: int
+    median: float
+    ci95: tuple[float, float]
+
+    def as_dict(self) -> dict[str, float | int | list[float] | None]:
+        """JSON-ready form (None for +inf: "not reached")."""
+        def fin(x: float) -> float | None:
+            return float(x) if np.isfinite(x) else None
+        return {"n": self.n, "reached": self.reached, "median": fin(self.median),
+                "ci95": [fin(self.ci95[0]), fin(self.ci95[1])]}  # type: ignore[list-item]
+
+
+def median_with_interval(values: ArrayLike, confidence: float = CONFIDENCE) -> MedianSummary:
+    """Median and its order-statistic confidence interval.
+
+    Parameters
+    ----------
+    values : array_like, shape (n,)
+        The sample; +inf stands for a run that never reached the event, NaN is dropped.
+    confidence : float, optional
+        Level of the interval.
+
+    Returns
+    -------
+    MedianSummary
+        The interval [x_(l), x_(u)] of the sorted sample with l, u the binomial(n, 1/2)
+        quantiles, so that P(x_(l) <= median <= x_(u)) >= ``confidence``.
+    """
+    x = np.sort(np.asarray(values, dtype=np.float64).ravel())
+    x = x[~np.isnan(x)]
+    n = int(x.size)
+    if n == 0:
+        nan = float("nan")
+        return MedianSummary(0, 0, nan, (nan, nan))
+    # The j-th order statistic (1-based) lies below the median with P(B >= j), B ~ Bin(n, 1/2):
+    # the largest j with P(B <= j - 1) <= alpha/2 is binom.ppf(alpha/2) (clamped), and the
+    # upper bound mirrors it.
+    alpha = 1.0 - confidence
+    j = int(sps.binom.ppf(alpha / 2.0, n, 0.5))
+    if sps.binom.cdf(j - 1, n, 0.5) > alpha / 2.0:
+        j -= 1
+    lo = min(max(j - 1, 0), n - 1)  # 0-based
+    hi = n - 1 - lo
+    return MedianSummary(n, int(np.isfinite(x).sum()), float(np.median(x)),
+                         (float(x[lo]), float(x[hi])))

@@ -39,10 +39,11 @@ __all__ = ["COLUMNS", "error_row_kernel", "move_kernel", "observe_kernel", "sett
 COLUMNS = ("mapping_error", "normalized_error", "rmse", "centre_x", "centre_y",
            "value_estimate", "value_std", "gradient_x", "gradient_y", "gradient_std_x",
            "gradient_std_y", "value_true", "gradient_true_x", "gradient_true_y", "coverage",
-           "diffusion_estimate", "advection_estimate_x", "advection_estimate_y")
+           "diffusion_estimate", "advection_estimate_x", "advection_estimate_y",
+           "expected_error")
 (MAPPING_ERROR, NORMALIZED_ERROR, RMSE, CENTRE_X, CENTRE_Y, VALUE, VALUE_STD, GRAD_X, GRAD_Y,
  GRAD_STD_X, GRAD_STD_Y, VALUE_TRUE, GRAD_TRUE_X, GRAD_TRUE_Y, COVERAGE, DIFFUSION, ADVECTION_X,
- ADVECTION_Y) = range(len(COLUMNS))
+ ADVECTION_Y, EXPECTED_ERROR) = range(len(COLUMNS))
 
 #: Indices of the float settings.
 (SPACING, HALF_WIDTH, NOISE_STD, DROPOUT, MEASUREMENT_VAR, FOOTPRINT_VAR, GAIN, MAX_SPEED, DT,
@@ -198,6 +199,32 @@ def error_row_kernel(truth: FloatArray, estimate: FloatArray, row: FloatArray) -
     row[MAPPING_ERROR] = abs_err
     row[NORMALIZED_ERROR] = abs_err / mass if mass > 0.0 else np.nan
     row[RMSE] = np.sqrt(sq_err / truth.size)
+
+
+#: E|e| = √(2/π) σ for a zero-mean Gaussian error of standard deviation σ.
+MEAN_ABS_PER_SIGMA = float(np.sqrt(2.0 / np.pi))
+
+
+@numba.njit(cache=True)
+def expected_error_kernel(std: FloatArray, estimate: FloatArray) -> float:
+    """The map's own estimate of its normalised mapping error, √(2/π) Σσ / Σ|ẑ|.
+
+    Parameters
+    ----------
+    std, estimate : ndarray, shape (nx, ny)
+        The mapper's per-node standard deviation and its map.
+
+    Returns
+    -------
+    float
+        Expected e_M / Σ|z| if the errors are Gaussian with that σ (NaN when ẑ is zero).
+    """
+    s, m = 0.0, 0.0
+    for i in range(std.shape[0]):
+        for j in range(std.shape[1]):
+            s += std[i, j]
+            m += abs(estimate[i, j])
+    return MEAN_ABS_PER_SIGMA * s / m if m > 0.0 else np.nan
 
 
 @numba.njit(cache=True)

@@ -175,15 +175,35 @@ class ProposedPlanner:
             return state, Command(v, "seek", source=source)
         return self._explore(state, obs, ctx, rng, source)
 
+    def choose_destination(self, obs: Observation, ctx: PlanningContext,
+                           rng: np.random.Generator) -> FloatArray | None:
+        """Where to explore next: Algorithm 1 with its fallbacks (a subclass may override).
+
+        Parameters
+        ----------
+        obs : Observation
+            This step's observation (centre and visited map).
+        ctx : PlanningContext
+            Margin of the shrunk domain.
+        rng : numpy.random.Generator
+            Source of Algorithm 1's draw.
+
+        Returns
+        -------
+        ndarray, shape (2,), or None
+            The destination, domain units; None when no unvisited node can be reached.
+        """
+        return select_destination(obs.centre, obs.visited, ctx.margin, self.destination,
+                                  rng).destination
+
     def _explore(
         self, state: ProposedState, obs: Observation, ctx: PlanningContext,
         rng: np.random.Generator, source: DeclaredSource | None,
     ) -> tuple[ProposedState, Command]:
-        choice = select_destination(obs.centre, obs.visited, ctx.margin, self.destination, rng)
-        if choice.destination is None:
+        dest = self.choose_destination(obs, ctx, rng)
+        if dest is None:
             return _finished(state), Command(np.zeros(2), "seek", True, None, source,
                                              NOWHERE_TO_GO)
-        dest = choice.destination
         ideal = math.hypot(dest[0] - obs.centre[0], dest[1] - obs.centre[1]) / ctx.step_length
         budget = math.ceil(EXPLORE_BUDGET_FACTOR * ideal) + 1
         state = ProposedState(mode="explore", seek=state.seek, sources=state.sources,

@@ -24,10 +24,14 @@ oscillation_ratio          float    0.35        (0, 1); net / path length at a m
 rise_tolerance             float    0.02        >= 0; relative rise of ẑ at a maximum
 lawnmower_direction        str      "x"         "x" | "y"; axis the lanes run along
 lawnmower_repeat           bool     false       retrace the sweep instead of ending
+informative_radii          list     [.5,1,1.5]  > 0; candidate rings, fractions of d
+informative_candidates     int      36          >= 1; candidates per ring
+informative_temperature    float    0.0         >= 0; 0 takes the best candidate
 =========================  =======  ==========  ===========================================
 
-``proposed`` uses the Algorithm 1 and seeking keys, ``gradient`` the seeking keys except
-``stop_at_declared`` / ``revisit_*``, ``lawnmower`` its two keys, ``random`` none.
+``proposed`` uses the Algorithm 1 and seeking keys, ``informative`` those and its three
+``informative_*`` keys, ``gradient`` the seeking keys except ``stop_at_declared`` /
+``revisit_*``, ``lawnmower`` its two keys, ``random`` none.
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from typing import Any
 from fieldseek.planning.base import Planner
 from fieldseek.planning.baselines import LawnmowerPlanner, RandomPlanner
 from fieldseek.planning.destination import DestinationParams
+from fieldseek.planning.informative import InformativeParams, InformativePlanner
 from fieldseek.planning.proposed import GradientPlanner, ProposedPlanner
 from fieldseek.planning.seeking import SeekParams
 
@@ -106,6 +111,24 @@ def _proposed(options: Mapping[str, Any]) -> Planner:
     return ProposedPlanner(seek=seek_params(options), destination=destination_params(options))
 
 
+def _informative(options: Mapping[str, Any]) -> Planner:
+    kw: dict[str, Any] = {}
+    if "informative_radii" in options:
+        radii = options["informative_radii"]
+        if not isinstance(radii, list | tuple) or not radii:
+            raise ValueError(f"planner option informative_radii must be a list of numbers, "
+                             f"got {radii!r}")
+        kw["radii"] = tuple(_convert("informative_radii", r, float) for r in radii)
+    if "informative_candidates" in options:
+        kw["candidates"] = _convert("informative_candidates",
+                                    options["informative_candidates"], int)
+    if "informative_temperature" in options:
+        kw["temperature"] = _convert("informative_temperature",
+                                     options["informative_temperature"], float)
+    return InformativePlanner(seek=seek_params(options), destination=destination_params(options),
+                              informative=InformativeParams(**kw))
+
+
 def _gradient(options: Mapping[str, Any]) -> Planner:
     return GradientPlanner(seek=seek_params(options))
 
@@ -133,7 +156,8 @@ class StrategyRegistry:
         self._factories: dict[str, PlannerFactory] = {}
         if builtins:
             for name, factory in (("proposed", _proposed), ("gradient", _gradient),
-                                  ("lawnmower", _lawnmower), ("random", _random)):
+                                  ("lawnmower", _lawnmower), ("random", _random),
+                                  ("informative", _informative)):
                 self.register(name, factory)
 
     def register(self, name: str, factory: PlannerFactory) -> None:
