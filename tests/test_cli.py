@@ -97,3 +97,34 @@ def test_console_script_exit_status_and_no_traceback(tmp_path):
                           capture_output=True, text=True, check=False)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
+
+
+def test_ctrl_c_exits_130_with_one_line(tmp_path):
+    # A real SIGINT to a long run: status 130 and one line, no traceback, no partial files.
+    import os
+    import signal
+    import time
+
+    code = ("import sys, fieldseek.experiment.runner as r\n"
+            "real = r.run_episode\n"
+            "def slow(*a, **k):\n"
+            "    print('started', flush=True)\n"
+            "    return real(*a, **k)\n"
+            "r.run_episode = slow\n"
+            "import fieldseek.cli as c\n"
+            "sys.exit(c.main(sys.argv[1:]))\n")
+    out = tmp_path / "r"
+    proc = subprocess.Popen([sys.executable, "-c", code, "run", "paper", "--steps", "2000000",
+                             "--out", str(out), "--no-animation"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ})
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "started"
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "interrupted" in lines[0], err
+    assert not (out / "summary.json").exists()

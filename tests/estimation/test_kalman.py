@@ -315,3 +315,102 @@ def test_update_never_raises_and_cov_stays_psd(mask, values, shift):
 def test_invalid_hyperparameters_rejected():
     with pytest.raises(ValueError, match="measurement_std"):
         CooperativeKF(0.0)
+
+
+# ------------------------------------------- the compiled cores against a textbook KF
+def _random_belief(rng):
+    a = rng.normal(size=(STATE_DIM, STATE_DIM))
+    return rng.normal(size=STATE_DIM), a @ a.T / STATE_DIM + 0.1 * np.eye(STATE_DIM)
+
+
+def _transition_matrix(dx, dy, theta_dt):
+    # z(r + Δ') = z + ∇z·Δ' + ½ Δ'ᵀHΔ' (+ θ dt ∇²z), ∇z(r + Δ') = ∇z + HΔ', H unchanged.
+    return np.array([
+        [1, dx, dy, 0.5 * dx * dx + theta_dt, dx * dy, 0.5 * dy * dy + theta_dt],
+        [0, 1, 0, dx, dy, 0],
+        [0, 0, 1, 0, dx, dy],
+        [0, 0, 0, 1, 0, 0],
+        [0, 0, 0, 0, 1, 0],
+        [0, 0, 0, 0, 0, 1],
+    ], dtype=float)
+
+
+def test_predict_in_place_is_the_textbook_prediction():
+    from fieldseek.estimation.kalman import predict_in_place
+
+    rng = np.random.default_rng(31)
+    m, p = _random_belief(rng)
+    q = rng.uniform(0.01, 0.1, STATE_DIM)
+    centre = np.array([3.0, -2.0])
+    mean, cov = m.copy(), p.copy()
+    predict_in_place(mean, cov, centre, 0.7, -0.4, 0.6, -0.45, 0.13, q,
+                     np.empty(STATE_DIM), np.empty((STATE_DIM, STATE_DIM)))
+    f = _transition_matrix(0.6, -0.45, 0.13)
+    np.testing.assert_allclose(mean, f @ m, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cov, f @ p @ f.T + np.diag(q), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(centre, [3.7, -2.4], rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize(("fvar", "move"), [(0.0, False), (0.4, False), (0.4, True)])
+def test_update_in_place_is_the_textbook_batch_update(fvar, move):
+    from fieldseek.estimation.kalman import update_in_place
+
+    rng = np.random.default_rng(32)
+    m, p = _random_belief(rng)
+    at = np.array([10.0, 5.0])
+    c = at + (np.array([0.8, -0.3]) if move else 0.0)
+    pos = c + rng.normal(scale=2.0, size=(5, 2))
+    z = rng.normal(size=5)
+    z[2] = np.nan
+    r2 = 0.05
+    mean, cov, centre = m.copy(), p.copy(), at.copy()
+    used, nis = update_in_place(mean, cov, centre, c[0], c[1], pos, z, r2, fvar, 3,
+                                np.empty(STATE_DIM), np.empty((STATE_DIM, STATE_DIM)))
+    # Textbook: re-expand at c (exact shift), then one batch update with all valid readings.
+    f = _transition_matrix(*(c - at), 0.0)
+    m0, p0 = f @ m, f @ p @ f.T
+    ok = ~np.isnan(z)
+    d = pos[ok] - c
+    h = np.c_[np.ones(ok.sum()), d, 0.5 * (d[:, 0] ** 2 + fvar), d[:, 0] * d[:, 1],
+              0.5 * (d[:, 1] ** 2 + fvar)]
+    s = h @ p0 @ h.T + r2 * np.eye(ok.sum())
+    gain = p0 @ h.T @ np.linalg.inv(s)
+    innovation = z[ok] - h @ m0
+    np.testing.assert_allclose(mean, m0 + gain @ innovation, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cov, (np.eye(STATE_DIM) - gain @ h) @ p0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(centre, c, rtol=0, atol=0)
+    assert used == 4
+    assert nis == pytest.approx(innovation @ np.linalg.solve(s, innovation), rel=1e-9)
+
+
+def test_footprint_variance_removes_the_footprint_bias_of_the_value():
+    # A footprint reading of a quadratic field is z + ½ σ_f² ∇²z on average: the filter must
+    # take σ_f² into account, or its value is off by that much (here 0.21, ~4 noise stds).
+    from fieldseek.robots.sensors import footprint_mean, footprint_variance
+
+    grid = Grid(60, 50, 0.5)
+    x, y = grid.coordinates()
+    curv = np.array([-0.08, -0.12])  # z = 5 + ½ (a x'² + b y'²) about (15, 12)
+    field = 5.0 + 0.5 * (curv[0] * (x[:, None] - 15) ** 2 + curv[1] * (y[None, :] - 12) ** 2)
+    h = 2.5
+    fvar = footprint_variance(h, grid.spacing)
+    errors = {}
+    for name, used in (("with", fvar), ("without", 0.0)):
+        kf = CooperativeKF(NOISE, process_std_value=1e-4, process_std_gradient=1e-4,
+                           process_std_hessian=1e-4, footprint_variance=used)
+        rng = np.random.default_rng(3)
+        state = init(kf, np.array([9.0, 8.0]))
+        err = []
+        for k in range(80):  # a slow circle about the peak: every curvature is observed
+            centre = np.array([15.0, 12.0]) + 5.0 * np.array([np.cos(k / 8), np.sin(k / 8)])
+            pos = centre + formation_offsets(4, RADIUS, rotation=0.3 * k)
+            readings = footprint_mean(field, grid, pos, h) + NOISE * rng.normal(size=4)
+            state = update(recentre(state, centre), kf, centre, pos, readings)
+            truth = 5.0 + 0.5 * (curv[0] * (centre[0] - 15) ** 2 + curv[1] * (centre[1] - 12) ** 2)
+            err.append(state.value - truth)
+        errors[name] = np.median(np.abs(err[40:]))
+    bias = 0.5 * fvar * curv.sum()
+    assert abs(bias) > 4.0 * NOISE
+    # Measured: median |error| 0.012 with σ_f², 0.196 without (the bias is 0.208).
+    assert errors["with"] < 0.025
+    assert errors["without"] > 0.8 * abs(bias)

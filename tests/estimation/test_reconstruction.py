@@ -78,3 +78,59 @@ def test_truth_fill_copies_the_truth_and_needs_it():
         ViewScopeFill("truth").apply(est, GRID, pos, np.zeros(4), np.zeros(6), pos.mean(0))
     with pytest.raises(ValueError, match="estimation.fill"):
         ViewScopeFill("spline")
+
+
+# fill_kernel against independent formulas, on a non-square grid with spacing != 1 and a
+# formation turned off the axes (so that the z_xy term of the model shows).
+ODD = Grid(31, 23, 0.7)
+MEAN = np.array([1.0, 0.2, -0.1, 0.03, -0.04, 0.05])
+
+
+def _quadratic(mean, centre, px, py):
+    dx, dy = px - centre[0], py - centre[1]
+    return (mean[0] + mean[1] * dx + mean[2] * dy
+            + 0.5 * mean[3] * dx * dx + mean[4] * dx * dy + 0.5 * mean[5] * dy * dy)
+
+
+def _gamma(grid, pos):
+    x, y = grid.coordinates()
+    poly = pos[np.argsort(np.arctan2(*(pos - pos.mean(0)).T[::-1]))]
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    left = [(b[0] - a[0]) * (Y - a[1]) - (b[1] - a[1]) * (X - a[0])
+            for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True)]
+    return np.min(left, axis=0), X, Y
+
+
+@pytest.mark.parametrize("mode", ["local-model", "interpolate", "truth"])
+def test_fill_kernel_fills_gamma_by_an_independent_formula_and_nothing_else(mode):
+    from fieldseek.estimation.reconstruction import FILL_CODES, fill_kernel
+
+    centre = np.array([10.3, 7.9])
+    pos = centre + formation_offsets(5, 3.2, rotation=0.4)
+    margin, X, Y = _gamma(ODD, pos)
+    truth = np.random.default_rng(1).random(ODD.shape)
+    if mode == "interpolate":  # exact on a linear field whatever the triangle fan
+        field = 0.5 + 0.3 * X - 0.2 * Y
+        readings = 0.5 + pos @ np.array([0.3, -0.2])
+        mean = np.array([0.5 + 0.3 * centre[0] - 0.2 * centre[1], 0.3, -0.2, 0, 0, 0])
+    else:
+        field = truth if mode == "truth" else _quadratic(MEAN, centre, X, Y)
+        readings, mean = np.zeros(len(pos)), MEAN
+    est = np.full(ODD.shape, -7.0)
+    i0, j0, mask = polygon_mask(ODD, pos)
+    fill_kernel(FILL_CODES[mode], est, i0, j0, mask, ODD.spacing, centre, mean, pos,
+                readings, truth)
+    inside, outside = margin > 1e-6, margin < -1e-6
+    np.testing.assert_allclose(est[inside], field[inside], rtol=0, atol=1e-12)
+    assert np.all(est[outside] == -7.0)
+    assert inside.sum() > 20
+
+
+def test_local_model_off_the_cross_axes_includes_the_cross_term():
+    centre = np.array([4.0, -2.0])
+    pts = centre + np.array([[2.0, 1.5], [-1.0, 3.0], [0.5, -2.5], [0.0, 0.0]])
+    expected = _quadratic(MEAN, centre, pts[:, 0], pts[:, 1])
+    np.testing.assert_allclose(local_model(MEAN, centre, pts), expected, rtol=0, atol=1e-14)
+    no_cross = MEAN.copy()
+    no_cross[4] = 0.0
+    assert np.abs(local_model(no_cross, centre, pts) - expected)[:3].min() > 0.01

@@ -49,6 +49,9 @@ def test_classify_sources_matches_each_declaration_to_its_nearest_source():
     assert (m.true_sources_found, m.duplicate_declarations, m.false_declarations) == (2, 1, 1)
     # One-to-one matching forces the duplicate onto the third source, 53 cells away.
     assert match_sources(declared[:3], true).max() > 50.0
+    three = classify_sources(declared[:3], true, radius=6.0)
+    np.testing.assert_allclose(three.errors, [1.0, 2.3, 0.5])
+    assert (three.true_sources_found, three.duplicate_declarations) == (2, 1)
     empty = classify_sources(np.zeros((0, 2)), true, radius=6.0)
     assert empty.errors.size == 0 and empty.true_sources_found == 0
 
@@ -60,3 +63,14 @@ def test_classify_sources_measures_to_a_segment_and_per_declaration_positions():
     m = classify_sources(declared, start, end, radius=4.5)
     np.testing.assert_allclose(m.errors, [3.0, 5.0, 5.0])  # beside, beyond the end, a point
     np.testing.assert_array_equal(m.found, [True, False, False])
+
+
+def test_error_sums_kernel_equals_numpy_sums():
+    from fieldseek.experiment.metrics import error_sums_kernel
+
+    rng = np.random.default_rng(4)
+    truth, est = rng.normal(size=(23, 14)), rng.normal(size=(23, 14))
+    abs_err, sq_err, mass = error_sums_kernel(truth, est)
+    assert abs_err == pytest.approx(np.abs(truth - est).sum(), rel=1e-12)
+    assert sq_err == pytest.approx(((truth - est) ** 2).sum(), rel=1e-12)
+    assert mass == pytest.approx(np.abs(truth).sum(), rel=1e-12)

@@ -24,9 +24,11 @@ def test_result_has_every_array_with_the_contract_shapes(small_scenario):
     np.testing.assert_allclose(res.center, res.robots.mean(axis=1), atol=1e-12)
     assert np.all(np.diff(res.coverage) >= 0)
     assert list(res.snapshot_steps) == [0, 20, 40, 60, 80]
-    # The reconstruction starts from zero: e_M(0) is nearly the whole mass of the truth.
-    assert res.normalized_error[0] > 0.95
-    assert res.mapping_error[-1] < res.mapping_error[0]
+    # The reconstruction starts from zero and only Γ is filled at step 0: e_M(0) is nearly
+    # the whole mass of the truth (measured 0.9991-0.9994 over seeds 0-7), and 80 steps take
+    # it to 0.56-0.62 of that.
+    assert 0.998 < res.normalized_error[0] < 1.0
+    assert res.mapping_error[-1] < 0.65 * res.mapping_error[0]
 
 
 def test_every_robot_stays_inside_the_domain(small_scenario):
@@ -84,15 +86,17 @@ def test_source_limit_ends_the_episode(small_scenario):
     assert res.snapshot_steps[-1] == res.steps
 
 
-def test_faults_do_not_stop_the_run(small_scenario):
+@pytest.mark.parametrize("seed", [1, 3, 8])
+def test_faults_do_not_stop_the_run(small_scenario, seed):
     sc = small_scenario.with_overrides({"robots.dropout": 0.2, "robots.failure_step": 30})
-    res = fs.run_episode(sc, seed=8)
+    res = fs.run_episode(sc, seed=seed)
     assert res.steps == sc.run.steps
     assert np.all(np.isfinite(res.value_estimate))
     lost = res.robots[30:, -1]
     np.testing.assert_array_equal(lost, np.broadcast_to(lost[0], lost.shape))
+    assert np.all(np.diff(res.robots[29:, 0], axis=0).any(axis=1))  # the survivors move on
     err = np.abs(res.value_estimate - res.value_true)[40:]
-    assert np.median(err) < 0.5
+    assert np.median(err) < 0.15  # measured 0.050, 0.048, 0.097 (0.05-0.20 over seeds 0-7)
 
 
 def test_a_user_planner_plugs_in(small_scenario):

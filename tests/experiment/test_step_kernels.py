@@ -102,6 +102,10 @@ CASES = [
     ("proposed", {"field.sources": [  # an emitting source: the truth has a source term
         {"position": [15.0, 18.0], "amplitude": 4.0, "width": 5.0, "emission": 0.5},
         {"position": [38.0, 36.0], "amplitude": 8.0, "width": 5.0}]}),
+    # spacing != 1 on a non-square grid, footprint sensing and outflow walls in a wind
+    ("proposed", {"domain.size": [66, 57], "domain.spacing": 0.8, "robots.sensing": "footprint",
+                  "robots.footprint_half_width": 1.5, "domain.boundary": "outflow",
+                  "field.advection": [0.1, -0.05]}),
 ]
 
 

@@ -282,6 +282,57 @@ def test_rerun_skips_complete_runs_and_redoes_missing_or_corrupt_ones(tmp_path):
     assert not list((tmp_path / RUNS).glob("*.tmp"))
 
 
+class _Saved:
+    """A run's output that can be saved, like an EpisodeResult (in-process back-end only)."""
+
+    saves: list[str] = []
+
+    def __init__(self, summary: dict) -> None:
+        self._summary = summary
+
+    def summary(self) -> dict:
+        return self._summary
+
+    def save(self, path: str) -> None:
+        Path(path).write_text("result", encoding="utf-8")
+        _Saved.saves.append(Path(path).stem)
+
+
+def _saved_run(scenario, strategy, seed):
+    return _Saved(fake_run(scenario, strategy, seed))
+
+
+def test_resume_redoes_a_run_whose_saved_result_is_missing(tmp_path):
+    sw = sweep_from_dict(fake_sweep(seeds=2, counts=(3, 4)))
+    _Saved.saves = []
+    first = run_sweep(sw, tmp_path, run_fn=_saved_run, save_results=True, progress=False)
+    assert (first.completed, len(_Saved.saves)) == (8, 8)
+    results = sorted((tmp_path / RUNS).glob("*.nc"))
+    assert [p.stem for p in results] == [p.stem for p in run_files(tmp_path)]
+    results[2].unlink()
+    _Saved.saves = []
+    again = run_sweep(sw, tmp_path, run_fn=_saved_run, save_results=True, progress=False)
+    assert (again.skipped, again.completed) == (7, 1)
+    assert _Saved.saves == [results[2].stem] and results[2].is_file()
+    # Without --save-results a missing result file does not make a run incomplete.
+    results[2].unlink()
+    plain = run_sweep(sw, tmp_path, run_fn=_saved_run, progress=False)
+    assert (plain.skipped, plain.completed) == (8, 0)
+
+
+def test_a_record_under_another_runs_name_is_not_taken_as_done(tmp_path):
+    sw = sweep_from_dict(fake_sweep(seeds=2, counts=(3,)))
+    run_sweep(sw, tmp_path, run_fn=fake_run, progress=False)
+    first = records_by_key(tmp_path)
+    a, b = run_files(tmp_path)[:2]
+    b.write_text(a.read_text())  # a whole, valid record, but of run a
+    assert read_record(b, b.stem) is None and read_record(b)["key"] == a.stem
+    redo = run_sweep(sw, tmp_path, run_fn=fake_run, progress=False)
+    assert (redo.skipped, redo.completed) == (3, 1)
+    assert records_by_key(tmp_path) == first
+    assert all(json.loads(p.read_text())["key"] == p.stem for p in run_files(tmp_path))
+
+
 def test_extending_an_axis_reuses_the_runs_already_done(tmp_path):
     run_sweep(sweep_from_dict(fake_sweep(seeds=2, counts=(3,))), tmp_path, run_fn=fake_run,
               progress=False)

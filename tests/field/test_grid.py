@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -67,3 +68,52 @@ def test_contains_and_clip_respect_margin():
     np.testing.assert_array_equal(GRID.contains(pts, margin=1.0), [False, True, False])
     clipped = GRID.clip(pts, margin=1.0)
     assert np.all(GRID.contains(clipped, margin=1.0 - 1e-12))
+
+
+# Each compiled kernel against an independent formula, on a non-square grid with spacing != 1.
+ODD = Grid(23, 17, 0.7)
+
+
+def test_bilinear_kernel_equals_scipy_linear_interpolation():
+    from scipy.interpolate import RegularGridInterpolator
+
+    from fieldseek.field.grid import bilinear_kernel
+
+    rng = np.random.default_rng(11)
+    field = rng.normal(size=ODD.shape)
+    lx, ly = ODD.extent
+    pts = np.c_[rng.uniform(-2.0, lx + 2.0, 200), rng.uniform(-2.0, ly + 2.0, 200)]
+    out = np.empty(len(pts))
+    bilinear_kernel(field, pts, ODD.spacing, out)
+    x, y = ODD.coordinates()
+    clamped = np.c_[np.clip(pts[:, 0], 0.0, lx), np.clip(pts[:, 1], 0.0, ly)]
+    expected = RegularGridInterpolator((x, y), field, method="linear")(clamped)
+    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_polygon_mask_kernel_equals_a_full_grid_half_plane_test(seed):
+    from fieldseek.field.grid import polygon_mask_kernel
+
+    rng = np.random.default_rng(seed)
+    x, y = ODD.coordinates()
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    for _ in range(20):
+        n = int(rng.integers(3, 7))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, n))
+        r = rng.uniform(0.5, 4.0)
+        c = rng.uniform([-1.0, -1.0], [ODD.extent[0] + 1.0, ODD.extent[1] + 1.0])
+        poly = c + r * np.c_[np.cos(ang), np.sin(ang)]  # counter-clockwise, convex
+        left = [(b[0] - a[0]) * (Y - a[1]) - (b[1] - a[1]) * (X - a[0])
+                for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True)]
+        margin = np.min(left, axis=0)
+        i0, j0, mask = polygon_mask_kernel(rng.permutation(poly), ODD.spacing, ODD.nx, ODD.ny)
+        full = np.zeros(ODD.shape, dtype=bool)
+        full[i0:i0 + mask.shape[0], j0:j0 + mask.shape[1]] = mask
+        clear = np.abs(margin) > 1e-6
+        np.testing.assert_array_equal(full[clear], (margin >= 0)[clear])
+        if mask.size:  # the box lies within Γ's bounding box (the fill touches no more)
+            lo, hi = poly.min(axis=0), poly.max(axis=0)
+            assert i0 * ODD.spacing >= lo[0] - 1e-9 and j0 * ODD.spacing >= lo[1] - 1e-9
+            assert (i0 + mask.shape[0] - 1) * ODD.spacing <= hi[0] + 1e-9
+            assert (j0 + mask.shape[1] - 1) * ODD.spacing <= hi[1] + 1e-9

@@ -218,3 +218,20 @@ def test_selection_equals_the_readable_formulas(seed, similarity, distance, coun
     u = np.random.default_rng(seed).random()
     expected = min(int(np.searchsorted(cdf, u * cdf[-1], side="right")), len(kept) - 1)
     assert choice.index == expected
+
+
+@pytest.mark.parametrize("temperature", [0.3, 4.0, 25.0])
+def test_probabilities_are_the_softmax_of_the_weights_over_the_temperature(temperature):
+    # Eq. (8) with T != 1: p_i = exp(w_i / T) / sum_j exp(w_j / T), on a grid of spacing 0.8.
+    grid = Grid(70, 55, 0.8)
+    rng = np.random.default_rng(5)
+    path = random_path(rng, 40, grid)
+    vm = visited_along(path, grid)
+    params = DestinationParams(distance=15.0, candidates=24, temperature=temperature)
+    choice = select_destination(path[-1], vm, MARGIN, params, rng)
+    assert choice.fallback == "none" and choice.weights.size >= 3
+    w = choice.weights
+    expected = np.exp((w - w.max()) / temperature)
+    np.testing.assert_allclose(choice.probabilities, expected / expected.sum(), rtol=1e-12)
+    np.testing.assert_allclose(softmax(w, temperature), expected / expected.sum(), rtol=1e-12)
+    assert np.ptp(w) > temperature * 0.1  # the temperature matters for these weights

@@ -64,3 +64,24 @@ def test_everything_visited_gives_no_centroid():
     assert vm.unvisited_count == 0
     assert vm.unvisited_centroid() is None
     assert vm.fraction == 1.0
+
+
+def test_mark_kernel_equals_an_independent_formula():
+    from fieldseek.planning.visited import mark_kernel
+
+    rng = np.random.default_rng(6)
+    shape = (17, 29)
+    mask = np.zeros(shape, dtype=bool)
+    sums = np.zeros(3, dtype=np.int64)
+    expected = np.zeros(shape, dtype=bool)
+    for _ in range(30):
+        bi, bj = rng.integers(1, 8, size=2)
+        i0, j0 = rng.integers(0, shape[0] - bi + 1), rng.integers(0, shape[1] - bj + 1)
+        inside = rng.random((bi, bj)) < 0.6
+        before = expected.sum()
+        expected[i0:i0 + bi, j0:j0 + bj] |= inside
+        added = mark_kernel(mask, sums, int(i0), int(j0), inside)
+        assert added == expected.sum() - before
+        np.testing.assert_array_equal(mask, expected)
+        i, j = np.nonzero(expected)
+        np.testing.assert_array_equal(sums, [i.size, i.sum(), j.sum()])

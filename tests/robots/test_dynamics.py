@@ -44,3 +44,21 @@ def test_robots_never_leave_omega_and_respect_speed(rows, max_speed):
 def test_nonpositive_speed_rejected():
     with pytest.raises(ValueError):
         FirstOrderDynamics(0.0)
+
+
+def test_euler_kernel_equals_an_independent_formula():
+    from fieldseek.robots.dynamics import euler_kernel
+
+    rng = np.random.default_rng(5)
+    n, lx, ly, dt, vmax = 50, 12.6, 7.7, 0.8, 1.5
+    pos = np.c_[rng.uniform(0, lx, n), rng.uniform(0, ly, n)]
+    u = rng.normal(scale=2.0, size=(n, 2))
+    active = rng.random(n) > 0.2
+    out = np.empty_like(pos)
+    euler_kernel(pos, u, dt, vmax, active, lx, ly, out)
+    speed = np.linalg.norm(u, axis=1, keepdims=True)
+    limited = u * np.minimum(1.0, vmax / speed)
+    moved = np.clip(pos + dt * limited, 0.0, [lx, ly])
+    expected = np.where(active[:, None], moved, pos)
+    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-12)
+    assert (speed > vmax).any() and (moved != pos + dt * limited).any()  # both limits bite

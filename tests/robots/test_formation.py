@@ -116,3 +116,22 @@ def test_slots_centre_reference_pulls_centre():
     p = q + [10.0, 10.0]
     u = FormationController(GAIN, 10.0).control(p, q, np.zeros(2), slots_centre=[12.0, 10.0])
     np.testing.assert_allclose(u, np.tile([GAIN * 2.0, 0.0], (4, 1)))
+
+
+@pytest.mark.parametrize("reference", [None, (4.0, -1.5)])
+def test_control_kernel_equals_an_independent_formula(reference):
+    from fieldseek.robots.formation import control_kernel
+
+    rng = np.random.default_rng(9)
+    n, gain, vmax = 7, 0.7, 3.0
+    p = rng.normal(scale=3.0, size=(n, 2))
+    q = rng.normal(scale=2.0, size=(n, 2))
+    v_c = np.array([0.6, -0.4])
+    ref = np.full(2, np.nan) if reference is None else np.array(reference)
+    out = np.empty_like(p)
+    control_kernel(p, q, v_c, ref, gain, vmax, out)
+    centre = p.mean(axis=0) if reference is None else np.array(reference)
+    u = v_c + gain * (centre + q - p)
+    speed = np.linalg.norm(u, axis=1, keepdims=True)
+    np.testing.assert_allclose(out, u * np.minimum(1.0, vmax / speed), rtol=0, atol=1e-12)
+    assert (speed > vmax).any() and (speed < vmax).any()

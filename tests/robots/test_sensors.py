@@ -129,3 +129,55 @@ def test_sensor_model_dispatch_and_noise():
     assert point.footprint_variance(0.5) == 0.0
     with pytest.raises(ValueError, match="robots.sensing"):
         SensorModel(0.1, sensing="laser")  # type: ignore[arg-type]
+
+
+# The shared compiled kernels against independent numpy formulas (the step-kernel differential
+# test cannot see a bug inside a kernel both of its paths call).
+ODD = Grid(19, 26, 0.7)
+
+
+def _independent_readings(field, grid, pts, footprint, h):
+    from scipy.interpolate import RegularGridInterpolator
+
+    x, y = grid.coordinates()
+    lx, ly = grid.extent
+    clamped = np.c_[np.clip(pts[:, 0], 0, lx), np.clip(pts[:, 1], 0, ly)]
+    point = RegularGridInterpolator((x, y), field)(clamped)
+    if not footprint:
+        return point
+    out = point.copy()
+    for k, (px, py) in enumerate(pts):  # a few robots: a loop over points, not grid cells
+        inside = (np.abs(x[:, None] - px) <= h + 1e-9) & (np.abs(y[None, :] - py) <= h + 1e-9)
+        if inside.any():
+            out[k] = field[inside].mean()
+    return out
+
+
+@pytest.mark.parametrize(("footprint", "h"), [(False, 0.0), (True, 1.3), (True, 0.2)])
+def test_clean_reading_kernel_equals_an_independent_formula(footprint, h):
+    from fieldseek.robots.sensors import clean_reading_kernel
+
+    rng = np.random.default_rng(21)
+    field = rng.normal(size=ODD.shape)
+    lx, ly = ODD.extent
+    pts = np.c_[rng.uniform(-0.5, lx + 0.5, 60), rng.uniform(-0.5, ly + 0.5, 60)]
+    out = np.empty(len(pts))
+    clean_reading_kernel(field, pts, ODD.spacing, footprint, h, out)
+    np.testing.assert_allclose(out, _independent_readings(field, ODD, pts, footprint, h),
+                               rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("dropout", [0.0, 0.4])
+def test_noise_and_faults_kernel_equals_an_independent_formula(dropout):
+    from fieldseek.robots.sensors import noise_and_faults_kernel
+
+    rng = np.random.default_rng(22)
+    n = 400
+    clean, normals, uniforms = rng.normal(size=n), rng.normal(size=n), rng.random(n)
+    active = rng.random(n) > 0.2
+    values = clean.copy()
+    noise_and_faults_kernel(values, 0.3, normals, uniforms if dropout else np.empty(0),
+                            dropout, active)
+    expected = np.where(~active | (uniforms < dropout), np.nan, clean + 0.3 * normals)
+    np.testing.assert_array_equal(values, expected)
+    assert np.isnan(values).sum() > (n * 0.15)
