@@ -160,7 +160,7 @@ def test_paper_proposed_finds_both_sources_and_gradient_finds_one():
         first = m.errors[m.found & ~m.duplicate]  # the first declaration of each true source
         if len(first) >= 2 and np.all(np.sort(first)[:2] <= 3.0):
             both += 1
-    assert both >= 18
+    assert both >= 19  # measured 20/20, the first declaration of each within 1.03
     for seed in range(3):
         res = fs.run_episode(sc, strategy="gradient", seed=seed)
         assert len(res.sources_found) == 1
@@ -177,8 +177,9 @@ def test_sources_in_a_wind_are_matched_where_the_plume_was_when_declared():
         assert len(res.sources_found) >= 1
         # Matched against the drifted plumes, every declaration is close to one; the planner
         # tracks declared plumes with the wind, so no plume is declared twice.
-        assert np.all(res.source_errors <= 3.0)
+        assert np.all(res.source_errors <= 2.0)  # measured 0.82-1.31 over seeds 0-2
         assert len(res.sources_found) <= len(sc.field.sources)
+        assert res.summary()["duplicate_declarations"] == 0
 
 
 def test_the_filter_uncertainty_is_recorded_and_roughly_calibrated_on_paper():

@@ -152,7 +152,7 @@ def test_paper_field_proposed_finds_both_gradient_finds_one():
         g = h.run(GradientPlanner(), PAPER, seed)
         assert len(g.sources) == 1
         assert np.min(np.linalg.norm(TRUTH - g.sources[0], axis=1)) <= 3.0
-    assert both >= 18
+    assert both >= 19  # measured 20/20
 
 
 def test_declared_sources_drift_with_the_wind():
