@@ -267,3 +267,14 @@ def test_emitting_sources_in_a_wind_are_declared_once():
         assert s["sources_found"] == 2, s["source_positions"]
         assert (s["true_sources_found"], s["duplicate_declarations"]) == (2, 0)
         assert max(s["source_errors"]) <= 1.0  # measured 0.0-0.2 from the emitters' wakes
+
+
+def test_found_means_within_one_view_scope_width_of_the_formation():
+    # The found radius is the scope width 2 x robots.formation_radius: 6 by default.
+    for radius, found in ((3.0, 0), (4.0, 1)):
+        sc = fs.load_scenario("three-sources").with_overrides(
+            {"robots.formation_radius": radius})
+        res = _with_declarations(fs.run_episode(sc, steps=1), [[32.0, 25.0]], [5])
+        assert res.source_errors[0] == pytest.approx(7.0)
+        assert res.summary()["true_sources_found"] == found
+        assert res.summary()["false_declarations"] == 1 - found

@@ -161,9 +161,13 @@ class EpisodeResult:
         ``SOURCE_FOUND_SCOPE_WIDTHS`` view-scope widths (2 x formation radius) of its nearest
         true source found it; a later one of the same source is a duplicate.
         """
-        tree = self.scenario_tree
-        wind = np.asarray(tree.get("field", {}).get("advection", (0.0, 0.0)), dtype=np.float64)
-        radius = float(tree.get("robots", {}).get("formation_radius", 3.0))
+        from fieldseek.scenario import FieldConfig, RobotsConfig
+
+        tree = self.scenario_tree  # the keys a file gave; the others take their defaults
+        wind = np.asarray(tree.get("field", {}).get("advection", FieldConfig.advection),
+                          dtype=np.float64)
+        radius = float(tree.get("robots", {}).get("formation_radius",
+                                                  RobotsConfig.formation_radius))
         where = self.true_sources_at(self.source_steps)  # (S, Q, 2)
         t = np.asarray(self.source_steps, dtype=np.float64)[:, None, None] * self.dt
         wake = where + (wind - self.true_source_velocity) * t  # = where, but for emitters
