@@ -257,8 +257,9 @@ def test_an_emitters_maximum_downwind_is_matched_to_its_wake():
 
 def test_emitting_sources_in_a_wind_are_declared_once():
     # An emitter's maximum stays at a fixed point downwind while declared plumes are looked
-    # for where the wind has carried them: before the planner also looked where a source was
-    # declared, these runs declared the two emitters 4-5 times each.
+    # for where the wind has carried them: before the planner took each declared source as
+    # its whole trail (from where declared to where drifted), these runs declared the two
+    # emitters 4-5 times each.
     sc = fs.load_scenario("advection")
     sc = sc.with_overrides({"run.steps": 600, "field.sources": [
         {"position": list(s.position), "emission": 0.1} for s in sc.field.sources]})

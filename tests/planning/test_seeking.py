@@ -172,22 +172,31 @@ def test_declared_sources_drift_with_the_wind():
     assert drifted(src, 14, still) is src
 
 
-def test_declared_sources_are_looked_for_drifted_and_where_declared():
+def test_declared_sources_in_a_wind_are_their_trails():
     from fieldseek.field.grid import Grid
-    from fieldseek.planning.base import DeclaredSource, PlanningContext, declared_positions
-    from fieldseek.planning.seeking import near_declared
+    from fieldseek.planning.base import DeclaredSource, PlanningContext, declared_trails
+    from fieldseek.planning.seeking import near_declared, points_at_declared
 
     ctx = PlanningContext(grid=Grid(60, 60, 1.0), speed=1.0, dt=1.0, margin=3.0,
                           start=np.array([5.0, 5.0]), scope_width=6.0, source_limit=None,
                           advection=np.array([0.1, 0.05]))
     src = (DeclaredSource(np.array([20.0, 20.0]), step=0, value=1.0),)
-    here = declared_positions(src, 200, ctx)
-    np.testing.assert_allclose([s.position for s in here], [[40.0, 30.0], [20.0, 20.0]])
-    # A maximum where an emitter was declared and one where a drifting plume now is are
-    # both the same source; halfway between is not.
-    assert near_declared(np.array([21.0, 20.0]), here, 5.0)
-    assert near_declared(np.array([39.0, 30.0]), here, 5.0)
-    assert not near_declared(np.array([30.0, 25.0]), here, 5.0)
+    here = declared_trails(src, 200, ctx)
+    np.testing.assert_allclose(here[0].position, [40.0, 30.0])
+    np.testing.assert_allclose(here[0].origin, [20.0, 20.0])
+    assert (here[0].step, here[0].value) == (0, 1.0)
+    # Where an emitter was declared, where a plume has drifted, and on the way between, a
+    # maximum is the same source; beside the trail or beyond its ends it is not.
+    for point in ([21.0, 20.0], [39.0, 30.0], [30.0, 27.0]):
+        assert near_declared(np.array(point), here, 4.0), point
+    for point in ([30.0, 20.0], [45.0, 33.0], [15.0, 17.0]):
+        assert not near_declared(np.array(point), here, 4.0), point
+    # A gradient points at the trail when it aims between its ends, as seen from the centre.
+    centre = np.array([30.0, 10.0])
+    for g, aims in (([0.0, 1.0], True), ([-0.6, 1.0], True), ([1.0, 2.0], True),
+                    ([1.0, 0.2], False), ([-1.0, 0.1], False), ([0.0, -1.0], False)):
+        assert points_at_declared(centre, np.array(g), here, 10.0) is aims, g
+        assert not points_at_declared(centre, np.array(g), src, 10.0) or aims
     still = PlanningContext(grid=ctx.grid, speed=1.0, dt=1.0, margin=3.0, start=ctx.start,
                             scope_width=6.0, source_limit=None)
-    assert declared_positions(src, 200, still) is src
+    assert declared_trails(src, 200, still) is src

@@ -26,7 +26,7 @@ __all__ = [
     "Planner",
     "PlanningContext",
     "clamp_velocity",
-    "declared_positions",
+    "declared_trails",
     "drifted",
     "travel_velocity",
 ]
@@ -57,8 +57,8 @@ class PlanningContext:
     advection : ndarray, shape (2,), optional
         The field's wind v, domain units per unit time (zero by default). Plumes drift with
         it, so a declared source is looked for at ``position + v (t - t_declared)``, and,
-        since an emitting source's maximum stays put, also where it was declared
-        (:func:`declared_positions`).
+        since an emitting source's maximum stays put, anywhere on the way there
+        (:func:`declared_trails`).
     """
 
     grid: Grid
@@ -121,11 +121,16 @@ class DeclaredSource:
         Step at which it was declared.
     value : float
         Estimated concentration there at that step, concentration units.
+    origin : ndarray, shape (2,), optional
+        Set by :func:`declared_trails` only: where the source was declared, ``position``
+        then being where the wind has carried it since. The planner's tests treat the
+        source as the whole segment from ``origin`` to ``position``.
     """
 
     position: FloatArray
     step: int
     value: float
+    origin: FloatArray | None = None
 
 
 def drifted(sources: tuple[DeclaredSource, ...], step: int,
@@ -156,15 +161,17 @@ def drifted(sources: tuple[DeclaredSource, ...], step: int,
                  for s in sources)
 
 
-def declared_positions(sources: tuple[DeclaredSource, ...], step: int,
-                       ctx: PlanningContext) -> tuple[DeclaredSource, ...]:
-    """Where a declared source's maximum may be at ``step``: drifted with the wind, or put.
+def declared_trails(sources: tuple[DeclaredSource, ...], step: int,
+                    ctx: PlanningContext) -> tuple[DeclaredSource, ...]:
+    """Where a declared source's maximum may be at ``step``: anywhere on its drift path.
 
     A declared maximum is either an initial plume, which drifts with the wind, or the
-    plume of an emitting source, whose maximum stays at a fixed point downwind of it. The
-    planner does not know which, so it looks for each declared source at both places: a
-    maximum near either is the same source, and a gradient pointing at either points at a
-    known source.
+    plume of an emitting source, whose maximum stays at a fixed point downwind of it and
+    may, while the plume builds up, still move downwind of where it was first declared.
+    The planner does not know which, so it treats each declared source as the segment from
+    where it was declared to where the wind has carried it since (its *trail*): a maximum
+    near the trail is the same source, and a gradient pointing at it points at a known
+    source.
 
     Parameters
     ----------
@@ -178,11 +185,14 @@ def declared_positions(sources: tuple[DeclaredSource, ...], step: int,
     Returns
     -------
     tuple of DeclaredSource
-        The drifted sources (:func:`drifted`) followed by the sources where they were
-        declared; the input itself when there is no wind (both places coincide).
+        Each source at its drifted position (:func:`drifted`) with ``origin`` set to where
+        it was declared; the input itself when there is no wind (the trail is a point).
     """
     moved = drifted(sources, step, ctx)
-    return moved if moved is sources else (*moved, *sources)
+    if moved is sources:
+        return sources
+    return tuple(DeclaredSource(m.position, s.step, s.value, s.position)
+                 for m, s in zip(moved, sources, strict=True))
 
 
 @dataclass(frozen=True)

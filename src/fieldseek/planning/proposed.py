@@ -6,8 +6,9 @@ leg ends on a new source (declared, then a destination is chosen), at a known so
 maximum within the duplicate radius, or, with ``stop_at_declared``, a gradient pointing at
 one), or after ``window`` steps without a significant gradient. The episode ends when
 ``source_limit`` sources are declared or no unvisited node is left to go to. In a wind, a
-declared source is looked for both where its plume has drifted and where it was declared
-(an emitter's maximum stays put): see :func:`~fieldseek.planning.base.declared_positions`.
+declared source is looked for anywhere between where it was declared and where its plume
+has drifted (an emitter's maximum stays put): see
+:func:`~fieldseek.planning.base.declared_trails`.
 
 ``gradient`` is seeking alone: it climbs until its first local maximum, declares it and then
 holds there (zero velocity; done if ``source_limit`` is reached). Holding rather than
@@ -29,7 +30,7 @@ from fieldseek.planning.base import (
     DeclaredSource,
     Observation,
     PlanningContext,
-    declared_positions,
+    declared_trails,
     travel_velocity,
 )
 from fieldseek.planning.destination import DestinationParams, select_destination
@@ -153,7 +154,7 @@ class ProposedPlanner:
         dest = state.destination if state.mode == "explore" else None
         if dest is not None and not _arrived(dest, state.explore_left, obs, ctx):
             return _explore_on(state), Command(travel_velocity(obs.centre, dest, ctx), "explore")
-        here = declared_positions(state.sources, obs.step, ctx)
+        here = declared_trails(state.sources, obs.step, ctx)
         leg = state.seek if state.mode == "seek" else SeekState()
         seek_state, v, event, peak = seek_step(leg, obs, here, self.seek, ctx)
         source = _declare(peak, obs) if event == "source" and peak is not None else None

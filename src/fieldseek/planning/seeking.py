@@ -29,7 +29,10 @@ significant and steep gradient points (within ``revisit_angle``) at an already d
 source, or the centre is within ``duplicate_radius`` of one: a diffusing source's basin grows
 over much of Ω, and a jump of d seldom leaves it, so without this rule the formation
 re-climbs the first source after every jump. A local maximum within ``duplicate_radius``
-of a declared source is never declared again.
+of a declared source is never declared again. In a wind each declared source is its trail,
+the segment from where it was declared to where its plume has drifted since
+(:func:`~fieldseek.planning.base.declared_trails`): a plume drifts, an emitter's maximum stays
+downwind of it, and the planner cannot tell which it declared.
 """
 
 from __future__ import annotations
@@ -219,6 +222,16 @@ def _window_stats(centres: FloatArray, values: FloatArray) -> tuple[float, float
     return net, path, early / half, late / (n - half)
 
 
+def _segment_distance(px: float, py: float, ax: float, ay: float, bx: float,
+                      by: float) -> float:
+    """Distance from (px, py) to the segment from (ax, ay) to (bx, by)."""
+    ux, uy = bx - ax, by - ay
+    length2 = ux * ux + uy * uy
+    t = 0.0 if length2 == 0.0 else min(max(((px - ax) * ux + (py - ay) * uy) / length2, 0.0),
+                                        1.0)
+    return math.hypot(ax + t * ux - px, ay + t * uy - py)
+
+
 def near_declared(point: FloatArray, sources: tuple[DeclaredSource, ...], radius: float) -> bool:
     """Tell whether ``point`` is within ``radius`` of a declared source.
 
@@ -227,17 +240,35 @@ def near_declared(point: FloatArray, sources: tuple[DeclaredSource, ...], radius
     point : ndarray, shape (2,)
         Position to test (a centre or a candidate peak), domain units.
     sources : tuple of DeclaredSource
-        Sources declared so far (may be empty).
+        Sources declared so far (may be empty); one with an ``origin`` (a trail, see
+        :func:`~fieldseek.planning.base.declared_trails`) is the segment from ``origin``
+        to ``position``.
     radius : float
         Duplicate radius, domain units.
 
     Returns
     -------
     bool
-        True when the Euclidean distance to some source's position is at most ``radius``.
+        True when the Euclidean distance to some source's position (or trail) is at most
+        ``radius``.
     """
     px, py = float(point[0]), float(point[1])
-    return any(math.hypot(s.position[0] - px, s.position[1] - py) <= radius for s in sources)
+    for s in sources:
+        x, y = float(s.position[0]), float(s.position[1])
+        if s.origin is None:
+            dist = math.hypot(x - px, y - py)
+        else:
+            dist = _segment_distance(px, py, float(s.origin[0]), float(s.origin[1]), x, y)
+        if dist <= radius:
+            return True
+    return False
+
+
+def _aims_at(gx: float, gy: float, g_norm: float, tx: float, ty: float,
+             cos_tol: float) -> bool:
+    """Whether (gx, gy) points within the tolerance at the target offset (tx, ty)."""
+    dist = math.hypot(tx, ty)
+    return dist > 0 and gx * tx + gy * ty >= cos_tol * dist * g_norm
 
 
 def points_at_declared(
@@ -253,23 +284,36 @@ def points_at_declared(
         Gradient estimate ∇ẑ(r_c), concentration units per domain unit (only its direction
         matters).
     sources : tuple of DeclaredSource
-        Sources declared so far (may be empty).
+        Sources declared so far (may be empty); a trail (``origin`` set) counts at every
+        point of its segment.
     angle : float
         Angle tolerance, degrees.
 
     Returns
     -------
     bool
-        True when the angle between ``gradient`` and ``source.position - centre`` is at
-        most ``angle`` for some source; False for a zero gradient or a source at the centre.
+        True when the angle between ``gradient`` and ``point - centre`` is at most ``angle``
+        for some source's point; False for a zero gradient or a source at the centre.
     """
     gx, gy = float(gradient[0]), float(gradient[1])
     g_norm = math.hypot(gx, gy)
+    if g_norm == 0.0:
+        return False
     cos_tol = math.cos(math.radians(angle))
+    cx, cy = float(centre[0]), float(centre[1])
     for s in sources:
-        tx, ty = float(s.position[0]) - float(centre[0]), float(s.position[1]) - float(centre[1])
-        dist = math.hypot(tx, ty)
-        if dist > 0 and g_norm > 0 and gx * tx + gy * ty >= cos_tol * dist * g_norm:
+        bx, by = float(s.position[0]) - cx, float(s.position[1]) - cy
+        if _aims_at(gx, gy, g_norm, bx, by, cos_tol):
+            return True
+        if s.origin is None:
+            continue
+        ax, ay = float(s.origin[0]) - cx, float(s.origin[1]) - cy
+        if _aims_at(gx, gy, g_norm, ax, ay, cos_tol):
+            return True
+        # Seen from the centre, the directions to the segment's points sweep the angle from
+        # a to b (less than 180°): the gradient aims at the segment when it lies inside it.
+        turn = ax * by - ay * bx
+        if turn != 0.0 and (ax * gy - ay * gx) * turn > 0.0 and (gx * by - gy * bx) * turn > 0.0:
             return True
     return False
 
