@@ -272,3 +272,25 @@ def test_plume_leaves_through_an_outflow_wall_without_piling_up():
     assert outflow[wall].max() <= free[wall].max() * 1.02
     # Zero gradient: close to the free plume up to the wall.
     assert np.abs(outflow - free).max() < 0.012 * free.max()
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_the_boundary_changes_only_the_perimeter_and_outflow_only_downwind_walls(scheme):
+    # One substep from the same field: the interior is the same whatever the walls;
+    # Dirichlet zeroes the perimeter; outflow differs from Neumann only on the walls the
+    # wind blows out through (east and south here), by exactly the outgoing flux.
+    grid = Grid(15, 12, 0.6)
+    z = np.random.default_rng(8).random(grid.shape)
+    out = {}
+    for boundary in BOUNDARIES:
+        stepper = make_stepper(grid, 0.05, (0.2, -0.1), 0.5, boundary, scheme)
+        out[boundary] = stepper.substep(z, np.empty_like(z))
+    c = stepper.coefficients
+    for boundary in ("neumann", "outflow"):
+        np.testing.assert_array_equal(out[boundary][1:-1, 1:-1], out["dirichlet"][1:-1, 1:-1])
+    assert not out["dirichlet"][[0, -1], :].any() and not out["dirichlet"][:, [0, -1]].any()
+    diff = out["neumann"] - out["outflow"]
+    expected = np.zeros_like(z)
+    expected[-1, :] += c.cx * z[-1, :]
+    expected[:, 0] += -c.cy * z[:, 0]
+    np.testing.assert_allclose(diff, expected, rtol=0, atol=1e-14)
