@@ -124,74 +124,55 @@ def _interior5_kernel(z: FloatArray, w: FloatArray, src: FloatArray, use_src: bo
 
 
 @numba.njit(cache=True)
-def _at(z: FloatArray, i: int, j: int) -> float:
-    # Zero-gradient extension used only inside wall-adjacent face gradients.
-    nx, ny = z.shape
-    return z[min(max(i, 0), nx - 1), min(max(j, 0), ny - 1)]
-
-
-@numba.njit(cache=True)
-def _face_flux_x(z: FloatArray, i: int, j: int, d: float, cx: float, cy: float,
-                 scheme: int) -> float:
-    # Flux (in units of z per substep) from node (i, j) to (i+1, j), both inside the grid.
-    a, b = z[i, j], z[i + 1, j]
+def _flux(a: float, b: float, tangential: float, d: float, c: float, c_t: float,
+          scheme: int) -> float:
+    # Flux (in units of z per substep) through the face from value a to value b, with c the
+    # Courant number across it, c_t the one along it and ``tangential`` the derivative of z
+    # along the face (times Δ). Scalars only: the wall-node loop calls it four times a node.
     f = -d * (b - a)
     if scheme == 0:
-        f += cx * a if cx >= 0.0 else cx * b
+        f += c * a if c >= 0.0 else c * b
     else:
-        f += cx * 0.5 * (a + b)
+        f += c * 0.5 * (a + b)
         if scheme == 2:
-            f -= 0.5 * cx * cx * (b - a)
-            dzdy = 0.25 * (_at(z, i, j + 1) + _at(z, i + 1, j + 1)
-                           - _at(z, i, j - 1) - _at(z, i + 1, j - 1))
-            f -= 0.5 * cx * cy * dzdy
-    return f
-
-
-@numba.njit(cache=True)
-def _face_flux_y(z: FloatArray, i: int, j: int, d: float, cx: float, cy: float,
-                 scheme: int) -> float:
-    # Flux from node (i, j) to (i, j+1).
-    a, b = z[i, j], z[i, j + 1]
-    f = -d * (b - a)
-    if scheme == 0:
-        f += cy * a if cy >= 0.0 else cy * b
-    else:
-        f += cy * 0.5 * (a + b)
-        if scheme == 2:
-            f -= 0.5 * cy * cy * (b - a)
-            dzdx = 0.25 * (_at(z, i + 1, j) + _at(z, i + 1, j + 1)
-                           - _at(z, i - 1, j) - _at(z, i - 1, j + 1))
-            f -= 0.5 * cx * cy * dzdx
+            f -= 0.5 * c * c * (b - a)
+            f -= 0.5 * c * c_t * tangential
     return f
 
 
 @numba.njit(cache=True)
 def _wall_node(z: FloatArray, i: int, j: int, d: float, cx: float, cy: float,
                scheme: int, outflow: bool) -> float:
+    # z[i, j] after one substep, as the sum of the fluxes through its faces inside the grid
+    # (none through a wall, or, with outflow, the wind's outgoing flux). The tangential
+    # derivatives of wall-adjacent faces extend z by zero gradient (clamped indices).
     nx, ny = z.shape
+    zc = z[i, j]
+    im, ip = max(i - 1, 0), min(i + 1, nx - 1)
+    jm, jp = max(j - 1, 0), min(j + 1, ny - 1)
     net = 0.0
     if outflow:
-        # Outer faces: zero gradient (no diffusion), the wind carries z_wall out where it
-        # blows outward and brings nothing in where it blows inward.
-        zw = z[i, j]
         if i == 0:
-            net -= max(-cx, 0.0) * zw
+            net -= max(-cx, 0.0) * zc
         if i == nx - 1:
-            net -= max(cx, 0.0) * zw
+            net -= max(cx, 0.0) * zc
         if j == 0:
-            net -= max(-cy, 0.0) * zw
+            net -= max(-cy, 0.0) * zc
         if j == ny - 1:
-            net -= max(cy, 0.0) * zw
+            net -= max(cy, 0.0) * zc
     if i > 0:
-        net += _face_flux_x(z, i - 1, j, d, cx, cy, scheme)
+        t = 0.25 * (z[i - 1, jp] + z[i, jp] - z[i - 1, jm] - z[i, jm])
+        net += _flux(z[i - 1, j], zc, t, d, cx, cy, scheme)
     if i < nx - 1:
-        net -= _face_flux_x(z, i, j, d, cx, cy, scheme)
+        t = 0.25 * (z[i, jp] + z[i + 1, jp] - z[i, jm] - z[i + 1, jm])
+        net -= _flux(zc, z[i + 1, j], t, d, cx, cy, scheme)
     if j > 0:
-        net += _face_flux_y(z, i, j - 1, d, cx, cy, scheme)
+        t = 0.25 * (z[ip, j - 1] + z[ip, j] - z[im, j - 1] - z[im, j])
+        net += _flux(z[i, j - 1], zc, t, d, cy, cx, scheme)
     if j < ny - 1:
-        net -= _face_flux_y(z, i, j, d, cx, cy, scheme)
-    return z[i, j] + net
+        t = 0.25 * (z[ip, j] + z[ip, j + 1] - z[im, j] - z[im, j + 1])
+        net -= _flux(zc, z[i, j + 1], t, d, cy, cx, scheme)
+    return zc + net
 
 
 @numba.njit(cache=True)
