@@ -25,13 +25,18 @@ from fieldseek.cli_common import (
     plugin_option,
     prepare_output,
 )
+from fieldseek.errors import EpisodeError
 from fieldseek.experiment.limits import MAX_COMPARE_SEEDS, MAX_SEED
+from fieldseek.experiment.metrics import ERROR_TARGETS
 from fieldseek.scenario import Scenario, ScenarioError, load_scenario
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_INTERRUPTED", "cli", "entry_point", "main"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_INTERRUPTED", "EXIT_RUN_FAILED", "cli",
+           "entry_point", "main"]
 
 #: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
 EXIT_INTERRUPTED = 130
+#: Exit status when a run fails at run time (not bad input): e.g. a field that overflows.
+EXIT_RUN_FAILED = EXIT_FAILURE
 #: Environment variable that, when set, lets an unexpected error end in its traceback.
 TRACEBACK_ENV = "FIELDSEEK_TRACEBACK"
 
@@ -111,6 +116,22 @@ def _strategy_names(text: str, option: str = "--strategies") -> list[str]:
     return names
 
 
+def _method_names(text: str, option: str = "--methods") -> list[str]:
+    from fieldseek.estimation.mapper import available_mappers
+
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    known = available_mappers()
+    for name in names:
+        if name not in known:
+            raise click.BadParameter(f"unknown method {name!r}; known: {', '.join(known)}",
+                                     param_hint=option)
+    if not names:
+        raise click.BadParameter("give at least one method", param_hint=option)
+    if len(set(names)) != len(names):
+        raise click.BadParameter(f"a method is named twice in {text!r}", param_hint=option)
+    return names
+
+
 def _strategy_name(text: str) -> str:
     names = _strategy_names(text, "--strategy")
     if len(names) > 1:
@@ -128,10 +149,14 @@ def _strategy_name(text: str) -> str:
               help="Step budget K (default: the scenario's run.steps).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<scenario>-<strategy>-<seed>).")
+@click.option("--method", default=None,
+              help="Reconstruction method (mapper), e.g. paper, plume, enkf "
+                   "(default: the scenario's estimation.method).")
 @click.option("--no-animation", is_flag=True, help="Skip the GIF (it takes a few seconds).")
 @plugin_option
 def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None,
-        out: Path | None, no_animation: bool, plugins: tuple[str, ...]) -> None:
+        out: Path | None, method: str | None, no_animation: bool,
+        plugins: tuple[str, ...]) -> None:
     """Run one episode on SCENARIO; write summary.json, result.nc and figures."""
     from fieldseek.experiment.io import write_json
     from fieldseek.experiment.limits import check_episode
@@ -141,6 +166,8 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
     load_cli_plugins(plugins)
     sc = _scenario(scenario)
     strategy = sc.planner.strategy if strategy is None else _strategy_name(strategy)
+    if method is not None:
+        (method,) = _method_names(method, "--method")
     seed = sc.run.seed if seed is None else seed
     budget = sc.run.steps if steps is None else steps
     budget_name = f"run.steps = {budget}" if steps is None else f"--steps {budget}"
@@ -150,31 +177,40 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
                                         (str(seed), "--seed")))
     try:
         with _progress_bar(budget, "episode") as bar:
-            res = run_episode(sc, strategy=strategy, seed=seed, steps=budget,
+            res = run_episode(sc, strategy=strategy, seed=seed, steps=budget, method=method,
                               progress=lambda done, total: bar.update(1))
-    except ScenarioError:
+    except (ScenarioError, EpisodeError):
         raise
     except Exception as err:  # noqa: BLE001 - a failing episode is one line, exit 1
         raise failure(f"the episode ({sc.name} / {strategy} / seed {seed})", err) from None
     summary = {**res.summary(), "scenario_source": scenario}
     res.save(out / "result.nc")
-    if no_animation:
-        from fieldseek import plotting
-
-        figs = [plotting.plot_trajectory(res, out / "figures" / "trajectory.png"),
-                plotting.plot_concentration(res, out / "figures" / "concentration.png"),
-                plotting.plot_mapping_error({res.strategy: res.mapping_error},
-                                            out / "figures" / "mapping_error.png")]
-    else:
-        figs = save_run_figures(res, out / "figures")
+    figs = save_run_figures(res, out / "figures", animation=not no_animation)
     write_json(out / "summary.json", summary)
-    click.echo(f"{sc.name} / {strategy} / seed {seed}: {res.steps} steps, final mapping error "
+    click.echo(f"{sc.name} / {strategy} / {res.estimation_method} / seed {seed}: "
+               f"{res.steps} steps, final mapping error "
                f"{summary['final_mapping_error']:.1f} (normalised "
                f"{summary['final_normalized_error']:.3f}), coverage {summary['coverage']:.3f}, "
                f"{summary['sources_found']} sources declared, "
                f"{summary['steps_per_second']:.0f} steps/s")
+    _echo_run_notes(summary)
     click.echo(f"wrote {out / 'summary.json'}, {out / 'result.nc'} and "
                f"{len(figs)} figures in {out / 'figures'}")
+
+
+def _echo_run_notes(summary: dict[str, Any]) -> None:
+    """The lines a run adds when it has a map's σ, learned parameters, or ended early."""
+    if summary["final_calibration"] is not None:
+        click.echo(f"  map: mean σ {summary['final_std_mean']:.3g}, "
+                   f"|z - ẑ| <= 2σ on {100 * summary['final_calibration']:.1f}% of nodes; "
+                   f"θ = {summary['diffusion_estimate']:.4g}, v = "
+                   f"[{summary['advection_estimate'][0]:.3g}, "
+                   f"{summary['advection_estimate'][1]:.3g}]")
+    if summary["speed_clamps"]:
+        click.echo(f"  note: the planner asked for more than v_c on {summary['speed_clamps']} "
+                   "steps; clamped to v_c", err=True)
+    if summary["end_reason"] != "budget":
+        click.echo(f"  note: the episode ended early: {summary['end_reason']}", err=True)
 
 
 @cli.command()
@@ -185,24 +221,33 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
               show_default=True, help="Number of seeds (0..N-1), the same for every strategy.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Worker processes (default: the number of CPUs).")
+@click.option("--methods", default=None,
+              help="Comma-separated reconstruction methods to cross with the strategies, "
+                   "e.g. paper,plume,enkf (default: the scenario's estimation.method).")
+@click.option("--error-target", type=click.Choice([f"{x:g}" for x in ERROR_TARGETS]),
+              default="0.05", show_default=True,
+              help="Normalised e_M whose steps-to-reach (median, 95% CI) is printed.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<scenario>-compare).")
 @plugin_option
 def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
-            out: Path | None, plugins: tuple[str, ...]) -> None:
+            methods: str | None, error_target: str, out: Path | None,
+            plugins: tuple[str, ...]) -> None:
     """Compare strategies over many seeds on SCENARIO (the paper's Fig. 5 with statistics)."""
     import os
 
     from fieldseek.experiment.compare import compare_strategies
     from fieldseek.experiment.io import write_json
     from fieldseek.experiment.limits import check_memory, comparison_bytes, worker_count
-    from fieldseek.plotting import plot_mapping_error
+    from fieldseek.plotting import plot_mapping_error, plot_paired_differences
 
     load_cli_plugins(plugins)
     sc = _scenario(scenario)
-    names = _strategy_names(strategies)
+    strategy_list = _strategy_names(strategies)
+    method_list = None if methods is None else _method_names(methods)
     seed_list = list(range(seeds))
-    runs = len(names) * seeds
+    arms = len(strategy_list) * (1 if method_list is None else len(method_list))
+    runs = arms * seeds
     if workers is None:
         workers = min(os.cpu_count() or 1, runs)
     else:
@@ -210,8 +255,8 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
         if warning:
             note(warning)
     check_memory(comparison_bytes(sc, runs, workers),
-                 f"compare: {len(names)} strategies x --seeds {seeds} of run.steps = "
-                 f"{sc.run.steps} on domain.size = {list(sc.grid.shape)}",
+                 f"compare: {arms} arms x --seeds {seeds} of run.steps = {sc.run.steps} on "
+                 f"domain.size = {list(sc.grid.shape)}",
                  hint="fewer --seeds or --workers, or a smaller scenario")
     out = prepare_output(default_output(out, (sc.name, "name"), ("compare", "")))
     if seeds == 1:
@@ -219,26 +264,44 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
              "paired test (its p-values are null in comparison.json)")
     try:
         with _progress_bar(runs, "episodes") as bar:
-            doc = compare_strategies(sc, names, seed_list, workers,
-                                     on_outcome=lambda _: bar.update(1), plugins=plugins)
-    except ScenarioError:
+            doc = compare_strategies(sc, strategy_list, seed_list, workers,
+                                     on_outcome=lambda _: bar.update(1), methods=method_list,
+                                     plugins=plugins)
+    except (ScenarioError, EpisodeError):
         raise
     except Exception as err:  # noqa: BLE001 - a failing episode or a lost worker: exit 1
         raise failure("the comparison", err) from None
+    names = list(doc["strategies"])
     curves = {n: np.array(doc["strategies"][n]["mean_curve"]) for n in names}
     bands = {n: (np.array(doc["strategies"][n]["band95"][0]),
                  np.array(doc["strategies"][n]["band95"][1])) for n in names}
     plot_mapping_error(curves, out / "figures" / "mapping_error.png", sc.field.dt, bands,
                        title=f"{sc.name}: mean mapping error over {seeds} seeds (95% band)")
+    pairs = {**doc["paired"], **doc.get("paired_methods", {})}
+    values = {n: np.array(doc["strategies"][n]["final_mapping_error"]["values"]) for n in names}
+    plot_paired_differences({p: values[p.split(" - ")[0]] - values[p.split(" - ")[1]]
+                             for p in pairs}, out / "figures" / "paired_differences.png",
+                            title=f"{sc.name}: paired differences over {seeds} seeds")
     write_json(out / "comparison.json", doc)
+    width = max(len(n) for n in names)
     for n in names:
         f = doc["strategies"][n]["final_mapping_error"]
-        click.echo(f"{n:>10s}: final mapping error {f['mean']:8.1f} ± {f['std']:6.1f}  "
-                   f"95% CI [{f['ci95'][0]:.1f}, {f['ci95'][1]:.1f}]")
-    for pair, p in doc["paired"].items():
+        e = doc["strategies"][n]["final_normalized_error"]
+        t = doc["strategies"][n]["steps_to_error"][error_target]
+        click.echo(f"{n:>{width}s}: final mapping error {f['mean']:8.1f} ± {f['std']:6.1f}  "
+                   f"95% CI [{f['ci95'][0]:.1f}, {f['ci95'][1]:.1f}]  normalised "
+                   f"{e['mean']:.3f}; steps to {error_target}: median {_step(t['median'])} "
+                   f"[{_step(t['ci95'][0])}, {_step(t['ci95'][1])}] ({t['reached']}/{t['n']} "
+                   "reached)")
+    for pair, p in pairs.items():
         click.echo(f"  {pair}: mean {p['mean_difference']:.1f}, 95% CI "
                    f"[{p['ci95'][0]:.1f}, {p['ci95'][1]:.1f}], paired t p = {p['t_pvalue']:.2g}")
-    click.echo(f"wrote {out / 'comparison.json'} and {out / 'figures' / 'mapping_error.png'}")
+    click.echo(f"wrote {out / 'comparison.json'} and {out / 'figures'}/"
+               "{mapping_error,paired_differences}.png")
+
+
+def _step(k: float | None) -> str:
+    return "never" if k is None else f"{k:.0f}"
 
 
 def _register_study_commands() -> None:
@@ -265,6 +328,9 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as err:
         click.echo(f"fieldseek: error: {one_line(str(err), 1000)}", err=True)
         return EXIT_BAD_INPUT
+    except EpisodeError as err:
+        click.echo(f"fieldseek: run failed: {one_line(str(err), 1000)}", err=True)
+        return EXIT_RUN_FAILED
     except (click.exceptions.Abort, KeyboardInterrupt):
         click.echo("fieldseek: interrupted (every file written so far is whole)", err=True)
         return EXIT_INTERRUPTED

@@ -26,6 +26,10 @@ import numpy as np
 
 from fieldseek.field.grid import FloatArray, Grid
 
+#: The filter needs this many robots reporting: ``robots.failure_step`` stops one robot only
+#: while more than this many are active, so it needs ``robots.count`` above it.
+MIN_ACTIVE_ROBOTS = 3
+
 
 class ScenarioError(ValueError):
     """A scenario key or value is invalid; the message names it."""
@@ -104,6 +108,7 @@ class PlannerConfig:
 
     strategy: str = "proposed"
     source_limit: int = 0
+    confidence: float = 0.0
     given: tuple[tuple[str, Any], ...] = ()
 
     def options(self) -> dict[str, Any]:
@@ -113,9 +118,27 @@ class PlannerConfig:
 
 @dataclass(frozen=True)
 class EstimationConfig:
-    """Reconstruction settings."""
+    """Reconstruction settings: the mapper (``method``), what it learns, and its options.
 
+    ``fill`` applies to the ``paper`` mapper; ``ensemble`` and ``localization`` to ``enkf``.
+    ``identify`` lists the field parameters learned from the readings, starting from the
+    priors; the others are taken from ``[field]``, as the paper does.
+    """
+
+    method: str = "paper"
     fill: str = "local-model"
+    identify: tuple[str, ...] = ()
+    prior_diffusion: float = 0.05
+    prior_advection: tuple[float, float] = (0.0, 0.0)
+    ensemble: int = 32
+    localization: float = 15.0
+
+    def options(self) -> dict[str, Any]:
+        """The section as a plain dict, as mapper factories take it."""
+        return {"method": self.method, "fill": self.fill, "identify": self.identify,
+                "prior_diffusion": self.prior_diffusion,
+                "prior_advection": self.prior_advection, "ensemble": self.ensemble,
+                "localization": self.localization}
 
 
 @dataclass(frozen=True)
@@ -263,6 +286,28 @@ def pair(item: tuple[Check, str]) -> tuple[Check, str]:
     return check, "must be a list of two values that each " + text.removeprefix("must ")
 
 
+def subset(*options: str) -> tuple[Check, str]:
+    """A list of distinct strings, each one of ``options``."""
+    def check(v: Any) -> tuple[str, ...]:
+        if not isinstance(v, list | tuple) or len(set(v)) != len(v) or any(
+                not isinstance(x, str) or x not in options for x in v):
+            raise ValueError
+        return tuple(str(x) for x in v)
+    return check, "must be a list of distinct names from " + ", ".join(repr(o) for o in options)
+
+
+def positive_list() -> tuple[Check, str]:
+    """A non-empty list of finite numbers > 0."""
+    def check(v: Any) -> list[float]:
+        if not isinstance(v, list | tuple) or not v:
+            raise ValueError
+        values = [_number(x) for x in v]
+        if min(values) <= 0.0:
+            raise ValueError
+        return values
+    return check, "must be a non-empty list of numbers > 0"
+
+
 def boolean() -> tuple[Check, str]:
     """A TOML boolean."""
     def check(v: Any) -> bool:
@@ -300,7 +345,7 @@ MAX_CANDIDATES = 10_000
 _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
     "domain": {"size": pair(integer(3, MAX_AXIS_NODES)),
                "spacing": real(0.0, strict=True, hi=MAX_SPACING),
-               "boundary": choice("dirichlet", "neumann")},
+               "boundary": choice("dirichlet", "neumann", "outflow")},
     "field": {"diffusion": real(0.0), "advection": pair(real()), "dt": real(0.0, strict=True),
               "scheme": choice("auto", "upwind", "central", "lax-wendroff"),
               "initial": text()},
@@ -322,8 +367,13 @@ _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
                 "duplicate_radius": real(0.0, strict=True),
                 "gradient_significance": real(0.0), "window": integer(4),
                 "oscillation_ratio": real(0.0, strict=True), "rise_tolerance": real(0.0),
-                "lawnmower_direction": choice("x", "y"), "lawnmower_repeat": boolean()},
-    "estimation": {"fill": choice("interpolate", "local-model", "truth")},
+                "lawnmower_direction": choice("x", "y"), "lawnmower_repeat": boolean(),
+                "informative_radii": positive_list(), "informative_candidates": integer(1),
+                "informative_temperature": real(0.0), "confidence": real(0.0)},
+    "estimation": {"method": text(), "fill": choice("interpolate", "local-model", "truth"),
+                   "identify": subset("diffusion", "advection"),
+                   "prior_diffusion": real(0.0, strict=True), "prior_advection": pair(real()),
+                   "ensemble": integer(2), "localization": real(0.0, strict=True)},
     "run": {"steps": integer(1), "seed": integer(0, MAX_SEED), "record_every": integer(1)},
 }
 
@@ -397,6 +447,11 @@ def _check_geometry(sc: Scenario) -> None:
             f"robots.formation_radius = {margin:g}: the formation does not fit in the domain")
     if sc.robots.dropout >= 1.0:
         raise ScenarioError(f"robots.dropout = {sc.robots.dropout}: must be below 1")
+    if sc.robots.failure_step > 0 and sc.robots.count <= MIN_ACTIVE_ROBOTS:
+        raise ScenarioError(
+            f"robots.failure_step = {sc.robots.failure_step}: needs robots.count > "
+            f"{MIN_ACTIVE_ROBOTS} (a robot fails only while more than {MIN_ACTIVE_ROBOTS} are "
+            f"active; robots.count = {sc.robots.count})")
     if sc.field.initial == "sources" and not sc.field.sources:
         raise ScenarioError("field.sources: initial = 'sources' needs at least one source")
 
@@ -408,6 +463,16 @@ def _check_planner(sc: Scenario) -> None:
         build_planner(sc.planner.strategy, sc.planner.options())
     except ValueError as err:
         key = "planner.strategy" if "strategy" in str(err) else "planner"
+        raise ScenarioError(f"{key}: {err}") from None
+
+
+def _check_mapper(sc: Scenario) -> None:
+    from fieldseek.estimation.mapper import build_mapper
+
+    try:
+        build_mapper(sc.estimation.method, sc.estimation.options())
+    except ValueError as err:
+        key = "estimation.method" if "method" in str(err) else "estimation"
         raise ScenarioError(f"{key}: {err}") from None
 
 
@@ -447,7 +512,7 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
         if section == "field":
             values["sources"] = _sources(table)
         if section == "planner":
-            own = {"strategy", "source_limit"}
+            own = {"strategy", "source_limit", "confidence"}
             values = {**{k: v for k, v in values.items() if k in own},
                       "given": tuple(sorted((k, v) for k, v in values.items() if k not in own))}
         sections[section] = cls(**values)
@@ -459,6 +524,7 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
 
     make_truth_stepper(sc)  # raises ScenarioError when no stable step exists
     _check_planner(sc)
+    _check_mapper(sc)
     if sc.field.initial != "sources":
         initial_field(sc)  # raises ScenarioError naming field.initial when the array is bad
     return sc

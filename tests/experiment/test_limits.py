@@ -32,11 +32,9 @@ def test_snapshot_count_matches_the_runner_marks(steps, every):
 def test_episode_estimate_covers_what_an_episode_holds(small_scenario):
     res = fs.run_episode(small_scenario)
     held = (res.truth_snapshots.nbytes + res.estimate_snapshots.nbytes + res.robots.nbytes
-            + res.mapping_error.nbytes * 15)
+            + res.std_snapshots.nbytes + res.mapping_error.nbytes * 15)
     estimate = limits.episode_bytes(small_scenario)
-    # three snapshot stacks (truth, estimate, std) against the two recorded today
-    assert estimate >= held * 1.4
-    assert estimate < held * 10
+    assert held < estimate < held * 10
 
 
 def test_episode_estimate_scales_with_the_grid_and_the_budget():

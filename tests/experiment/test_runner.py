@@ -24,9 +24,11 @@ def test_result_has_every_array_with_the_contract_shapes(small_scenario):
     np.testing.assert_allclose(res.center, res.robots.mean(axis=1), atol=1e-12)
     assert np.all(np.diff(res.coverage) >= 0)
     assert list(res.snapshot_steps) == [0, 20, 40, 60, 80]
-    # The reconstruction starts from zero: e_M(0) is nearly the whole mass of the truth.
-    assert res.normalized_error[0] > 0.95
-    assert res.mapping_error[-1] < res.mapping_error[0]
+    # The reconstruction starts from zero and only Γ is filled at step 0: e_M(0) is nearly
+    # the whole mass of the truth (measured 0.9991-0.9994 over seeds 0-7), and 80 steps take
+    # it to 0.56-0.62 of that.
+    assert 0.998 < res.normalized_error[0] < 1.0
+    assert res.mapping_error[-1] < 0.65 * res.mapping_error[0]
 
 
 def test_every_robot_stays_inside_the_domain(small_scenario):
@@ -84,15 +86,17 @@ def test_source_limit_ends_the_episode(small_scenario):
     assert res.snapshot_steps[-1] == res.steps
 
 
-def test_faults_do_not_stop_the_run(small_scenario):
+@pytest.mark.parametrize("seed", [1, 3, 8])
+def test_faults_do_not_stop_the_run(small_scenario, seed):
     sc = small_scenario.with_overrides({"robots.dropout": 0.2, "robots.failure_step": 30})
-    res = fs.run_episode(sc, seed=8)
+    res = fs.run_episode(sc, seed=seed)
     assert res.steps == sc.run.steps
     assert np.all(np.isfinite(res.value_estimate))
     lost = res.robots[30:, -1]
     np.testing.assert_array_equal(lost, np.broadcast_to(lost[0], lost.shape))
+    assert np.all(np.diff(res.robots[29:, 0], axis=0).any(axis=1))  # the survivors move on
     err = np.abs(res.value_estimate - res.value_true)[40:]
-    assert np.median(err) < 0.5
+    assert np.median(err) < 0.15  # measured 0.050, 0.048, 0.097 (0.05-0.20 over seeds 0-7)
 
 
 def test_a_user_planner_plugs_in(small_scenario):
@@ -152,10 +156,11 @@ def test_paper_proposed_finds_both_sources_and_gradient_finds_one():
     both = 0
     for seed in range(20):
         res = fs.run_episode(sc, strategy="proposed", seed=seed)
-        errors = res.source_errors
-        if len(errors) >= 2 and np.all(np.sort(errors)[:2] <= 3.0):
+        m = res.source_match
+        first = m.errors[m.found & ~m.duplicate]  # the first declaration of each true source
+        if len(first) >= 2 and np.all(np.sort(first)[:2] <= 3.0):
             both += 1
-    assert both >= 18
+    assert both >= 19  # measured 20/20, the first declaration of each within 1.03
     for seed in range(3):
         res = fs.run_episode(sc, strategy="gradient", seed=seed)
         assert len(res.sources_found) == 1
@@ -172,8 +177,9 @@ def test_sources_in_a_wind_are_matched_where_the_plume_was_when_declared():
         assert len(res.sources_found) >= 1
         # Matched against the drifted plumes, every declaration is close to one; the planner
         # tracks declared plumes with the wind, so no plume is declared twice.
-        assert np.all(res.source_errors <= 3.0)
+        assert np.all(res.source_errors <= 2.0)  # measured 0.82-1.31 over seeds 0-2
         assert len(res.sources_found) <= len(sc.field.sources)
+        assert res.summary()["duplicate_declarations"] == 0
 
 
 def test_the_filter_uncertainty_is_recorded_and_roughly_calibrated_on_paper():
@@ -207,3 +213,69 @@ print(sorted(k for k, n in loaded().items() if n != before.get(k)))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "[]"
+
+
+def _with_declarations(res, positions, steps):
+    import dataclasses
+
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    return dataclasses.replace(res, sources_found=pos, source_steps=np.asarray(steps),
+                               source_values=np.ones(len(pos)))
+
+
+def test_a_duplicate_declaration_is_counted_and_does_not_move_another_match():
+    # Three sources; a second declaration of the first must not be matched one-to-one to
+    # the third source (that reported a declaration 2.3 cells from a source as 56 away).
+    res = fs.run_episode(fs.load_scenario("three-sources"), steps=1)
+    res = _with_declarations(res, [[26.0, 25.0], [25.0, 27.3], [75.0, 30.5], [90.0, 95.0]],
+                             [10, 20, 30, 40])
+    np.testing.assert_allclose(res.source_errors[:3], [1.0, 2.3, 0.5])
+    s = res.summary()
+    assert s["sources_found"] == 4 and len(s["source_errors"]) == 4
+    assert (s["true_sources_found"], s["duplicate_declarations"], s["false_declarations"]) == (
+        2, 1, 1)
+
+
+def test_an_emitters_maximum_downwind_is_matched_to_its_wake():
+    # An emitter stays put but its plume maximum lies downwind; an initial plume drifts.
+    sc = fs.load_scenario("advection").with_overrides({"field.sources": [
+        {"position": [25.0, 35.0], "emission": 0.1},
+        {"position": [55.0, 70.0]}]})
+    res = fs.run_episode(sc, steps=1)
+    v = np.array(sc.field.advection)
+    downwind = np.array([25.0, 35.0]) + 14.0 * v / np.linalg.norm(v)  # 14 cells downwind
+    drifted = np.array([55.0, 70.0]) + v * 300
+    res = _with_declarations(res, [downwind, drifted + [1.0, 0.0], [55.0, 70.0]],
+                             [300, 300, 300])
+    np.testing.assert_allclose(res.source_errors[:2], [0.0, 1.0], atol=1e-9)
+    # Where the drifting plume was: 33.5 from it now, 20 from the end of the emitter's wake.
+    assert res.source_errors[2] == pytest.approx(20.0)
+    s = res.summary()
+    assert (s["true_sources_found"], s["duplicate_declarations"], s["false_declarations"]) == (
+        2, 0, 1)
+
+
+def test_emitting_sources_in_a_wind_are_declared_once():
+    # An emitter's maximum stays at a fixed point downwind while declared plumes are looked
+    # for where the wind has carried them: before the planner took each declared source as
+    # its whole trail (from where declared to where drifted), these runs declared the two
+    # emitters 4-5 times each.
+    sc = fs.load_scenario("advection")
+    sc = sc.with_overrides({"run.steps": 600, "field.sources": [
+        {"position": list(s.position), "emission": 0.1} for s in sc.field.sources]})
+    for seed in range(3):
+        s = fs.run_episode(sc, seed=seed).summary()
+        assert s["sources_found"] == 2, s["source_positions"]
+        assert (s["true_sources_found"], s["duplicate_declarations"]) == (2, 0)
+        assert max(s["source_errors"]) <= 1.0  # measured 0.0-0.2 from the emitters' wakes
+
+
+def test_found_means_within_one_view_scope_width_of_the_formation():
+    # The found radius is the scope width 2 x robots.formation_radius: 6 by default.
+    for radius, found in ((3.0, 0), (4.0, 1)):
+        sc = fs.load_scenario("three-sources").with_overrides(
+            {"robots.formation_radius": radius})
+        res = _with_declarations(fs.run_episode(sc, steps=1), [[32.0, 25.0]], [5])
+        assert res.source_errors[0] == pytest.approx(7.0)
+        assert res.summary()["true_sources_found"] == found
+        assert res.summary()["false_declarations"] == 1 - found

@@ -50,6 +50,8 @@ SNAPSHOT_STACKS = 3
 #: Grid-sized float64 arrays an episode holds besides its snapshots (fields and their spare
 #: buffers, emission, visited map, the result's copies of the final fields).
 WORKING_GRIDS = 10
+#: Grid-sized arrays per ensemble member of the ``enkf`` mapper (the member and its forecast).
+ENSEMBLE_COPIES = 2
 #: Bytes the driver of a comparison keeps per recorded step of each run (the mapping-error
 #: curve as a list of Python floats, 32 bytes, and its row in the statistics table, 8).
 COMPARE_BYTES_PER_STEP = 40
@@ -104,7 +106,8 @@ def episode_bytes(scenario: Scenario, steps: int | None = None) -> int:
     -------
     int
         Table (K+1, 15) and robots (K+1, N, 2) float64, the mode column, three snapshot stacks
-        of (nx, ny) float64 (the runner keeps one spare snapshot) and the working grids.
+        of (nx, ny) float64 (the runner keeps one spare snapshot), the working grids and, for
+        the ``enkf`` mapper, two grids per ensemble member.
     """
     k = scenario.run.steps if steps is None else int(steps)
     rows = k + 1
@@ -112,7 +115,12 @@ def episode_bytes(scenario: Scenario, steps: int | None = None) -> int:
     grid = nx * ny * _FLOAT
     per_step = (2 * TABLE_COLUMNS + 2 * scenario.robots.count + 1) * _FLOAT  # table + copies
     snapshots = snapshot_count(k, scenario.run.record_every) + 1
-    return rows * per_step + SNAPSHOT_STACKS * snapshots * grid + WORKING_GRIDS * grid
+    estimation = scenario.estimation
+    members = 0
+    if getattr(estimation, "method", "paper") == "enkf":  # the ensemble and its forecast
+        members = ENSEMBLE_COPIES * int(getattr(estimation, "ensemble", 0))
+    return (rows * per_step + SNAPSHOT_STACKS * snapshots * grid
+            + (WORKING_GRIDS + members) * grid)
 
 
 def simulation_bytes(scenario: Scenario, steps: int, record_every: int) -> int:

@@ -10,7 +10,7 @@ scenario's key tree as JSON.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -18,36 +18,52 @@ import numpy as np
 import xarray as xr
 
 from fieldseek._version import __version__
-from fieldseek.experiment.metrics import match_sources, path_length
+from fieldseek.experiment.metrics import ERROR_TARGETS, SourceMatch, classify_sources, path_length
 from fieldseek.experiment.netcdf import NETCDF_ENGINE, grid_coords, save_dataset
 from fieldseek.field.grid import FloatArray, Grid
 
+#: (name, dims, units, long name) of every array variable.
+#: Units in files: a domain unit is written as a metre and a time unit as a second (CF needs
+#: a unit; fieldseek's own are unnamed); concentration is in the scenario's own units ("1").
+_LENGTH, _TIME, _SPEED, _PER_LENGTH, _AREA_RATE = "m", "s", "m s-1", "m-1", "m2 s-1"
 #: (name, dims, units, long name) of every array variable.
 _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("mapping_error", ("step",), "1", "mapping error e_M of eq. (11)"),
     ("normalized_error", ("step",), "1", "mapping error over sum of |z|"),
     ("rmse", ("step",), "1", "root-mean-square reconstruction error"),
-    ("center", ("step", "xy"), "1", "formation centre r_c"),
-    ("robots", ("step", "robot", "xy"), "1", "robot positions"),
+    ("center", ("step", "xy"), _LENGTH, "formation centre r_c"),
+    ("robots", ("step", "robot", "xy"), _LENGTH, "robot positions"),
     ("value_estimate", ("step",), "1", "filter estimate of z at r_c"),
     ("value_true", ("step",), "1", "true z at r_c"),
     ("value_std", ("step",), "1", "filter standard deviation of z at r_c"),
-    ("gradient_std", ("step", "xy"), "1", "filter standard deviation of grad z at r_c"),
-    ("gradient_estimate", ("step", "xy"), "1", "filter estimate of grad z at r_c"),
-    ("gradient_true", ("step", "xy"), "1", "true grad z at r_c"),
+    ("gradient_std", ("step", "xy"), _PER_LENGTH, "filter standard deviation of grad z at r_c"),
+    ("gradient_estimate", ("step", "xy"), _PER_LENGTH, "filter estimate of grad z at r_c"),
+    ("gradient_true", ("step", "xy"), _PER_LENGTH, "true grad z at r_c"),
     ("coverage", ("step",), "1", "visited fraction of the domain"),
-    ("destinations", ("destination", "xy"), "1", "chosen destinations"),
+    ("destinations", ("destination", "xy"), _LENGTH, "chosen destinations"),
     ("destination_steps", ("destination",), "1", "step each destination was chosen"),
-    ("sources_found", ("source", "xy"), "1", "declared source positions"),
+    ("sources_found", ("source", "xy"), _LENGTH, "declared source positions"),
     ("source_steps", ("source",), "1", "step each source was declared"),
     ("source_values", ("source",), "1", "estimated concentration at declaration"),
-    ("true_sources", ("true_source", "xy"), "1", "true plume centres at step 0"),
-    ("true_source_velocity", ("true_source", "xy"), "1", "velocity of each true plume centre"),
+    ("true_sources", ("true_source", "xy"), _LENGTH, "true plume centres at step 0"),
+    ("true_source_velocity", ("true_source", "xy"), _SPEED,
+     "velocity of each true plume centre"),
     ("snapshot_steps", ("snapshot",), "1", "step of each snapshot"),
     ("truth_snapshots", ("snapshot", "x", "y"), "1", "true field"),
     ("estimate_snapshots", ("snapshot", "x", "y"), "1", "reconstructed field"),
+    ("std_snapshots", ("snapshot", "x", "y"), "1",
+     "standard deviation of the reconstruction (NaN: the method has none)"),
+    ("diffusion_estimate", ("step",), _AREA_RATE, "diffusion coefficient theta used by the mapper"),
+    ("advection_estimate", ("step", "xy"), _SPEED, "wind velocity v used by the mapper"),
+    ("source_estimates", ("source_estimate", "xy"), _LENGTH, "the mapper's sources at the end"),
+    ("expected_error", ("step",), "1",
+     "the mapper's own expected normalised mapping error, sqrt(2/pi) sum(std) / sum(|map|)"),
 )
+#: Two-sigma coverage: the fraction of nodes with |z - ẑ| <= CALIBRATION_SIGMAS σ.
+CALIBRATION_SIGMAS = 2.0
 _MODES_ATTR = "mode_names"
+#: A declaration within this many view-scope widths of a true source found it.
+SOURCE_FOUND_SCOPE_WIDTHS = 1.0
 
 
 @dataclass
@@ -96,6 +112,23 @@ class EpisodeResult:
         Wall time of the loop, seconds.
     scenario_tree : dict
         The scenario's key tree, for provenance.
+    estimation_method : str
+        The mapper's name (``estimation.method``).
+    std_snapshots : ndarray, shape (T, nx, ny)
+        The mapper's per-node standard deviation at the snapshots (NaN where it has none).
+    diffusion_estimate : ndarray, shape (K+1,); advection_estimate : ndarray, shape (K+1, 2)
+        The θ and v the mapper used at each step (estimated, or the scenario's).
+    source_estimates : ndarray, shape (S, 2)
+        The mapper's sources at the last step: an emitter where it emits, an initial plume
+        where its centre is then.
+    speed_clamps : int
+        Steps on which the planner asked for more than v_c and was clamped to it.
+    end_reason : str
+        ``"budget"``, or why the episode ended before its step budget.
+    expected_error : ndarray, shape (K+1,)
+        The mapper's own estimate of its normalised e_M, √(2/π) Σσ / Σ|ẑ| (NaN without σ).
+    confidence_step : int
+        Step at which ``planner.confidence`` ended the episode (-1: it did not).
     """
 
     scenario: str
@@ -128,6 +161,15 @@ class EpisodeResult:
     estimate_snapshots: FloatArray
     wall_seconds: float
     scenario_tree: dict[str, Any]
+    estimation_method: str = "paper"
+    std_snapshots: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    diffusion_estimate: FloatArray = field(default_factory=lambda: np.zeros(0))
+    advection_estimate: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    source_estimates: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    speed_clamps: int = 0
+    end_reason: str = "budget"
+    expected_error: FloatArray = field(default_factory=lambda: np.zeros(0))
+    confidence_step: int = -1
 
     @property
     def steps(self) -> int:
@@ -144,20 +186,78 @@ class EpisodeResult:
         """Reconstruction at the last step, shape (nx, ny)."""
         return self.estimate_snapshots[-1]
 
+    @property
+    def estimate_std_final(self) -> FloatArray:
+        """The mapper's per-node standard deviation at the last step, shape (nx, ny)."""
+        return self.std_snapshots[-1]
+
+    @property
+    def calibration(self) -> FloatArray:
+        """Per snapshot, the fraction of nodes with |z − ẑ| ≤ 2σ, shape (T,); NaN without σ.
+
+        A calibrated σ puts this near 0.95 (for Gaussian errors).
+        """
+        err = np.abs(self.truth_snapshots - self.estimate_snapshots)
+        inside = err <= CALIBRATION_SIGMAS * self.std_snapshots
+        out = inside.mean(axis=(1, 2))
+        out[np.isnan(self.std_snapshots).any(axis=(1, 2))] = np.nan
+        return out
+
+    def steps_to_error(self, target: float) -> int | None:
+        """First step from which the normalised e_M stays at or below ``target`` (None: never).
+
+        Parameters
+        ----------
+        target : float
+            Normalised mapping error, e.g. 0.05.
+
+        Returns
+        -------
+        int or None
+            The step k, or None when the last step is above ``target``.
+        """
+        above = np.flatnonzero(~(self.normalized_error <= target))
+        if above.size == 0:
+            return 0
+        last = int(above[-1])
+        return None if last == self.steps else last + 1
+
     def true_sources_at(self, step: int | np.ndarray) -> FloatArray:
         """True plume centres at ``step`` (shape (Q, 2)), or at each of several steps."""
         t = np.asarray(step, dtype=np.float64)[..., None, None] * self.dt
         return self.true_sources + self.true_source_velocity * t
 
     @property
-    def source_errors(self) -> FloatArray:
-        """Distance of each declared source to a true plume centre *when it was declared*.
+    def source_match(self) -> SourceMatch:
+        """Each declared source matched to its nearest true source *when it was declared*.
 
-        One-to-one optimal matching (Hungarian) of declarations to true sources; shape (S',)
-        with S' = min(S, Q).
+        A drifting plume is its centre at the declaration step; an emitting source is the
+        segment from its position downwind to where the wind has carried its release since
+        step 0 (its plume's maximum lies downwind of it). A declaration within
+        ``SOURCE_FOUND_SCOPE_WIDTHS`` view-scope widths (2 x formation radius) of its nearest
+        true source found it; a later one of the same source is a duplicate.
         """
+        from fieldseek.scenario import FieldConfig, RobotsConfig
+
+        tree = self.scenario_tree  # the keys a file gave; the others take their defaults
+        wind = np.asarray(tree.get("field", {}).get("advection", FieldConfig.advection),
+                          dtype=np.float64)
+        radius = float(tree.get("robots", {}).get("formation_radius",
+                                                  RobotsConfig.formation_radius))
         where = self.true_sources_at(self.source_steps)  # (S, Q, 2)
-        return match_sources(self.sources_found, where)
+        t = np.asarray(self.source_steps, dtype=np.float64)[:, None, None] * self.dt
+        wake = where + (wind - self.true_source_velocity) * t  # = where, but for emitters
+        return classify_sources(self.sources_found, where, wake,
+                                SOURCE_FOUND_SCOPE_WIDTHS * 2.0 * radius)
+
+    @property
+    def source_errors(self) -> FloatArray:
+        """Distance of each declared source to its nearest true source, shape (S,).
+
+        See :attr:`source_match`: nearest, not one-to-one, so a duplicate declaration neither
+        vanishes nor pushes another declaration onto a source it is far from.
+        """
+        return self.source_match.errors
 
     @property
     def path_length(self) -> float:
@@ -167,6 +267,7 @@ class EpisodeResult:
     def summary(self) -> dict[str, Any]:
         """The JSON-ready summary (the keys of ``summary.json``, DESIGN.md §4)."""
         wall = float(self.wall_seconds)
+        match = self.source_match
         return {
             "scenario": self.scenario,
             "strategy": self.strategy,
@@ -178,8 +279,21 @@ class EpisodeResult:
             "coverage": float(self.coverage[-1]),
             "sources_found": int(len(self.sources_found)),
             "source_positions": self.sources_found.tolist(),
-            "source_errors": [float(e) for e in self.source_errors],
+            "source_errors": [float(e) for e in match.errors],
+            "true_sources_found": match.true_sources_found,
+            "duplicate_declarations": match.duplicate_declarations,
+            "false_declarations": match.false_declarations,
             "path_length": self.path_length,
+            "estimation_method": self.estimation_method,
+            "diffusion_estimate": float(self.diffusion_estimate[-1]),
+            "advection_estimate": [float(a) for a in self.advection_estimate[-1]],
+            "source_estimates": self.source_estimates.tolist(),
+            "final_std_mean": _finite_or_none(float(np.mean(self.estimate_std_final))),
+            "final_calibration": _finite_or_none(float(self.calibration[-1])),
+            "speed_clamps": int(self.speed_clamps),
+            "end_reason": self.end_reason,
+            "confidence_step": None if self.confidence_step < 0 else int(self.confidence_step),
+            "steps_to_error": {f"{x:g}": self.steps_to_error(x) for x in ERROR_TARGETS},
             "wall_seconds": wall,
             "steps_per_second": self.steps / wall if wall > 0 else float("inf"),
         }
@@ -200,9 +314,15 @@ class EpisodeResult:
         coords["step"] = xr.DataArray(np.arange(self.steps + 1), dims="step",
                                       attrs={"long_name": "time step k"})
         coords["time"] = xr.DataArray(np.arange(self.steps + 1) * self.dt, dims="step",
-                                      attrs={"units": "1", "long_name": "simulation time"})
+                                      attrs={"units": _TIME, "long_name": "simulation time"})
+        # Label the snapshots by their step, so that ``ds.sel(snapshot=300)`` works.
+        coords["snapshot"] = xr.DataArray(np.asarray(self.snapshot_steps), dims="snapshot",
+                                          attrs={"long_name": "step of the snapshot"})
         attrs = {"Conventions": "CF-1.8", "title": "fieldseek episode",
                  "scenario": self.scenario, "strategy": self.strategy, "seed": int(self.seed),
+                 "estimation_method": self.estimation_method,
+                 "speed_clamps": int(self.speed_clamps), "end_reason": self.end_reason,
+                 "confidence_step": int(self.confidence_step),
                  "dt": float(self.dt), "spacing": float(self.grid.spacing),
                  "wall_seconds": float(self.wall_seconds), "fieldseek_version": __version__,
                  "scenario_toml_json": json.dumps(self.scenario_tree), _MODES_ATTR: names}
@@ -227,6 +347,10 @@ class EpisodeResult:
         return cls(scenario=str(ds.attrs["scenario"]), strategy=str(ds.attrs["strategy"]),
                    seed=int(ds.attrs["seed"]), dt=float(ds.attrs["dt"]), grid=grid,
                    mode=mode, wall_seconds=float(ds.attrs["wall_seconds"]),
+                   estimation_method=str(ds.attrs["estimation_method"]),
+                   speed_clamps=int(ds.attrs["speed_clamps"]),
+                   end_reason=str(ds.attrs["end_reason"]),
+                   confidence_step=int(ds.attrs["confidence_step"]),
                    scenario_tree=json.loads(str(ds.attrs["scenario_toml_json"])), **arrays)
 
     def equals(self, other: EpisodeResult, *, ignore_wall_time: bool = True) -> bool:
@@ -236,8 +360,14 @@ class EpisodeResult:
                 continue
             a, b = getattr(self, f.name), getattr(other, f.name)
             if isinstance(a, np.ndarray):
-                if a.shape != b.shape or not np.array_equal(a, b):
+                nan_ok = a.dtype.kind == "f"  # NaN marks "no σ": equal to itself here
+                if a.shape != b.shape or not np.array_equal(a, b, equal_nan=nan_ok):
                     return False
             elif a != b:
                 return False
         return True
+
+
+def _finite_or_none(x: float) -> float | None:
+    """``x``, or None where it is NaN or infinite (JSON has no NaN)."""
+    return x if np.isfinite(x) else None

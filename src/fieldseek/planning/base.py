@@ -26,6 +26,8 @@ __all__ = [
     "Planner",
     "PlanningContext",
     "clamp_velocity",
+    "declared_trails",
+    "drifted",
     "travel_velocity",
 ]
 
@@ -54,7 +56,9 @@ class PlanningContext:
         Stop once this many sources are declared (None: never).
     advection : ndarray, shape (2,), optional
         The field's wind v, domain units per unit time (zero by default). Plumes drift with
-        it, so a declared source is looked for at ``position + v (t - t_declared)``.
+        it, so a declared source is looked for at ``position + v (t - t_declared)``, and,
+        since an emitting source's maximum stays put, anywhere on the way there
+        (:func:`declared_trails`).
     """
 
     grid: Grid
@@ -95,6 +99,10 @@ class Observation:
         Covariance of ``gradient`` from the filter, (concentration / domain unit)².
     visited : VisitedMap
         Nodes covered by Γ so far; maintained by the runner, only read by the planner.
+    map : MapState, optional
+        The mapper's state after this step's readings (its ``mean``, per-node ``std``,
+        ``diffusion``, ``advection`` and ``sources``); read-only for the planner. None when
+        the planner is driven without a mapper.
     """
 
     step: int
@@ -103,6 +111,7 @@ class Observation:
     gradient: FloatArray
     gradient_cov: FloatArray
     visited: VisitedMap
+    map: Any = None
 
 
 @dataclass(frozen=True)
@@ -117,11 +126,16 @@ class DeclaredSource:
         Step at which it was declared.
     value : float
         Estimated concentration there at that step, concentration units.
+    origin : ndarray, shape (2,), optional
+        Set by :func:`declared_trails` only: where the source was declared, ``position``
+        then being where the wind has carried it since. The planner's tests treat the
+        source as the whole segment from ``origin`` to ``position``.
     """
 
     position: FloatArray
     step: int
     value: float
+    origin: FloatArray | None = None
 
 
 def drifted(sources: tuple[DeclaredSource, ...], step: int,
@@ -152,6 +166,40 @@ def drifted(sources: tuple[DeclaredSource, ...], step: int,
                  for s in sources)
 
 
+def declared_trails(sources: tuple[DeclaredSource, ...], step: int,
+                    ctx: PlanningContext) -> tuple[DeclaredSource, ...]:
+    """Where a declared source's maximum may be at ``step``: anywhere on its drift path.
+
+    A declared maximum is either an initial plume, which drifts with the wind, or the
+    plume of an emitting source, whose maximum stays at a fixed point downwind of it and
+    may, while the plume builds up, still move downwind of where it was first declared.
+    The planner does not know which, so it treats each declared source as the segment from
+    where it was declared to where the wind has carried it since (its *trail*): a maximum
+    near the trail is the same source, and a gradient pointing at it points at a known
+    source.
+
+    Parameters
+    ----------
+    sources : tuple of DeclaredSource
+        Sources as declared.
+    step : int
+        The current step.
+    ctx : PlanningContext
+        Supplies the wind ``advection`` and ``dt``.
+
+    Returns
+    -------
+    tuple of DeclaredSource
+        Each source at its drifted position (:func:`drifted`) with ``origin`` set to where
+        it was declared; the input itself when there is no wind (the trail is a point).
+    """
+    moved = drifted(sources, step, ctx)
+    if moved is sources:
+        return sources
+    return tuple(DeclaredSource(m.position, s.step, s.value, s.position)
+                 for m, s in zip(moved, sources, strict=True))
+
+
 @dataclass(frozen=True)
 class Command:
     """What the planner asks of the formation controller for the next step.
@@ -169,6 +217,9 @@ class Command:
         Set on the step a destination is chosen, domain units.
     source : DeclaredSource, optional
         Set on the step a source is declared.
+    reason : str, optional
+        With ``done``: why the planner ends the episode, in a few words (recorded as the
+        result's ``end_reason`` and printed by the command line).
     """
 
     velocity: FloatArray
@@ -176,6 +227,7 @@ class Command:
     done: bool = False
     destination: FloatArray | None = None
     source: DeclaredSource | None = None
+    reason: str | None = None
 
 
 class Planner(Protocol):

@@ -5,7 +5,10 @@
 leg ends on a new source (declared, then a destination is chosen), at a known source (local
 maximum within the duplicate radius, or, with ``stop_at_declared``, a gradient pointing at
 one), or after ``window`` steps without a significant gradient. The episode ends when
-``source_limit`` sources are declared or no unvisited node is left to go to.
+``source_limit`` sources are declared or no unvisited node is left to go to. In a wind, a
+declared source is looked for anywhere between where it was declared and where its plume
+has drifted (an emitter's maximum stays put): see
+:func:`~fieldseek.planning.base.declared_trails`.
 
 ``gradient`` is seeking alone: it climbs until its first local maximum, declares it and then
 holds there (zero velocity; done if ``source_limit`` is reached). Holding rather than
@@ -27,7 +30,7 @@ from fieldseek.planning.base import (
     DeclaredSource,
     Observation,
     PlanningContext,
-    drifted,
+    declared_trails,
     travel_velocity,
 )
 from fieldseek.planning.destination import DestinationParams, select_destination
@@ -44,6 +47,15 @@ EXPLORE_BUDGET_FACTOR = 2.0
 
 def _limit_reached(count: int, ctx: PlanningContext) -> bool:
     return ctx.source_limit is not None and count >= ctx.source_limit
+
+
+def _limit_reason(ctx: PlanningContext) -> str:
+    return f"planner.source_limit = {ctx.source_limit} sources declared"
+
+
+#: Why ``proposed`` ends when Algorithm 1 and its fallbacks find nowhere to go.
+NOWHERE_TO_GO = ("Algorithm 1 found no unvisited destination the formation can reach (every "
+                 "candidate, the grown rings and the nearest unvisited node failed)")
 
 
 def _declare(peak: FloatArray, obs: Observation) -> DeclaredSource:
@@ -151,26 +163,48 @@ class ProposedPlanner:
         dest = state.destination if state.mode == "explore" else None
         if dest is not None and not _arrived(dest, state.explore_left, obs, ctx):
             return _explore_on(state), Command(travel_velocity(obs.centre, dest, ctx), "explore")
-        here = drifted(state.sources, obs.step, ctx)
+        here = declared_trails(state.sources, obs.step, ctx)
         leg = state.seek if state.mode == "seek" else SeekState()
         seek_state, v, event, peak = seek_step(leg, obs, here, self.seek, ctx)
         source = _declare(peak, obs) if event == "source" and peak is not None else None
         sources = state.sources if source is None else (*state.sources, source)
         state = ProposedState(mode="seek", seek=seek_state, sources=sources)
         if source is not None and _limit_reached(len(sources), ctx):
-            return _finished(state), Command(np.zeros(2), "seek", True, None, source)
+            return _finished(state), Command(np.zeros(2), "seek", True, None, source,
+                                             _limit_reason(ctx))
         if event == "climb":
             return state, Command(v, "seek", source=source)
         return self._explore(state, obs, ctx, rng, source)
+
+    def choose_destination(self, obs: Observation, ctx: PlanningContext,
+                           rng: np.random.Generator) -> FloatArray | None:
+        """Where to explore next: Algorithm 1 with its fallbacks (a subclass may override).
+
+        Parameters
+        ----------
+        obs : Observation
+            This step's observation (centre and visited map).
+        ctx : PlanningContext
+            Margin of the shrunk domain.
+        rng : numpy.random.Generator
+            Source of Algorithm 1's draw.
+
+        Returns
+        -------
+        ndarray, shape (2,), or None
+            The destination, domain units; None when no unvisited node can be reached.
+        """
+        return select_destination(obs.centre, obs.visited, ctx.margin, self.destination,
+                                  rng).destination
 
     def _explore(
         self, state: ProposedState, obs: Observation, ctx: PlanningContext,
         rng: np.random.Generator, source: DeclaredSource | None,
     ) -> tuple[ProposedState, Command]:
-        choice = select_destination(obs.centre, obs.visited, ctx.margin, self.destination, rng)
-        if choice.destination is None:
-            return _finished(state), Command(np.zeros(2), "seek", True, None, source)
-        dest = choice.destination
+        dest = self.choose_destination(obs, ctx, rng)
+        if dest is None:
+            return _finished(state), Command(np.zeros(2), "seek", True, None, source,
+                                             NOWHERE_TO_GO)
         ideal = math.hypot(dest[0] - obs.centre[0], dest[1] - obs.centre[1]) / ctx.step_length
         budget = math.ceil(EXPLORE_BUDGET_FACTOR * ideal) + 1
         state = ProposedState(mode="explore", seek=state.seek, sources=state.sources,
@@ -239,11 +273,13 @@ class GradientPlanner:
         """
         if state.sources:
             done = _limit_reached(len(state.sources), ctx)
-            return state, Command(np.zeros(2), "seek", done=done)
+            return state, Command(np.zeros(2), "seek", done=done,
+                                  reason=_limit_reason(ctx) if done else None)
         seek_state, v, event, peak = seek_step(state.seek, obs, (), self.seek, ctx)
         if event != "source" or peak is None:
             return GradientState(seek=seek_state), Command(v, "seek")
         source = _declare(peak, obs)
         state = GradientState(seek=seek_state, sources=(source,))
         done = _limit_reached(1, ctx)
-        return state, Command(np.zeros(2), "seek", done=done, source=source)
+        return state, Command(np.zeros(2), "seek", done=done, source=source,
+                              reason=_limit_reason(ctx) if done else None)
