@@ -73,11 +73,12 @@ def sweep(sweep_file: Path, out: Path | None, workers: int | None, dask_local: i
         dask_local, warning = worker_count(dask_local, spec.n_runs, "--dask-local")
     if warning:
         note(warning)
-    at_once = workers or dask_local or 1
-    check_memory(at_once * spec.episode_bytes,
-                 f"sweep {spec.name}: {at_once} episode(s) at once of its largest cell",
-                 hint="fewer workers, or smaller cells (run.steps, domain.size, "
-                      "run.record_every)")
+    if scheduler is None:  # an existing cluster's workers use their own machines' memory
+        at_once = workers or dask_local or 1
+        check_memory(at_once * spec.episode_bytes,
+                     f"sweep {spec.name}: {at_once} episode(s) at once of its largest cell",
+                     hint="fewer workers, or smaller cells (run.steps, domain.size, "
+                          "run.record_every)")
     out = prepare_output(default_output(out, (spec.name, "sweep: name")))
     with contextlib.ExitStack() as stack:
         try:  # the lock before the back-end: a busy folder starts no worker
