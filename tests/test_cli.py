@@ -114,7 +114,9 @@ def test_ctrl_c_exits_130_with_one_line(tmp_path):
             "import fieldseek.cli as c\n"
             "sys.exit(c.main(sys.argv[1:]))\n")
     out = tmp_path / "r"
-    proc = subprocess.Popen([sys.executable, "-c", code, "run", "paper", "--steps", "2000000",
+    long = tmp_path / "long.toml"  # ~20 s of steps, few snapshots: within the memory check
+    long.write_text('[[field.sources]]\nposition = [20.0, 30.0]\n[run]\nrecord_every = 100000\n')
+    proc = subprocess.Popen([sys.executable, "-c", code, "run", str(long), "--steps", "500000",
                              "--out", str(out), "--no-animation"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env={**os.environ})
     try:

@@ -11,6 +11,7 @@ first method (``paired_methods``).
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -18,8 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from fieldseek.experiment.backends import worker_setup
 from fieldseek.experiment.runner import run_episode
 from fieldseek.experiment.stats import median_with_interval, paired_comparison, summarize
+from fieldseek.plugins import load_plugins
 from fieldseek.scenario import Scenario
 
 #: The strategies ``fieldseek compare`` runs by default (the paper's Fig. 5).
@@ -50,8 +53,8 @@ def arm_name(strategy: str, method: str | None) -> str:
     return strategy if method is None else f"{strategy}+{method}"
 
 
-def run_one(scenario: Scenario, strategy: str, seed: int,
-            method: str | None = None) -> EpisodeOutcome:
+def run_one(scenario: Scenario, strategy: str, seed: int, method: str | None = None,
+            plugins: Sequence[str] = ()) -> EpisodeOutcome:
     """Run one episode and keep its outcome (top-level, so worker processes can pickle it).
 
     Parameters
@@ -64,12 +67,16 @@ def run_one(scenario: Scenario, strategy: str, seed: int,
         The episode's seed.
     method : str, optional
         A registered reconstruction method (default: the scenario's ``estimation.method``).
+    plugins : sequence of str, optional
+        Plugin modules to import first (they register strategies; once per process).
 
     Returns
     -------
     EpisodeOutcome
         Its summary and mapping-error curve.
     """
+    if plugins:
+        load_plugins(plugins)
     res = run_episode(scenario, strategy=strategy, seed=seed, method=method)
     return EpisodeOutcome(strategy, seed, res.summary(), res.mapping_error.tolist(), method)
 
@@ -82,8 +89,8 @@ def _arms(strategies: Sequence[str],
 
 
 def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Sequence[int],
-                     workers: int = 1,
-                     methods: Sequence[str] | None = None) -> Iterator[EpisodeOutcome]:
+                     workers: int = 1, methods: Sequence[str] | None = None,
+                     plugins: Sequence[str] = ()) -> Iterator[EpisodeOutcome]:
     """Yield the outcome of every (arm, seed) pair as it completes.
 
     Parameters
@@ -95,9 +102,12 @@ def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Seque
     seeds : sequence of int
         Seeds; every strategy runs every seed (paired comparisons).
     workers : int, optional
-        Worker processes (1: in this process).
+        Worker processes (1: in this process; never more than the runs). They exit when
+        this process dies and ignore Ctrl-C (:func:`~fieldseek.experiment.backends.worker_setup`).
     methods : sequence of str, optional
         Reconstruction methods; every strategy runs with each (default: the scenario's).
+    plugins : sequence of str, optional
+        Plugin modules every worker imports before its episodes.
 
     Yields
     ------
@@ -105,15 +115,22 @@ def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Seque
         In completion order.
     """
     runs = [(s, m, seed) for s, m in _arms(strategies, methods) for seed in seeds]
+    plugins = tuple(plugins)
+    workers = min(workers, len(runs))
     if workers <= 1:
         for s, m, seed in runs:
-            yield run_one(scenario, s, seed, m)
+            yield run_one(scenario, s, seed, m, plugins)
         return
     context = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(run_one, scenario, s, seed, m) for s, m, seed in runs]
-        for future in as_completed(futures):
-            yield future.result()
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                             initializer=worker_setup, initargs=(plugins, os.getpid())) as pool:
+        futures = [pool.submit(run_one, scenario, s, seed, m, plugins) for s, m, seed in runs]
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        finally:
+            for future in futures:
+                future.cancel()
 
 
 def _curve_stats(curves: list[list[float]]) -> tuple[list[float], list[float], list[float]]:
@@ -199,7 +216,8 @@ def _paired(finals: dict[str, list[float]], first: str, other: str) -> dict[str,
 def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_STRATEGIES,
                        seeds: Sequence[int] = tuple(range(20)), workers: int = 1,
                        on_outcome: Callable[[EpisodeOutcome], None] | None = None,
-                       methods: Sequence[str] | None = None) -> dict[str, Any]:
+                       methods: Sequence[str] | None = None,
+                       plugins: Sequence[str] = ()) -> dict[str, Any]:
     """Run and aggregate a comparison; see :func:`aggregate` for the document returned.
 
     Parameters
@@ -216,6 +234,8 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
         Called with each outcome as it arrives (e.g. to advance a progress bar).
     methods : sequence of str, optional
         Reconstruction methods to cross with the strategies (default: the scenario's).
+    plugins : sequence of str, optional
+        Plugin modules the workers import (``--plugin``).
 
     Returns
     -------
@@ -223,7 +243,7 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
         The ``comparison.json`` document.
     """
     outcomes = []
-    for outcome in iterate_outcomes(scenario, strategies, seeds, workers, methods):
+    for outcome in iterate_outcomes(scenario, strategies, seeds, workers, methods, plugins):
         outcomes.append(outcome)
         if on_outcome is not None:
             on_outcome(outcome)
