@@ -178,3 +178,65 @@ def test_load_plugins_imports_once(tmp_path, monkeypatch):
     assert builtins.counted == 1
     monkeypatch.delattr(builtins, "counted")
     monkeypatch.delitem(sys.modules, "counted_plugin")
+
+
+#: A mapper plugin that maps a constant 0.5 everywhere (its e_M is checkable by hand).
+HALF = textwrap.dedent('''
+    """A plugin mapper: ẑ = 0.5 everywhere, σ = 1."""
+    from dataclasses import dataclass
+
+    import numpy as np
+
+
+    @dataclass
+    class State:
+        mean: np.ndarray
+        std: np.ndarray
+        diffusion: float = 0.0
+        advection: np.ndarray = None
+        sources: np.ndarray = None
+
+
+    @dataclass(frozen=True)
+    class Half:
+        name: str = "half"
+
+        def init(self, ctx, rng):
+            return State(np.full(ctx.grid.shape, 0.5), np.ones(ctx.grid.shape), 0.0,
+                         np.zeros(2), np.zeros((0, 2)))
+
+        def update(self, state, readings, ctx):
+            return state
+
+        def forecast(self, state, ctx):
+            return state
+
+
+    def factory(options):
+        return Half()
+''')
+
+
+def test_a_mapper_entry_point_is_found_by_estimation_method(tmp_path, monkeypatch):
+    from fieldseek.estimation.mapper import MapperRegistry
+
+    site = tmp_path / "site"
+    (site / "half_mapper").mkdir(parents=True)
+    (site / "half_mapper" / "__init__.py").write_text(HALF)
+    info = site / "half_mapper-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: half_mapper\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[fieldseek.mappers]\nhalf = half_mapper:factory\n")
+    monkeypatch.syspath_prepend(str(site))
+    reg = MapperRegistry(entry_points="fieldseek.mappers")
+    assert {"half", "paper"} <= set(reg.names())
+    assert "half_mapper" not in sys.modules  # listed, not imported
+    assert reg.build("half", {}).name == "half"
+    # And by name on the command line, in a fresh process that only has it installed.
+    (tmp_path / "tiny.toml").write_text(TINY)
+    done = fieldseek(["run", "tiny.toml", "--method", "half", "--out", "o", "--no-animation"],
+                     tmp_path, subprocess_env(site))
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["estimation_method"] == "half"
+    monkeypatch.delitem(sys.modules, "half_mapper")

@@ -1,6 +1,6 @@
 """Plugins: modules named on the command line, and entry points of installed packages.
 
-Two ways to add a planner (and later other components) without editing fieldseek:
+Two ways to add a planner or a mapper without editing fieldseek:
 
 * an **entry point** in the group :data:`PLANNERS` (``fieldseek.planners``) of an installed
   package, named after the strategy, whose value is a factory ``options -> Planner``::
@@ -11,7 +11,8 @@ Two ways to add a planner (and later other components) without editing fieldseek
 
   The registry (:mod:`fieldseek.planning.registry`) lists these names and loads a factory only
   when the strategy is first built, in whatever process builds it (so pool and Dask workers
-  find it too);
+  find it too). Mappers work the same way through the group :data:`MAPPERS`
+  (``fieldseek.mappers``, named by ``estimation.method``);
 * a **module** given to ``--plugin MODULE`` (``run``, ``compare``, ``sweep``), which calls
   :func:`fieldseek.register_strategy` when imported. :func:`load_plugins` imports it in the
   driver, and the module names travel with each task so that every worker imports them before
@@ -30,7 +31,7 @@ from collections.abc import Iterable
 from types import ModuleType
 from typing import Any
 
-__all__ = ["PLANNERS", "EntryPointGroup", "PluginError", "load_plugins"]
+__all__ = ["MAPPERS", "PLANNERS", "EntryPointGroup", "PluginError", "load_plugins"]
 
 
 class PluginError(ValueError):
@@ -95,6 +96,8 @@ class EntryPointGroup:
 
 #: Entry points naming planner factories (``options -> Planner``) by strategy name.
 PLANNERS = EntryPointGroup("fieldseek.planners")
+#: Entry points naming mapper factories (``options -> Mapper``) by ``estimation.method``.
+MAPPERS = EntryPointGroup("fieldseek.mappers")
 
 
 def load_plugins(modules: Iterable[str]) -> list[ModuleType]:

@@ -236,10 +236,21 @@ MapperFactory = Callable[[Mapping[str, Any]], Mapper]
 
 
 class MapperRegistry:
-    """A name → mapper-factory table (the counterpart of the planners' registry)."""
+    """A name → mapper-factory table (the counterpart of the planners' registry).
 
-    def __init__(self) -> None:
+    Parameters
+    ----------
+    entry_points : str, optional
+        An entry-point group whose entries (method name = ``module:factory``) are listed by
+        :meth:`names` and loaded the first time :meth:`build` needs them (see
+        :mod:`fieldseek.plugins`); a factory registered under the same name wins.
+    """
+
+    def __init__(self, entry_points: str | None = None) -> None:
+        from fieldseek.plugins import EntryPointGroup
+
         self._factories: dict[str, MapperFactory] = {}
+        self._plugins = None if entry_points is None else EntryPointGroup(entry_points)
 
     def register(self, name: str, factory: MapperFactory) -> None:
         """Register (or replace) the factory of method ``name``."""
@@ -248,13 +259,26 @@ class MapperRegistry:
         self._factories[name] = factory
 
     def names(self) -> list[str]:
-        """Return the registered method names, sorted."""
+        """Return the registered method names and those of the entry points, sorted."""
         _register_builtins(self)
-        return sorted(self._factories)
+        plugins = [] if self._plugins is None else self._plugins.names()
+        return sorted({*self._factories, *plugins})
 
     def build(self, name: str, options: Mapping[str, Any]) -> Mapper:
         """Build method ``name`` from ``options``; ``ValueError`` for an unknown name."""
         _register_builtins(self)
+        if name not in self._factories and self._plugins is not None:
+            from fieldseek.plugins import PluginError
+
+            try:
+                loaded = self._plugins.load(name)
+            except PluginError as err:
+                raise ValueError(f"estimation method {name!r}: {err}") from None
+            if loaded is not None:
+                if not callable(loaded):
+                    raise ValueError(f"estimation method {name!r}: entry point of group "
+                                     f"{self._plugins.group!r} is not a factory (callable)")
+                self._factories[name] = loaded
         if name not in self._factories:
             raise ValueError(f"unknown estimation method {name!r}; known methods: "
                              f"{', '.join(self.names())}")
@@ -271,7 +295,7 @@ def _register_builtins(registry: MapperRegistry) -> None:
         registry._factories.setdefault(name, factory)
 
 
-DEFAULT_MAPPERS = MapperRegistry()
+DEFAULT_MAPPERS = MapperRegistry(entry_points="fieldseek.mappers")
 """The process-wide registry behind the module-level functions."""
 
 
