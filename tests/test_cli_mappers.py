@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from fieldseek.cli import EXIT_BAD_INPUT, EXIT_RUN_FAILED, main
+from fieldseek.cli import EXIT_BAD_INPUT, EXIT_FAILURE, main
 from fieldseek.estimation.mapper import register_mapper
 from fieldseek.estimation.paper import PaperMapper
 
@@ -71,6 +71,6 @@ def test_a_field_that_overflows_fails_with_exit_1_and_one_line(tmp_path, capsys,
     overflowing_truth(at=5)
     code = main(["run", "paper", "--steps", "20", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
-    assert code == EXIT_RUN_FAILED
+    assert code == EXIT_FAILURE
     assert "non-finite" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o" / "summary.json").exists()

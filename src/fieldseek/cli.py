@@ -25,18 +25,14 @@ from fieldseek.cli_common import (
     plugin_option,
     prepare_output,
 )
-from fieldseek.errors import EpisodeError
 from fieldseek.experiment.limits import MAX_COMPARE_SEEDS, MAX_SEED
 from fieldseek.experiment.metrics import ERROR_TARGETS
 from fieldseek.scenario import Scenario, ScenarioError, load_scenario
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_INTERRUPTED", "EXIT_RUN_FAILED", "cli",
-           "entry_point", "main"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_INTERRUPTED", "cli", "entry_point", "main"]
 
 #: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
 EXIT_INTERRUPTED = 130
-#: Exit status when a run fails at run time (not bad input): e.g. a field that overflows.
-EXIT_RUN_FAILED = EXIT_FAILURE
 #: Environment variable that, when set, lets an unexpected error end in its traceback.
 TRACEBACK_ENV = "FIELDSEEK_TRACEBACK"
 
@@ -179,7 +175,7 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
         with _progress_bar(budget, "episode") as bar:
             res = run_episode(sc, strategy=strategy, seed=seed, steps=budget, method=method,
                               progress=lambda done, total: bar.update(1))
-    except (ScenarioError, EpisodeError):
+    except ScenarioError:
         raise
     except Exception as err:  # noqa: BLE001 - a failing episode is one line, exit 1
         raise failure(f"the episode ({sc.name} / {strategy} / seed {seed})", err) from None
@@ -255,8 +251,8 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
         if warning:
             note(warning)
     check_memory(comparison_bytes(sc, runs, workers),
-                 f"compare: {arms} arms x --seeds {seeds} of run.steps = {sc.run.steps} on "
-                 f"domain.size = {list(sc.grid.shape)}",
+                 f"compare: {arms} strategies x methods x --seeds {seeds} of run.steps = "
+                 f"{sc.run.steps} on domain.size = {list(sc.grid.shape)}",
                  hint="fewer --seeds or --workers, or a smaller scenario")
     out = prepare_output(default_output(out, (sc.name, "name"), ("compare", "")))
     if seeds == 1:
@@ -267,7 +263,7 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
             doc = compare_strategies(sc, strategy_list, seed_list, workers,
                                      on_outcome=lambda _: bar.update(1), methods=method_list,
                                      plugins=plugins)
-    except (ScenarioError, EpisodeError):
+    except ScenarioError:
         raise
     except Exception as err:  # noqa: BLE001 - a failing episode or a lost worker: exit 1
         raise failure("the comparison", err) from None
@@ -328,9 +324,6 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as err:
         click.echo(f"fieldseek: error: {one_line(str(err), 1000)}", err=True)
         return EXIT_BAD_INPUT
-    except EpisodeError as err:
-        click.echo(f"fieldseek: run failed: {one_line(str(err), 1000)}", err=True)
-        return EXIT_RUN_FAILED
     except (click.exceptions.Abort, KeyboardInterrupt):
         click.echo("fieldseek: interrupted (every file written so far is whole)", err=True)
         return EXIT_INTERRUPTED
