@@ -87,6 +87,27 @@ def simulate(scenario: str, steps: int | None, record_every: int | None,
                f"({len(times)} snapshots, scheme {stepper.scheme})")
 
 
+@cli.command()
+@click.argument("name", required=False)
+def scenarios(name: str | None) -> None:
+    """List the built-in scenarios, or print NAME's file as a template to start from.
+
+    A file of your own can build on one with a top-level ``base = "paper"`` line and change
+    only the keys it gives.
+    """
+    from fieldseek.scenario import builtin_scenarios, scenario_summary, scenario_template
+
+    if name is not None:
+        click.echo(scenario_template(name), nl=False)
+        return
+    names = builtin_scenarios()
+    width = max(len(n) for n in names)
+    for n in names:
+        click.echo(f"{n:<{width}}  {scenario_summary(n)}")
+    click.echo("(fieldseek scenarios NAME prints one as a template; a file may start from one "
+               "with base = \"NAME\")")
+
+
 def _progress_bar(total: int, label: str) -> Any:
     """A tqdm bar on stderr, shown only when stderr is a terminal."""
     from tqdm import tqdm

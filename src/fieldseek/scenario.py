@@ -558,8 +558,68 @@ def _read_text(path: Path) -> str:
                             f"{err.start}: {err.reason})") from None
 
 
+#: Longest chain of ``base`` scenarios a file may build on (a longer one is taken as a cycle).
+MAX_BASE_DEPTH = 8
+
+
+def _merge_trees(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``over`` on top of ``base``: tables merge key by key, anything else is replaced."""
+    out = copy.deepcopy(dict(base))
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge_trees(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def _read_tree(name_or_path: str | Path, depth: int = 0) -> tuple[dict[str, Any], Path | None]:
+    """The key tree of a built-in name or a TOML file, with its ``base`` chain merged in."""
+    text_name = str(name_or_path)
+    if text_name in builtin_scenarios():
+        resource = resources.files("fieldseek") / "scenarios" / f"{text_name}.toml"
+        source, folder, label = resource.read_text(encoding="utf-8"), None, text_name
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise ScenarioError(
+                f"scenario {text_name!r}: no such file, and not a built-in scenario "
+                f"(built-in: {', '.join(builtin_scenarios())})")
+        source, folder, label = _read_text(path), path.resolve().parent, str(path)
+    try:
+        tree = tomllib.loads(source)
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"scenario {label}: invalid TOML: {err}") from None
+    if "base" not in tree:
+        return tree, folder
+    base = tree.pop("base")
+    if not isinstance(base, str) or not base:
+        raise ScenarioError(f"base = {base!r} in {label}: must be a built-in scenario name or "
+                            "the path of a .toml file")
+    if depth >= MAX_BASE_DEPTH:
+        raise ScenarioError(f"base = {base!r} in {label}: more than {MAX_BASE_DEPTH} scenarios "
+                            "build on each other (a cycle?)")
+    ref: str | Path = base
+    if base not in builtin_scenarios() and folder is not None and not Path(base).is_absolute():
+        ref = folder / base
+    parent, parent_folder = _read_tree(ref, depth + 1)
+    initial = parent.get("field", {}).get("initial")
+    if (isinstance(initial, str) and initial != "sources" and parent_folder is not None
+            and not Path(initial).is_absolute()):
+        parent["field"]["initial"] = str(parent_folder / initial)  # relative to its own file
+    merged = _merge_trees(parent, tree)
+    if "name" not in tree and folder is not None:
+        merged["name"] = Path(name_or_path).stem  # not the base's name: outputs would clash
+    return merged, folder
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a built-in scenario by name, or a TOML file by path.
+
+    A file may build on another scenario with a top-level ``base = "paper"`` (a built-in name,
+    or a path relative to the file): its tables are merged key by key over the base's, any
+    other value (a list such as ``[[field.sources]]``) replaces the base's; without a ``name``
+    it is named after the file.
 
     Parameters
     ----------
@@ -576,20 +636,38 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     ScenarioError
         When the file is missing or unreadable, or a key or value is invalid.
     """
-    text_name = str(name_or_path)
-    if text_name in builtin_scenarios():
-        resource = resources.files("fieldseek") / "scenarios" / f"{text_name}.toml"
-        source, base = resource.read_text(encoding="utf-8"), None
-        label = text_name
-    else:
-        path = Path(name_or_path)
-        if not path.is_file():
-            raise ScenarioError(
-                f"scenario {text_name!r}: no such file, and not a built-in scenario "
-                f"(built-in: {', '.join(builtin_scenarios())})")
-        source, base, label = _read_text(path), path.resolve().parent, str(path)
-    try:
-        tree = tomllib.loads(source)
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"scenario {label}: invalid TOML: {err}") from None
-    return scenario_from_dict(tree, base_dir=base)
+    tree, folder = _read_tree(name_or_path)
+    return scenario_from_dict(tree, base_dir=folder)
+
+
+def scenario_template(name: str) -> str:
+    """The TOML text of a built-in scenario, to start a file from.
+
+    Parameters
+    ----------
+    name : str
+        A built-in name.
+
+    Returns
+    -------
+    str
+        The file, comments included.
+
+    Raises
+    ------
+    ScenarioError
+        For a name that is not built in.
+    """
+    if name not in builtin_scenarios():
+        raise ScenarioError(f"scenario {name!r}: not a built-in scenario (built-in: "
+                            f"{', '.join(builtin_scenarios())})")
+    resource = resources.files("fieldseek") / "scenarios" / f"{name}.toml"
+    return resource.read_text(encoding="utf-8")
+
+
+def scenario_summary(name: str) -> str:
+    """The first comment line of a built-in scenario's file (what it is), or ``""``."""
+    for line in scenario_template(name).splitlines():
+        if line.startswith("#"):
+            return line.lstrip("# ").strip()
+    return ""

@@ -117,4 +117,6 @@ def report(directory: Path, no_figures: bool) -> None:
     figures = [] if no_figures else draw_figures(directory, spec)
     click.echo(render_markdown(table), nl=False)
     if figures:
-        click.echo(f"wrote {len(figures)} figures in {directory / 'figures'}", err=True)
+        n = len(figures)
+        click.echo(f"wrote {n} figure{'' if n == 1 else 's'} in {directory / 'figures'}",
+                   err=True)
