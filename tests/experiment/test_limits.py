@@ -161,3 +161,14 @@ def test_sweep_workers_are_capped_at_the_runs_with_one_note(tmp_path, capsys, mo
     assert notes == ["note: --workers 1000 is more than the 2 CPUs of this machine; "
                      "starting 3 (one per task)"]
     assert len(json.loads((out / "sweep.json").read_text())["seeds"]) == 3
+
+
+def test_run_episode_refuses_what_would_not_fit_before_allocating():
+    import fieldseek as fs
+    from fieldseek.experiment import limits
+    from fieldseek.experiment.limits import ResourceLimitError
+    from fieldseek.experiment.step_kernels import COLUMNS
+
+    assert len(COLUMNS) == limits.TABLE_COLUMNS  # the estimate follows the runner's table
+    with pytest.raises(ResourceLimitError, match="needs about .* of memory"):
+        fs.run_episode(fs.load_scenario("paper"), steps=10**9)

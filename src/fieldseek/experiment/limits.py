@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 
+from fieldseek.experiment.step_kernels import COLUMNS
 from fieldseek.scenario import MAX_SEED, Scenario, ScenarioError
 
 __all__ = [
@@ -44,7 +45,7 @@ MAX_SWEEP_RUNS = 1_000_000
 MEMORY_FRACTION = 0.5
 
 #: float64 columns of the runner's per-step table (``step_kernels.COLUMNS``).
-TABLE_COLUMNS = 15
+TABLE_COLUMNS = len(COLUMNS)
 #: Snapshot stacks an episode keeps: truth, estimate and the per-node std.
 SNAPSHOT_STACKS = 3
 #: Grid-sized float64 arrays an episode holds besides its snapshots (fields and their spare

@@ -33,6 +33,7 @@ from fieldseek.estimation.mapper import Mapper, MappingContext, Readings, build_
 from fieldseek.estimation.paper import PaperMapper
 from fieldseek.estimation.reconstruction import NO_FILL
 from fieldseek.experiment import step_kernels as sk
+from fieldseek.experiment.limits import check_episode
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.field.grid import FloatArray
 from fieldseek.field.simulation import initial_field, make_truth_stepper, snapshot_steps
@@ -177,6 +178,8 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
     EpisodeError
         When the true field or the map becomes non-finite, or the planner breaks its
         protocol; the message names the cause and the step.
+    ResourceLimitError
+        When the episode's preallocated arrays would not fit in memory (before any run).
     """
     strategy = scenario.planner.strategy if strategy is None else strategy
     seed = scenario.run.seed if seed is None else int(seed)
@@ -188,6 +191,7 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
     if mapper is None:
         est = scenario.estimation
         mapper = build_mapper(est.method if method is None else method, est.options())
+    check_episode(scenario, budget)  # refuses, in one line, what would not fit in memory
     load_step_kernels()
     loop = _EpisodeLoop(scenario, planner, mapper, seed, budget)
     start = time.perf_counter()
