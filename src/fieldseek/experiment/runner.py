@@ -318,7 +318,7 @@ class _EpisodeLoop:
         return Observation(step=k, centre=row[sk.CENTRE_X : sk.CENTRE_Y + 1].copy(),
                            value=float(self.kf_mean[0]), gradient=self.kf_mean[1:3].copy(),
                            gradient_cov=self.kf_cov[1:3, 1:3].copy(), visited=self.visited,
-                           map=state)
+                           map=state, value_std=float(row[sk.VALUE_STD]))
 
     def _readings(self, k: int) -> Readings:
         """The readings of step ``k`` by the reporting robots, as a mapper takes them."""
@@ -366,13 +366,21 @@ class _EpisodeLoop:
         sk.move_kernel(self.positions, self.offsets, self.active, v, self.kf_mean, self.kf_cov,
                        self.kf_centre, *self.kf_scratch, self.process_noise, self.rec.table, k,
                        self.floats)
-        self.truth, self.spare_truth = self.truth_stepper.advance_into(self.truth,
-                                                                       self.spare_truth)
+        self._advance_fields()
+
+    def _advance_fields(self) -> None:
+        """One PDE step of the truth, and the mapper's forecast across the step."""
+        self._advance_truth()
         if self.paper_fast_path:
             st = self.map_state
             st.mean, st.spare = st.stepper.advance_into(st.mean, st.spare)
         else:
             self.map_state = self.mapper.forecast(self.map_state, self.map_ctx)
+
+    def _advance_truth(self) -> None:
+        """One PDE step of the true field (ping-pong between its two buffers)."""
+        self.truth, self.spare_truth = self.truth_stepper.advance_into(self.truth,
+                                                                       self.spare_truth)
 
     def _fail_robot_if_due(self, k: int) -> None:
         step = self.sc.robots.failure_step

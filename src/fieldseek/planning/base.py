@@ -103,6 +103,9 @@ class Observation:
         The mapper's state after this step's readings (its ``mean``, per-node ``std``,
         ``diffusion``, ``advection`` and ``sources``); read-only for the planner. None when
         the planner is driven without a mapper.
+    value_std : float, optional
+        Standard deviation of ``value`` from the filter, concentration units (NaN when the
+        planner is driven without a filter).
     """
 
     step: int
@@ -112,6 +115,7 @@ class Observation:
     gradient_cov: FloatArray
     visited: VisitedMap
     map: Any = None
+    value_std: float = math.nan
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,140 @@
+"""What the single, batched and multi-agent environments share: scenarios, spaces, frames."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from fieldseek.field.grid import FloatArray, Grid
+from fieldseek.planning.policy_features import COMPASS, AgentSpec
+from fieldseek.scenario import Scenario, load_scenario
+
+__all__ = ["FrameDrawer", "action_space", "make_scenario", "observation_space"]
+
+
+def make_scenario(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None,
+                  steps: int | None = None) -> Scenario:
+    """A built-in scenario by name, a TOML path or a :class:`Scenario`, with overrides.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        ``"paper"``, ``"advection"``, ``"three-sources"``, a path to a TOML file, or a
+        scenario object.
+    overrides : mapping, optional
+        Dotted keys to override (``{"robots.count": 6}``), as ``Scenario.with_overrides``.
+    steps : int, optional
+        Step budget (shorthand for the override ``run.steps``).
+
+    Returns
+    -------
+    Scenario
+        The scenario.
+    """
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(str(scenario))
+    extra = dict(overrides or {})
+    if steps is not None:
+        extra["run.steps"] = int(steps)
+    return sc.with_overrides(extra) if extra else sc
+
+
+def observation_space(spec: AgentSpec) -> spaces.Space[Any]:
+    """The observation space of a spec (:mod:`fieldseek.planning.policy_features`).
+
+    Parameters
+    ----------
+    spec : AgentSpec
+        The spec.
+
+    Returns
+    -------
+    gymnasium.spaces.Dict or gymnasium.spaces.Box
+        Float32, bounded.
+    """
+    low, high = spec.bounds()
+    if spec.layout == "flat":
+        return spaces.Box(low, high, dtype=np.float32)
+    lo, hi = spec.split(low), spec.split(high)
+    return spaces.Dict({key: spaces.Box(lo[key].copy(), hi[key].copy(), dtype=np.float32)
+                        for key in ("filter", "position", "map", "visited")})
+
+
+def action_space(spec: AgentSpec) -> spaces.Space[Any]:
+    """``Box(-1, 1, (2,))`` (fractions of v_c), or ``Discrete(9)`` (:data:`COMPASS`)."""
+    if spec.action == "discrete":
+        return spaces.Discrete(len(COMPASS))
+    return spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+
+
+class FrameDrawer:
+    """RGB frames of truth | map with the robots, as the run's GIF draws them.
+
+    Parameters
+    ----------
+    grid : Grid
+        The node grid.
+    title : str
+        Prefix of each frame's title.
+    vmax : float
+        Top of the colour scale, concentration units.
+    method : str, optional
+        The reconstruction's name, for the right panel's title.
+    """
+
+    def __init__(self, grid: Grid, title: str, vmax: float, method: str = "paper") -> None:
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        from fieldseek.plotting import show_field
+
+        self.fig, axes = plt.subplots(1, 2, figsize=(8.4, 4.2), dpi=60)
+        self.title = title
+        self.images, self.dots = [], []
+        zero = np.zeros(grid.shape)
+        for ax, label in zip(axes, ("truth", f"{method} map"), strict=True):
+            show_field(ax, grid, zero, vmax)
+            (dot,) = ax.plot([], [], "o", ms=3, c="red")
+            self.images.append(ax.images[0])
+            self.dots.append(dot)
+            ax.set_title(label)
+        (self.trail,) = axes[1].plot([], [], lw=0.6, c="white")
+
+    def draw(self, truth: FloatArray, estimate: FloatArray, robots: FloatArray,
+             centre_path: FloatArray, label: str) -> np.ndarray:
+        """One frame.
+
+        Parameters
+        ----------
+        truth, estimate : ndarray, shape (nx, ny)
+            True field and map.
+        robots : ndarray, shape (N, 2)
+            Robot positions, domain units.
+        centre_path : ndarray, shape (k+1, 2)
+            The centre's path so far, domain units.
+        label : str
+            Appended to the title.
+
+        Returns
+        -------
+        ndarray of uint8, shape (H, W, 3)
+            The frame.
+        """
+        for img, z, dot in zip(self.images, (truth, estimate), self.dots, strict=True):
+            img.set_data(z.T)
+            dot.set_data(robots[:, 0], robots[:, 1])
+        self.trail.set_data(centre_path[:, 0], centre_path[:, 1])
+        self.fig.suptitle(f"{self.title}, {label}")
+        self.fig.canvas.draw()
+        rgba = np.asarray(self.fig.canvas.buffer_rgba())  # type: ignore[attr-defined]
+        return np.ascontiguousarray(rgba[..., :3])
+
+    def close(self) -> None:
+        """Release the figure."""
+        import matplotlib.pyplot as plt
+
+        plt.close(self.fig)

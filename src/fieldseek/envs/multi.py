@@ -1,0 +1,2 @@
+from fieldseek.envs.single import FieldSeekEnv as FieldSeekParallelEnv
+def parallel_env(**kw): pass

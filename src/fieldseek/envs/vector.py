@@ -1,0 +1,654 @@
+"""The native batched environment: B episodes of one scenario in one compiled call per step.
+
+:class:`FieldSeekVectorEnv` is what ``gymnasium.make_vec("fieldseek/FieldSeek-v0",
+num_envs=B, vectorization_mode="vector_entry_point")`` builds. Its episodes are the
+single environment's (:class:`~fieldseek.envs.single.FieldSeekEnv`): same seeds, same
+actions, the same observations, rewards and flags (tested against B single environments).
+
+How it is fast. Each slot's episode is a session of the runner's loop
+(:class:`~fieldseek.experiment.session.EpisodeSession`), built on reset; its array state is
+then moved into slot ``b`` of batch arrays ``(B, ...)``, and every step is one call of
+:func:`batch_step_kernel`, which runs for every slot (in parallel over the slots with numba's
+threads) the same compiled cores as the single environment: the action's velocity, the
+runner's ``move_kernel``, the map's PDE step, ``observe_kernel``, the observation features,
+the source visits and the end test. The true field depends on the scenario alone, so it is
+stepped once per step index and shared by all B episodes
+(:class:`~fieldseek.experiment.session.TruthTrajectory`). Python does only what is per slot
+and cheap: each episode's sensor draws from its own generator, resets, and the robot loss
+of ``robots.failure_step`` (then the step takes two calls, around it).
+
+A mapper other than ``paper`` (or a truth trajectory too large to keep) has no compiled
+path: the environment then steps B single environments in turn (same results, no speed-up).
+
+Autoreset follows Gymnasium 1.x: ``autoreset_mode="next_step"`` (default; the step after an
+episode ends resets that slot, ignores its action, and returns its first observation with
+reward 0), ``"same_step"`` (the slot resets at once; ``info["final_obs"]`` and
+``info["final_info"]`` hold the last observation and info) or ``"disabled"`` (reset slots
+with ``reset(options={"reset_mask": mask})``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numba
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from fieldseek.envs._common import FrameDrawer, action_space, make_scenario, observation_space
+from fieldseek.envs.single import FieldSeekEnv
+from fieldseek.estimation.paper import PaperMapper
+from fieldseek.experiment import step_kernels as sk
+from fieldseek.experiment.session import EpisodeSession, TruthTrajectory
+from fieldseek.field.grid import BoolArray, FloatArray
+from fieldseek.field.pde import _substep_kernel
+from fieldseek.planning.policy_features import (
+    COMPASS,
+    ActionKind,
+    AgentSpec,
+    Layout,
+    SourceTracker,
+    action_velocity_kernel,
+    features_into,
+    omega_visited_kernel,
+    source_visits_kernel,
+)
+from fieldseek.scenario import Scenario
+
+__all__ = ["FEATURES", "MOVE", "OBSERVE", "FieldSeekVectorEnv", "batch_step_kernel"]
+
+#: Bits of a slot's mode in :func:`batch_step_kernel`.
+MOVE, OBSERVE, FEATURES = 1, 2, 4
+
+
+@numba.njit(cache=True, parallel=True)
+def batch_step_kernel(modes: np.ndarray, actions: FloatArray, ks: np.ndarray,
+                      truths: FloatArray, maps: FloatArray, parity: np.ndarray,
+                      positions: FloatArray, offsets: FloatArray, active: BoolArray,
+                      normals: FloatArray, uniforms: FloatArray, readings: FloatArray,
+                      kf_mean: FloatArray, kf_cov: FloatArray, kf_centre: FloatArray,
+                      scratch_mean: FloatArray, scratch_cov: FloatArray, visited: BoolArray,
+                      visited_sums: np.ndarray, tables: FloatArray, robots: FloatArray,
+                      floats: FloatArray, ints: np.ndarray, process_noise: FloatArray,
+                      stencil: FloatArray, perimeter: FloatArray, flags: np.ndarray,
+                      src: FloatArray, substeps: int, agent: FloatArray, crop: int,
+                      box: np.ndarray, sources: FloatArray, wind: FloatArray, radius: float,
+                      found: np.ndarray, found_count: np.ndarray, bonus: float,
+                      errors: FloatArray, out_filter: np.ndarray, out_position: np.ndarray,
+                      out_map: np.ndarray, out_visited: np.ndarray, rewards: FloatArray,
+                      omega: BoolArray) -> None:
+    """One step of every slot: move, step the map, observe, and write the agent's outcome.
+
+    Slot ``b`` does what the bits of ``modes[b]`` say, in this order: ``MOVE`` (the action's
+    velocity, ``move_kernel``, the map's PDE step; ``ks[b]`` advances), ``OBSERVE``
+    (``observe_kernel`` at ``ks[b]`` on the shared truth) and ``FEATURES`` (the observation,
+    source visits, reward and the Ω-visited test). Arrays with a leading B are per slot.
+
+    Parameters
+    ----------
+    modes : ndarray of int64, shape (B,)
+        Bits ``MOVE | OBSERVE | FEATURES``; 0 leaves the slot alone.
+    actions : ndarray, shape (B, 2)
+        Fractions of v_c per axis.
+    ks : ndarray of int64, shape (B,)
+        Each slot's step index (advanced by ``MOVE``).
+    truths : ndarray, shape (K+1, nx, ny)
+        The shared true field at every step (``TruthTrajectory.stack``).
+    maps : ndarray, shape (B, 2, nx, ny)
+        Each slot's map and its spare buffer; ``parity[b]`` tells which holds the map.
+    parity : ndarray of int64, shape (B,)
+        Index of the map's buffer (flipped by each odd substep count).
+    positions, offsets : ndarray, shape (B, N, 2)
+        Robot positions and formation slots, domain units.
+    active : ndarray of bool, shape (B, N)
+        Robots still moving and reporting.
+    normals, uniforms, readings : ndarray, shape (B, N) (uniforms (B, 0) without dropout)
+        This step's sensor draws, and the readings' buffer.
+    kf_mean, kf_cov, kf_centre, scratch_mean, scratch_cov : ndarray
+        Each slot's filter belief and work buffers ((B, 6), (B, 6, 6), (B, 2), ...).
+    visited : ndarray of bool, shape (B, nx, ny); visited_sums : ndarray, shape (B, 3)
+        Each slot's visited map and its running sums.
+    tables : ndarray, shape (B, K+1, len(COLUMNS)); robots : ndarray, shape (B, K+1, N, 2)
+        Each slot's runner table and recorded positions.
+    floats, ints, process_noise : ndarray
+        The scenario's step-kernel settings (the same for every slot).
+    stencil, perimeter, flags, src : ndarray
+        The map's PDE stepper (a ``FieldStepper``'s compiled arguments).
+    substeps : int
+        Its substeps per step.
+    agent : ndarray, shape (9,)
+        ``AgentSpec.floats``.
+    crop : int
+        Side of the crops, nodes.
+    box : ndarray of int64, shape (5,)
+        ``AgentSpec.box``.
+    sources : ndarray, shape (2, Q, 2)
+        True sources at step 0 and their velocities.
+    wind : ndarray, shape (2,)
+        The field's wind.
+    radius : float
+        Found radius, domain units.
+    found : ndarray of uint8, shape (B, Q); found_count : ndarray of int64, shape (B,)
+        Sources found so far per slot.
+    bonus : float
+        Reward per new source.
+    errors : ndarray, shape (B,)
+        Each slot's normalised error at its previous step (NaN after a reset); updated.
+    out_filter, out_position, out_map, out_visited : ndarray of float32
+        The observations, shapes (B, 6), (B, 2), (B, c, c), (B, c, c).
+    rewards : ndarray, shape (B,)
+        Receives the rewards.
+    omega : ndarray of bool, shape (B,)
+        Receives the Ω-visited test.
+    """
+    dt = floats[sk.DT]
+    for b in numba.prange(modes.shape[0]):
+        m = modes[b]
+        k = ks[b]
+        if m & 1:
+            table = tables[b]
+            vx, vy = action_velocity_kernel(actions[b, 0], actions[b, 1],
+                                            table[k, sk.CENTRE_X], table[k, sk.CENTRE_Y],
+                                            agent)
+            v = np.empty(2)
+            v[0], v[1] = vx, vy
+            sk.move_kernel(positions[b], offsets[b], active[b], v, kf_mean[b], kf_cov[b],
+                           kf_centre[b], scratch_mean[b], scratch_cov[b], process_noise,
+                           table, k, floats)
+            p = parity[b]
+            for _ in range(substeps):
+                _substep_kernel(maps[b, p], stencil, perimeter, flags, src, maps[b, 1 - p])
+                p = 1 - p
+            parity[b] = p
+            k += 1
+            ks[b] = k
+        if m & 2:
+            sk.observe_kernel(truths[k], maps[b, parity[b]], positions[b], active[b], normals[b],
+                              uniforms[b], readings[b], kf_mean[b], kf_cov[b],
+                              kf_centre[b], scratch_mean[b], scratch_cov[b], visited[b],
+                              visited_sums[b], tables[b], robots[b], k, floats, ints)
+        if m & 4:
+            row = tables[b, k]
+            packed = np.empty(8)
+            packed[0], packed[1], packed[2] = kf_mean[b, 0], kf_mean[b, 1], kf_mean[b, 2]
+            packed[3], packed[4], packed[5] = row[sk.VALUE_STD], kf_cov[b, 1, 1], kf_cov[b, 2, 2]
+            packed[6], packed[7] = row[sk.CENTRE_X], row[sk.CENTRE_Y]
+            features_into(packed, maps[b, parity[b]], visited[b], crop, agent, out_filter[b],
+                          out_position[b], out_map[b], out_visited[b])
+            new = 0
+            if found_count[b] < found.shape[1]:
+                new = source_visits_kernel(row[sk.CENTRE_X], row[sk.CENTRE_Y], k * dt,
+                                           sources[0], sources[1], wind, radius, found[b])
+                found_count[b] += new
+            e = row[sk.NORMALIZED_ERROR]
+            drop = errors[b] - e
+            rewards[b] = (drop if math.isfinite(drop) else 0.0) + bonus * new
+            errors[b] = e
+            omega[b] = omega_visited_kernel(visited[b], visited_sums[b, 0], box)
+
+
+class FieldSeekVectorEnv(VectorEnv):  # type: ignore[misc]
+    """B episodes of one scenario stepped together (see the module docstring).
+
+    Parameters
+    ----------
+    num_envs : int
+        Number of episodes B.
+    scenario : str or Scenario, optional
+        As :class:`~fieldseek.envs.single.FieldSeekEnv` (and every keyword below).
+    overrides : mapping, optional
+        Dotted scenario keys to override.
+    steps : int, optional
+        Step budget.
+    crop : int, optional
+        Side of the crops, nodes.
+    action : {"continuous", "discrete"}, optional
+        Action kind.
+    observation : {"dict", "flat"}, optional
+        Observation layout.
+    source_bonus : float, optional
+        Reward per true source found.
+    value_scale : float, optional
+        Concentration scale of the observation.
+    method : str, optional
+        Reconstruction method.
+    render_mode : {"rgb_array"}, optional
+        ``render()`` returns one frame per episode.
+    autoreset_mode : {"next_step", "same_step", "disabled"} or AutoresetMode, optional
+        Gymnasium's autoreset mode (default next-step).
+    threads : int, optional
+        numba threads for the step (default: numba's setting).
+    """
+
+    def __init__(self, num_envs: int = 1, scenario: str | Scenario = "paper", *,
+                 overrides: Mapping[str, Any] | None = None, steps: int | None = None,
+                 crop: int = 15, action: ActionKind = "continuous",
+                 observation: Layout = "dict", source_bonus: float = 0.0,
+                 value_scale: float | None = None, method: str | None = None,
+                 render_mode: str | None = None,
+                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+                 threads: int | None = None) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs = {num_envs}: must be >= 1")
+        self.num_envs = int(num_envs)
+        self.scenario = make_scenario(scenario, overrides, steps)
+        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        self.metadata = {"render_modes": ["rgb_array"], "render_fps": 8,
+                         "autoreset_mode": self.autoreset_mode}
+        self.render_mode = render_mode
+        self.threads = threads
+        self._agent = AgentSpec.from_scenario(self.scenario, crop=crop, value_scale=value_scale,
+                                              layout=observation, action=action)
+        self.source_bonus = float(source_bonus)
+        self.single_observation_space = observation_space(self._agent)
+        self.single_action_space = action_space(self._agent)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        kwargs = {"crop": crop, "action": action, "observation": observation,
+                  "source_bonus": source_bonus, "value_scale": value_scale, "method": method}
+        self._env_kwargs = kwargs
+        limit = self.scenario.planner.source_limit
+        self.source_limit = limit if limit > 0 else None
+        self.budget = self.scenario.run.steps
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._done = np.zeros(self.num_envs, dtype=bool)
+        self._drawer: FrameDrawer | None = None
+        self._truth = TruthTrajectory(self.scenario, self.budget)
+        self._sessions = [EpisodeSession(self.scenario, method=method, truth=self._truth)
+                          for _ in range(self.num_envs)]
+        self.compiled = (type(self._sessions[0].mapper) is PaperMapper
+                         and self._truth.cacheable)
+        self._envs: list[FieldSeekEnv] = []
+        if self.compiled:
+            self._allocate()
+        else:
+            self._envs = [FieldSeekEnv(self.scenario, **kwargs)  # type: ignore[arg-type]
+                          for _ in range(self.num_envs)]
+
+    @property
+    def agent_spec(self) -> AgentSpec:
+        """The observation and action convention."""
+        return self._agent
+
+    # -- batch arrays -------------------------------------------------------------------
+
+    def _allocate(self) -> None:
+        sc, n_env = self.scenario, self.num_envs
+        n, (nx, ny), c = sc.robots.count, sc.grid.shape, self._agent.crop
+        k1 = self.budget + 1
+        self._ks = np.zeros(n_env, dtype=np.int64)
+        self._maps = np.zeros((n_env, 2, nx, ny))
+        self._parity = np.zeros(n_env, dtype=np.int64)
+        self._positions = np.zeros((n_env, n, 2))
+        self._offsets = np.zeros((n_env, n, 2))
+        self._active = np.ones((n_env, n), dtype=bool)
+        self._normals = np.zeros((n_env, n))
+        self._uniforms = np.zeros((n_env, n if sc.robots.dropout > 0.0 else 0))
+        self._readings = np.zeros((n_env, n))
+        self._kf_mean = np.zeros((n_env, 6))
+        self._kf_cov = np.zeros((n_env, 6, 6))
+        self._kf_centre = np.zeros((n_env, 2))
+        self._scratch_mean = np.zeros((n_env, 6))
+        self._scratch_cov = np.zeros((n_env, 6, 6))
+        self._visited = np.zeros((n_env, nx, ny), dtype=bool)
+        self._visited_sums = np.zeros((n_env, 3), dtype=np.int64)
+        self._tables = np.zeros((n_env, k1, len(sk.COLUMNS)))
+        self._robots = np.zeros((n_env, k1, n, 2))
+        tracker = SourceTracker(sc)
+        self._tracker = tracker
+        self._sources = np.stack([tracker.starts, tracker.velocities])
+        self._found = np.zeros((n_env, tracker.starts.shape[0]), dtype=np.uint8)
+        self._found_count = np.zeros(n_env, dtype=np.int64)
+        self._errors = np.full(n_env, np.nan)
+        self._rewards = np.zeros(n_env)
+        self._omega = np.zeros(n_env, dtype=bool)
+        self._modes = np.zeros(n_env, dtype=np.int64)
+        self._actions = np.zeros((n_env, 2))
+        self._obs_buffers(c)
+        self._stepper_args: tuple[Any, ...] | None = None
+
+    def _obs_buffers(self, c: int) -> None:
+        n = self.num_envs
+        self._obs = (np.zeros((n, 6), np.float32), np.zeros((n, 2), np.float32),
+                     np.zeros((n, c, c), np.float32), np.zeros((n, c, c), np.float32))
+
+    def _adopt(self, b: int, session: EpisodeSession) -> None:
+        """Move a freshly reset session's state into slot ``b`` and point its loop there."""
+        loop = session.loop
+        if self._stepper_args is None:
+            st = loop.map_state.stepper
+            self._stepper_args = (st._stencil, st._perimeter, st._flags, st._src, st.substeps)
+            self._settings = (loop.floats, loop.ints, loop.process_noise)
+        self._ks[b] = 0
+        self._maps[b, 0] = loop.map_state.mean
+        self._parity[b] = 0
+        for name, stack in (("positions", self._positions), ("offsets", self._offsets),
+                            ("active", self._active)):
+            stack[b] = getattr(loop, name)
+            setattr(loop, name, stack[b])  # the loop's robot loss then acts on the slot
+        self._kf_mean[b] = loop.kf_mean
+        self._kf_cov[b] = loop.kf_cov
+        self._kf_centre[b] = loop.kf_centre
+        mask, sums = loop.visited_buffers
+        self._visited[b] = mask
+        self._visited_sums[b] = sums
+        self._tables[b, 0] = loop.rec.table[0]
+        self._robots[b, 0] = loop.rec.robots[0]
+        loop.rec.table = self._tables[b]
+        self._found[b] = 0
+        self._found_count[b] = 0
+        self._errors[b] = np.nan
+
+    def _run_kernel(self) -> None:
+        assert self._stepper_args is not None
+        stencil, perimeter, flags, src, substeps = self._stepper_args
+        floats, ints, noise = self._settings
+        tracker, agent = self._tracker, self._agent
+        if self.threads is not None:
+            numba.set_num_threads(self.threads)
+        batch_step_kernel(
+            self._modes, self._actions, self._ks, self._truth.stack, self._maps,
+            self._parity, self._positions, self._offsets, self._active, self._normals,
+            self._uniforms, self._readings, self._kf_mean, self._kf_cov, self._kf_centre,
+            self._scratch_mean, self._scratch_cov, self._visited, self._visited_sums,
+            self._tables, self._robots, floats, ints, noise, stencil, perimeter, flags, src,
+            substeps, agent.floats, agent.crop, agent.box, self._sources, tracker.wind,
+            tracker.radius, self._found, self._found_count, self.source_bonus, self._errors,
+            *self._obs, self._rewards, self._omega)
+
+    # -- Gymnasium API --------------------------------------------------------------------
+
+    def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, int | np.integer):
+            return [int(seed) + i for i in range(self.num_envs)]
+        seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"{len(seeds)} seeds for num_envs = {self.num_envs}")
+        return seeds
+
+    def _episode_seed(self, b: int, seed: int | None) -> int:
+        """The episode seed of slot ``b``, drawn as ``FieldSeekEnv.reset`` draws it."""
+        if seed is not None or self._rngs[b] is None:
+            self._rngs[b], _ = seeding.np_random(seed)
+        if seed is not None:
+            return int(seed)
+        rng = self._rngs[b]
+        assert rng is not None
+        return int(rng.integers(2**63 - 1))
+
+    def _reset_slot(self, b: int, seed: int | None) -> None:
+        session = self._sessions[b]
+        session.reset(self._episode_seed(b, seed))
+        self._adopt(b, session)
+
+    def _draw(self, stepping: np.ndarray) -> None:
+        """Each stepping slot's sensor draws for its next step, from its own generator."""
+        dropout = self._uniforms.shape[1] > 0
+        for b in np.flatnonzero(stepping).tolist():
+            rng = self._sessions[b].loop.sensor_rng
+            rng.standard_normal(out=self._normals[b])
+            if dropout:
+                rng.random(out=self._uniforms[b])
+
+    def _fresh_obs(self) -> None:
+        c = self._agent.crop
+        self._obs_buffers(c)
+
+    def _observation(self) -> Any:
+        f, p, m, v = self._obs
+        if self._agent.layout == "flat":
+            n = self.num_envs
+            return np.concatenate([f, p, m.reshape(n, -1), v.reshape(n, -1)], axis=1)
+        return {"filter": f, "position": p, "map": m, "visited": v}
+
+    def _infos(self) -> dict[str, Any]:
+        rows = self._tables[np.arange(self.num_envs), self._ks]
+        ones = np.ones(self.num_envs, dtype=bool)
+        info: dict[str, Any] = {
+            "mapping_error": rows[:, sk.MAPPING_ERROR].copy(),
+            "normalized_error": rows[:, sk.NORMALIZED_ERROR].copy(),
+            "coverage": rows[:, sk.COVERAGE].copy(),
+            "sources_found": self._found_count.copy(), "step": self._ks.copy()}
+        for key in list(info):
+            info[f"_{key}"] = ones
+        return info
+
+    def _check_finite(self, slots: np.ndarray) -> None:
+        rows = self._tables[slots, self._ks[slots]]
+        bad = ~(np.isfinite(rows[:, sk.VALUE_TRUE]) & np.isfinite(rows[:, sk.MAPPING_ERROR]))
+        for b in slots[bad].tolist():
+            loop = self._sessions[b].loop
+            loop.truth = self._truth.at(int(self._ks[b]))
+            loop.map_state.mean = self._maps[b, self._parity[b]]
+            loop._check_finite(int(self._ks[b]), self._tables[b, self._ks[b]])
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        """Reset every slot (or, with ``options={"reset_mask": mask}``, the masked ones).
+
+        Parameters
+        ----------
+        seed : int or sequence of int, optional
+            ``seed + b`` for slot b, or one seed per slot (None: drawn).
+        options : dict, optional
+            ``{"reset_mask": ndarray of bool, shape (B,)}`` resets only those slots.
+
+        Returns
+        -------
+        observations : dict or ndarray
+            The batched observations.
+        info : dict
+            Batched infos (each key with its ``_key`` mask).
+        """
+        seeds = self._seeds(seed)
+        mask = np.ones(self.num_envs, dtype=bool)
+        if options is not None and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"], dtype=bool)
+            if mask.shape != (self.num_envs,) or not mask.any():
+                raise ValueError("options['reset_mask'] must be a bool array of shape (B,) "
+                                 "with at least one True")
+        if not self.compiled:
+            return self._fallback_reset(seeds, mask)
+        self._obs = tuple(o.copy() for o in self._obs)  # slots left alone keep theirs
+        for b in np.flatnonzero(mask).tolist():
+            self._reset_slot(b, seeds[b])
+        self._modes[:] = np.where(mask, FEATURES, 0)
+        self._run_kernel()
+        self._done[mask] = False
+        return self._observation(), self._infos()
+
+    def step(self, actions: Any) -> tuple[Any, FloatArray, BoolArray, BoolArray,
+                                          dict[str, Any]]:
+        """Step every slot (autoresetting as the autoreset mode says).
+
+        Parameters
+        ----------
+        actions : ndarray, shape (B, 2) or (B,)
+            One action per slot.
+
+        Returns
+        -------
+        observations : dict or ndarray
+            The batched observations.
+        rewards : ndarray, shape (B,)
+            The rewards.
+        terminated, truncated : ndarray of bool, shape (B,)
+            The end flags.
+        info : dict
+            Batched infos.
+        """
+        if not self.compiled:
+            return self._fallback_step(actions)
+        n = self.num_envs
+        self._set_actions(actions)
+        resetting = self._done.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else (
+            np.zeros(n, dtype=bool))
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._done.any():
+            raise RuntimeError("slots whose episode ended must be reset first "
+                               "(autoreset_mode='disabled')")
+        stepping = ~resetting
+        self._fresh_obs()
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            # slots not stepped keep nothing of their last observation: they are reset
+            for b in np.flatnonzero(resetting).tolist():
+                self._reset_slot(b, None)
+        self._truth.at(int(self._ks[stepping].max(initial=0)) + 1)
+        self._draw(stepping)
+        failure = self.scenario.robots.failure_step
+        failing = stepping & (self._ks + 1 == failure) if failure > 0 else None
+        if failing is not None and failing.any():
+            self._modes[:] = np.where(stepping, MOVE, 0)
+            self._run_kernel()
+            for b in np.flatnonzero(failing).tolist():
+                self._sessions[b].loop._fail_robot_if_due(failure)
+            self._modes[:] = np.where(stepping, OBSERVE | FEATURES, FEATURES)
+        else:
+            self._modes[:] = np.where(stepping, MOVE | OBSERVE | FEATURES, FEATURES)
+        self._run_kernel()
+        self._check_finite(np.flatnonzero(stepping))
+        rewards = np.where(stepping, self._rewards, 0.0)
+        terminated = stepping & self._terminated()
+        truncated = stepping & (self._ks >= self.budget)
+        infos = self._infos()
+        done = terminated | truncated
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            infos = self._same_step_reset(done, infos)
+        self._done = done if self.autoreset_mode != AutoresetMode.SAME_STEP else (
+            np.zeros(n, dtype=bool))
+        return self._observation(), rewards, terminated, truncated, infos
+
+    def _terminated(self) -> BoolArray:
+        term = self._omega.copy()
+        if self.source_limit is not None:
+            term |= self._found_count >= self.source_limit
+        return term
+
+    def _set_actions(self, actions: Any) -> None:
+        if self._agent.action == "discrete":
+            index = np.asarray(actions).reshape(self.num_envs).astype(np.int64)
+            if ((index < 0) | (index >= len(COMPASS))).any():
+                raise ValueError(f"discrete actions must lie in 0..{len(COMPASS) - 1}")
+            np.take(COMPASS, index, axis=0, out=self._actions)
+            return
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, 2):
+            raise ValueError(f"actions of shape {a.shape}: expected ({self.num_envs}, 2)")
+        if not np.isfinite(a).all():
+            raise ValueError("non-finite action")
+        self._actions[:] = a
+
+    def _same_step_reset(self, done: BoolArray, infos: dict[str, Any]) -> dict[str, Any]:
+        """Record the final observations and infos of the ended slots, then reset them."""
+        n = self.num_envs
+        final_obs = np.full(n, None, dtype=object)
+        final_info = np.full(n, None, dtype=object)
+        flat = self._observation()
+        for b in np.flatnonzero(done).tolist():
+            final_obs[b] = (flat[b].copy() if self._agent.layout == "flat"
+                            else {k: v[b].copy() for k, v in flat.items()})
+            final_info[b] = {k: v[b].item() for k, v in infos.items() if not k.startswith("_")}
+            self._reset_slot(b, None)
+        self._modes[:] = np.where(done, FEATURES, 0)
+        self._run_kernel()
+        infos = self._infos()
+        infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+        infos["final_info"], infos["_final_info"] = final_info, done.copy()
+        return infos
+
+    # -- the uncompiled path (B single environments) --------------------------------------
+
+    def _fallback_reset(self, seeds: list[int | None],
+                        mask: BoolArray) -> tuple[Any, dict[str, Any]]:
+        self._last = getattr(self, "_last", [None] * self.num_envs)
+        self._last_info = getattr(self, "_last_info", [{}] * self.num_envs)
+        for b in np.flatnonzero(mask).tolist():
+            self._last[b], self._last_info[b] = self._envs[b].reset(seed=seeds[b])
+        self._done[mask] = False
+        return self._stack(self._last), self._stack_infos(self._last_info)
+
+    def _fallback_step(self, actions: Any) -> tuple[Any, FloatArray, BoolArray, BoolArray,
+                                                    dict[str, Any]]:
+        n = self.num_envs
+        rewards = np.zeros(n)
+        term, trunc = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+        final_obs = np.full(n, None, dtype=object)
+        final_info = np.full(n, None, dtype=object)
+        acts = np.asarray(actions)
+        for b, env in enumerate(self._envs):
+            if self._done[b] and self.autoreset_mode == AutoresetMode.NEXT_STEP:
+                self._last[b], self._last_info[b] = env.reset()
+                continue
+            if self._done[b]:
+                raise RuntimeError("slots whose episode ended must be reset first")
+            obs, rewards[b], term[b], trunc[b], info = env.step(acts[b])
+            self._last[b], self._last_info[b] = obs, info
+            if (term[b] or trunc[b]) and self.autoreset_mode == AutoresetMode.SAME_STEP:
+                final_obs[b], final_info[b] = obs, info
+                self._last[b], self._last_info[b] = env.reset()
+        done = term | trunc
+        self._done = done if self.autoreset_mode != AutoresetMode.SAME_STEP else (
+            np.zeros(n, dtype=bool))
+        infos = self._stack_infos(self._last_info)
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+            infos["final_info"], infos["_final_info"] = final_info, done.copy()
+        return self._stack(self._last), rewards, term, trunc, infos
+
+    def _stack(self, obs: list[Any]) -> Any:
+        if self._agent.layout == "flat":
+            return np.stack(obs)
+        return {k: np.stack([o[k] for o in obs]) for k in obs[0]}
+
+    def _stack_infos(self, infos: list[dict[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for key in infos[0]:
+            out[key] = np.array([i[key] for i in infos])
+            out[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+        return out
+
+    # -- rendering ------------------------------------------------------------------------
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One RGB frame per episode (truth | map with the robots), or None.
+
+        Returns
+        -------
+        tuple of ndarray of uint8, shape (H, W, 3), or None
+            With ``render_mode="rgb_array"``.
+        """
+        if self.render_mode != "rgb_array":
+            return None
+        if not self.compiled:
+            frames = []
+            for env in self._envs:
+                env.render_mode = "rgb_array"
+                frame = env.render()
+                assert frame is not None
+                frames.append(frame)
+            return tuple(frames)
+        if self._drawer is None:
+            vmax = float(np.abs(self._truth.initial).max()) or 1.0
+            self._drawer = FrameDrawer(self.scenario.grid, self.scenario.name, vmax)
+        out = []
+        for b in range(self.num_envs):
+            k = int(self._ks[b])
+            path = self._tables[b, : k + 1, sk.CENTRE_X : sk.CENTRE_Y + 1]
+            e = float(self._tables[b, k, sk.MAPPING_ERROR])
+            out.append(self._drawer.draw(self._truth.at(k), self._maps[b, self._parity[b]],
+                                         self._positions[b], path,
+                                         f"episode {b}, k = {k}, e_M = {e:.0f}"))
+        return tuple(out)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Release the render figure."""
+        if self._drawer is not None:
+            self._drawer.close()
+            self._drawer = None
+        for env in self._envs:
+            env.close()
