@@ -191,6 +191,19 @@ def batch_step_kernel(modes: np.ndarray, actions: FloatArray, ks: np.ndarray,
             omega[b] = omega_visited_kernel(visited[b], visited_sums[b, 0], box)
 
 
+_MODE_NAMES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP,
+               "disabled": AutoresetMode.DISABLED}
+
+
+def _autoreset_mode(mode: str | AutoresetMode) -> AutoresetMode:
+    """An autoreset mode from its enum, its value (``"NextStep"``) or ``"next_step"``."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    if mode in _MODE_NAMES:
+        return _MODE_NAMES[mode]
+    return AutoresetMode(mode)
+
+
 class FieldSeekVectorEnv(VectorEnv):  # type: ignore[misc]
     """B episodes of one scenario stepped together (see the module docstring).
 
@@ -236,7 +249,7 @@ class FieldSeekVectorEnv(VectorEnv):  # type: ignore[misc]
             raise ValueError(f"num_envs = {num_envs}: must be >= 1")
         self.num_envs = int(num_envs)
         self.scenario = make_scenario(scenario, overrides, steps)
-        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 8,
                          "autoreset_mode": self.autoreset_mode}
         self.render_mode = render_mode
