@@ -41,7 +41,7 @@ from fieldseek.scenario import Scenario
 __all__ = ["FieldSeekParallelEnv", "parallel_env"]
 
 
-class FieldSeekParallelEnv(ParallelEnv):  # type: ignore[misc]
+class FieldSeekParallelEnv(ParallelEnv):
     """One episode with one agent per robot (see the module docstring).
 
     Parameters

@@ -198,7 +198,7 @@ class FieldSeekEnv(gym.Env[Any, Any]):
         self._needs_reset = terminated or truncated
         return observation, reward, terminated, truncated, info
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         """An RGB frame of truth | map with the robots and the centre's path (or None).
 
         Returns

@@ -204,7 +204,7 @@ def _autoreset_mode(mode: str | AutoresetMode) -> AutoresetMode:
     return AutoresetMode(mode)
 
 
-class FieldSeekVectorEnv(VectorEnv):  # type: ignore[misc]
+class FieldSeekVectorEnv(VectorEnv):
     """B episodes of one scenario stepped together (see the module docstring).
 
     Parameters
@@ -468,7 +468,8 @@ class FieldSeekVectorEnv(VectorEnv):  # type: ignore[misc]
                                  "with at least one True")
         if not self.compiled:
             return self._fallback_reset(seeds, mask)
-        self._obs = tuple(o.copy() for o in self._obs)  # slots left alone keep theirs
+        f, p, m, v = self._obs
+        self._obs = (f.copy(), p.copy(), m.copy(), v.copy())  # slots left alone keep theirs
         for b in np.flatnonzero(mask).tolist():
             self._reset_slot(b, seeds[b])
         self._modes[:] = np.where(mask, FEATURES, 0)

@@ -128,7 +128,7 @@ class _SessionLoop(_EpisodeLoop):
     def _build_fields(self) -> None:
         t = self._trajectory
         self.truth = t.initial if self._cached else t.initial.copy()
-        self.spare_truth = np.empty(0) if self._cached else np.empty_like(t.initial)
+        self.spare_truth = np.empty_like(t.initial)  # not used when the truth is cached
         self.truth_stepper = t.stepper
 
     def _advance_truth(self) -> None:

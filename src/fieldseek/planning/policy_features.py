@@ -516,7 +516,20 @@ class AgentSpec:
         return np.array([vx, vy])
 
     def omega_visited(self, mask: BoolArray, count: int) -> bool:
-        """Whether no unvisited node is left in Ω shrunk by the margin (:func:`omega_visited_kernel`)."""
+        """Whether no unvisited node is left in Ω shrunk by the margin.
+
+        Parameters
+        ----------
+        mask : ndarray of bool, shape (nx, ny)
+            Visited flags.
+        count : int
+            Number of visited nodes.
+
+        Returns
+        -------
+        bool
+            :func:`omega_visited_kernel` of the spec's box.
+        """
         return bool(omega_visited_kernel(mask, count, self.box))
 
 
