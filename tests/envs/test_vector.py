@@ -129,3 +129,11 @@ def test_the_batch_shares_one_truth_and_renders():
     frames = vec.render()
     assert len(frames) == 3 and frames[0].ndim == 3
     vec.close()
+
+
+def test_a_non_finite_truth_stops_the_batch_with_the_runners_error():
+    vec = FieldSeekVectorEnv(2, "paper", overrides=small_overrides(5))
+    vec.reset(seed=0)
+    vec._truth.at(1)[20, 20] = np.inf  # corrupt the shared step 1
+    with pytest.raises(fs.EpisodeError, match="true field became non-finite at step 1"):
+        vec.step(np.zeros((2, 2)))

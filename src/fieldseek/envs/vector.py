@@ -80,7 +80,7 @@ def batch_step_kernel(modes: np.ndarray, actions: FloatArray, ks: np.ndarray,
                       found: np.ndarray, found_count: np.ndarray, bonus: float,
                       errors: FloatArray, out_filter: np.ndarray, out_position: np.ndarray,
                       out_map: np.ndarray, out_visited: np.ndarray, rewards: FloatArray,
-                      omega: BoolArray) -> None:
+                      omega: BoolArray, bad: BoolArray) -> None:
     """One step of every slot: move, step the map, observe, and write the agent's outcome.
 
     Slot ``b`` does what the bits of ``modes[b]`` say, in this order: ``MOVE`` (the action's
@@ -144,11 +144,14 @@ def batch_step_kernel(modes: np.ndarray, actions: FloatArray, ks: np.ndarray,
         Receives the rewards.
     omega : ndarray of bool, shape (B,)
         Receives the Ω-visited test.
+    bad : ndarray of bool, shape (B,)
+        Set where the step's true value or mapping error is not finite (``OBSERVE``).
     """
     dt = floats[sk.DT]
     for b in numba.prange(modes.shape[0]):
         m = modes[b]
         k = ks[b]
+        bad[b] = False
         if m & 1:
             table = tables[b]
             vx, vy = action_velocity_kernel(actions[b, 0], actions[b, 1],
@@ -171,6 +174,9 @@ def batch_step_kernel(modes: np.ndarray, actions: FloatArray, ks: np.ndarray,
                               uniforms[b], readings[b], kf_mean[b], kf_cov[b],
                               kf_centre[b], scratch_mean[b], scratch_cov[b], visited[b],
                               visited_sums[b], tables[b], robots[b], k, floats, ints)
+            row = tables[b, k]
+            bad[b] = not (math.isfinite(row[sk.VALUE_TRUE])
+                          and math.isfinite(row[sk.MAPPING_ERROR]))
         if m & 4:
             row = tables[b, k]
             packed = np.empty(8)
@@ -271,8 +277,11 @@ class FieldSeekVectorEnv(VectorEnv):
         self._done = np.zeros(self.num_envs, dtype=bool)
         self._drawer: FrameDrawer | None = None
         self._truth = TruthTrajectory(self.scenario, self.budget)
-        self._sessions = [EpisodeSession(self.scenario, method=method, truth=self._truth)
+        # The slots keep no snapshots (nothing reads them): one at the start and the end.
+        quiet = self.scenario.with_overrides({"run.record_every": self.budget})
+        self._sessions = [EpisodeSession(quiet, method=method, truth=self._truth)
                           for _ in range(self.num_envs)]
+        self._sensor_rngs: list[np.random.Generator] = []
         self.compiled = (type(self._sessions[0].mapper) is PaperMapper
                          and self._truth.cacheable)
         self._envs: list[FieldSeekEnv] = []
@@ -319,15 +328,16 @@ class FieldSeekVectorEnv(VectorEnv):
         self._errors = np.full(n_env, np.nan)
         self._rewards = np.zeros(n_env)
         self._omega = np.zeros(n_env, dtype=bool)
+        self._bad = np.zeros(n_env, dtype=bool)
         self._modes = np.zeros(n_env, dtype=np.int64)
         self._actions = np.zeros((n_env, 2))
         self._obs_buffers(c)
         self._stepper_args: tuple[Any, ...] | None = None
 
     def _obs_buffers(self, c: int) -> None:
-        n = self.num_envs
-        self._obs = (np.zeros((n, 6), np.float32), np.zeros((n, 2), np.float32),
-                     np.zeros((n, c, c), np.float32), np.zeros((n, c, c), np.float32))
+        n = self.num_envs  # every slot's entries are written before they are returned
+        self._obs = (np.empty((n, 6), np.float32), np.empty((n, 2), np.float32),
+                     np.empty((n, c, c), np.float32), np.empty((n, c, c), np.float32))
 
     def _adopt(self, b: int, session: EpisodeSession) -> None:
         """Move a freshly reset session's state into slot ``b`` and point its loop there."""
@@ -371,7 +381,7 @@ class FieldSeekVectorEnv(VectorEnv):
             self._tables, self._robots, floats, ints, noise, stencil, perimeter, flags, src,
             substeps, agent.floats, agent.crop, agent.box, self._sources, tracker.wind,
             tracker.radius, self._found, self._found_count, self.source_bonus, self._errors,
-            *self._obs, self._rewards, self._omega)
+            *self._obs, self._rewards, self._omega, self._bad)
 
     # -- Gymnasium API --------------------------------------------------------------------
 
@@ -399,12 +409,17 @@ class FieldSeekVectorEnv(VectorEnv):
         session = self._sessions[b]
         session.reset(self._episode_seed(b, seed))
         self._adopt(b, session)
+        if len(self._sensor_rngs) < self.num_envs:
+            self._sensor_rngs = [s.loop.sensor_rng if s._loop is not None else
+                                 np.random.default_rng() for s in self._sessions]
+        self._sensor_rngs[b] = session.loop.sensor_rng
 
     def _draw(self, stepping: np.ndarray) -> None:
         """Each stepping slot's sensor draws for its next step, from its own generator."""
         dropout = self._uniforms.shape[1] > 0
+        rngs = self._sensor_rngs
         for b in np.flatnonzero(stepping).tolist():
-            rng = self._sessions[b].loop.sensor_rng
+            rng = rngs[b]
             rng.standard_normal(out=self._normals[b])
             if dropout:
                 rng.random(out=self._uniforms[b])
@@ -432,14 +447,16 @@ class FieldSeekVectorEnv(VectorEnv):
             info[f"_{key}"] = ones
         return info
 
-    def _check_finite(self, slots: np.ndarray) -> None:
-        rows = self._tables[slots, self._ks[slots]]
-        bad = ~(np.isfinite(rows[:, sk.VALUE_TRUE]) & np.isfinite(rows[:, sk.MAPPING_ERROR]))
-        for b in slots[bad].tolist():
+    def _check_finite(self) -> None:
+        """Raise the runner's error for a slot whose truth or map stopped being finite."""
+        if not self._bad.any():
+            return
+        for b in np.flatnonzero(self._bad).tolist():
+            k = int(self._ks[b])
             loop = self._sessions[b].loop
-            loop.truth = self._truth.at(int(self._ks[b]))
+            loop.truth = self._truth.at(k)
             loop.map_state.mean = self._maps[b, self._parity[b]]
-            loop._check_finite(int(self._ks[b]), self._tables[b, self._ks[b]])
+            loop._check_finite(k, self._tables[b, k])
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
@@ -525,7 +542,7 @@ class FieldSeekVectorEnv(VectorEnv):
         else:
             self._modes[:] = np.where(stepping, MOVE | OBSERVE | FEATURES, FEATURES)
         self._run_kernel()
-        self._check_finite(np.flatnonzero(stepping))
+        self._check_finite()
         rewards = np.where(stepping, self._rewards, 0.0)
         terminated = stepping & self._terminated()
         truncated = stepping & (self._ks >= self.budget)
