@@ -68,6 +68,25 @@ def test_a_registered_policy_is_judged_by_compare(monkeypatch):
         register_policy("nothing", lambda obs: None)
 
 
+def test_a_registered_policy_runs_in_a_sweep(monkeypatch, tmp_path):
+    from fieldseek.experiment.sweep import sweep_from_dict
+    from fieldseek.experiment.sweep_runs import iter_records, run_sweep
+    from fieldseek.planning import registry
+
+    monkeypatch.setattr(registry.DEFAULT_REGISTRY, "_factories",
+                        dict(registry.DEFAULT_REGISTRY._factories))
+    sc = fs.load_scenario("paper").with_overrides(small_overrides(10))
+    register_policy("north", lambda obs: np.array([0.0, 1.0]), sc)
+    sweep = sweep_from_dict({"scenario": "paper", "seeds": 2,
+                             "overrides": small_overrides(10),
+                             "axes": {"planner.strategy": ["north", "lawnmower"]}})
+    outcome = run_sweep(sweep, tmp_path, progress=False)
+    records = [r for _, r in iter_records(tmp_path, sweep)]
+    assert len(records) == 4 and all(r is not None for r in records)
+    assert outcome.failed == 0 and {r["status"] for r in records} == {"ok"}, records[0]
+    assert {r["strategy"] for r in records} == {"north", "lawnmower"}
+
+
 def test_the_cem_example_learns():
     spec = importlib.util.spec_from_file_location("cem_example", EXAMPLES / "cem_linear_policy.py")
     module = importlib.util.module_from_spec(spec)
