@@ -67,6 +67,7 @@ _D = 1.0 / math.sqrt(2.0)
 #: Unit velocities of the nine discrete actions: stay, E, NE, N, NW, W, SW, S, SE.
 COMPASS = np.array([[0.0, 0.0], [1.0, 0.0], [_D, _D], [0.0, 1.0], [-_D, _D], [-1.0, 0.0],
                     [-_D, -_D], [0.0, -1.0], [_D, -_D]])
+COMPASS.flags.writeable = False
 
 #: Indices of the packed filter scalars handed to :func:`features_kernel`.
 (P_VALUE, P_GRAD_X, P_GRAD_Y, P_VALUE_STD, P_GRAD_VAR_X, P_GRAD_VAR_Y, P_CENTRE_X,
