@@ -7,6 +7,8 @@ busy machine slows them alike; the best and the median round are printed, and th
 of the best rounds. Targets: the single env at >= 20,000 steps/s; the native batched env at
 B = 64 >= 2x ``make_vec(..., "sync")`` with the same B and >= 50,000 env steps/s in all (two
 numba threads allowed); ``reset`` <= 1 ms after the first. Random actions, drawn beforehand.
+On a shared machine run it with ``OMP_WAIT_POLICY=PASSIVE`` (or
+``NUMBA_THREADING_LAYER=workqueue``): OpenMP threads that wait for a busy core spin.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ def vector_env(vec: gym.vector.VectorEnv, steps: int, actions: np.ndarray,
                threads: int | None = None) -> Callable[[], int]:
     def run() -> int:
         if threads is not None:
-            numba.set_num_threads(threads)
+            vec.unwrapped.threads = threads
         vec.reset(seed=0)
         for k in range(steps):
             vec.step(actions[k % len(actions)])
@@ -93,9 +95,9 @@ def main() -> None:
             start = time.perf_counter()
             n = fn()
             rates[name].append(n / (time.perf_counter() - start))
-    numba.set_num_threads(max_threads)
     best = {name: max(r) for name, r in rates.items()}
-    print(f"{args.rounds} interleaved rounds; numba threads available: {max_threads}")
+    print(f"{args.rounds} interleaved rounds; numba threads available: {max_threads}, "
+          f"threading layer {numba.threading_layer()}")
     for name, (_, unit) in candidates.items():
         med = statistics.median(rates[name])
         if unit == "resets/s":

@@ -137,3 +137,18 @@ def test_a_non_finite_truth_stops_the_batch_with_the_runners_error():
     vec._truth.at(1)[20, 20] = np.inf  # corrupt the shared step 1
     with pytest.raises(fs.EpisodeError, match="true field became non-finite at step 1"):
         vec.step(np.zeros((2, 2)))
+
+
+def test_two_threads_give_the_same_batch():
+    over = small_overrides(6)
+    one = FieldSeekVectorEnv(4, "paper", overrides=over)
+    two = FieldSeekVectorEnv(4, "paper", overrides=over, threads=2)
+    a, _ = one.reset(seed=2)
+    b, _ = two.reset(seed=2)
+    rng = np.random.default_rng(1)
+    for _ in range(8):
+        act = rng.uniform(-1, 1, (4, 2))
+        a, ra, *_ = one.step(act)
+        b, rb, *_ = two.step(act)
+        np.testing.assert_array_equal(ra, rb)
+        np.testing.assert_array_equal(a["map"], b["map"])

@@ -13,7 +13,8 @@ threads) the same compiled cores as the single environment: the action's velocit
 runner's ``move_kernel``, the map's PDE step, ``observe_kernel``, the observation features,
 the source visits and the end test. The true field depends on the scenario alone, so it is
 stepped once per step index and shared by all B episodes
-(:class:`~fieldseek.experiment.session.TruthTrajectory`). Python does only what is per slot
+(:class:`~fieldseek.experiment.session.TruthTrajectory`). ``threads=2`` runs the slots on two
+numba threads (default one). Python does only what is per slot
 and cheap: each episode's sensor draws from its own generator, resets, and the robot loss
 of ``robots.failure_step`` (then the step takes two calls, around it).
 
@@ -240,7 +241,10 @@ class FieldSeekVectorEnv(VectorEnv):
     autoreset_mode : {"next_step", "same_step", "disabled"} or AutoresetMode, optional
         Gymnasium's autoreset mode (default next-step).
     threads : int, optional
-        numba threads for the step (default: numba's setting).
+        numba threads for the step (default 1; at most ``NUMBA_NUM_THREADS``). The slots are
+        independent, so the results do not depend on it. More than one pays only on idle
+        cores: with numba's OpenMP layer, threads that wait for a busy core spin (set
+        ``OMP_WAIT_POLICY=PASSIVE`` or ``NUMBA_THREADING_LAYER=workqueue`` on a shared machine).
     """
 
     def __init__(self, num_envs: int = 1, scenario: str | Scenario = "paper", *,
@@ -250,7 +254,7 @@ class FieldSeekVectorEnv(VectorEnv):
                  value_scale: float | None = None, method: str | None = None,
                  render_mode: str | None = None,
                  autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-                 threads: int | None = None) -> None:
+                 threads: int = 1) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs = {num_envs}: must be >= 1")
         self.num_envs = int(num_envs)
@@ -259,7 +263,9 @@ class FieldSeekVectorEnv(VectorEnv):
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 8,
                          "autoreset_mode": self.autoreset_mode}
         self.render_mode = render_mode
-        self.threads = threads
+        if threads < 1:
+            raise ValueError(f"threads = {threads}: must be >= 1")
+        self.threads = int(threads)
         self._agent = AgentSpec.from_scenario(self.scenario, crop=crop, value_scale=value_scale,
                                               layout=observation, action=action)
         self.source_bonus = float(source_bonus)
@@ -371,8 +377,10 @@ class FieldSeekVectorEnv(VectorEnv):
         stencil, perimeter, flags, src, substeps = self._stepper_args
         floats, ints, noise = self._settings
         tracker, agent = self._tracker, self._agent
-        if self.threads is not None:
-            numba.set_num_threads(self.threads)
+        before = numba.get_num_threads()
+        threads = min(self.threads, numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+        if threads != before:
+            numba.set_num_threads(threads)
         batch_step_kernel(
             self._modes, self._actions, self._ks, self._truth.stack, self._maps,
             self._parity, self._positions, self._offsets, self._active, self._normals,
@@ -382,6 +390,8 @@ class FieldSeekVectorEnv(VectorEnv):
             substeps, agent.floats, agent.crop, agent.box, self._sources, tracker.wind,
             tracker.radius, self._found, self._found_count, self.source_bonus, self._errors,
             *self._obs, self._rewards, self._omega, self._bad)
+        if threads != before:
+            numba.set_num_threads(before)
 
     # -- Gymnasium API --------------------------------------------------------------------
 
