@@ -7,8 +7,6 @@ busy machine slows them alike; the best and the median round are printed, and th
 of the best rounds. Targets: the single env at >= 20,000 steps/s; the native batched env at
 B = 64 >= 2x ``make_vec(..., "sync")`` with the same B and >= 50,000 env steps/s in all (two
 numba threads allowed); ``reset`` <= 1 ms after the first. Random actions, drawn beforehand.
-On a shared machine run it with ``OMP_WAIT_POLICY=PASSIVE`` (or
-``NUMBA_THREADING_LAYER=workqueue``): OpenMP threads that wait for a busy core spin.
 """
 
 from __future__ import annotations
@@ -19,7 +17,6 @@ import time
 from collections.abc import Callable
 
 import gymnasium as gym
-import numba
 import numpy as np
 
 import fieldseek.envs  # noqa: F401  (registers the id)
@@ -75,7 +72,6 @@ def main() -> None:
     made = gym.make(ENV_ID, scenario="paper")
     sync = gym.make_vec(ENV_ID, num_envs=b, vectorization_mode="sync", scenario="paper")
     native = FieldSeekVectorEnv(b, "paper")
-    max_threads = numba.config.NUMBA_NUM_THREADS
     candidates: dict[str, tuple[Callable[[], int], str]] = {
         "single env (raw)": (single_env(raw, args.steps, one), "steps/s"),
         "single env (gym.make)": (single_env(made, args.steps, one), "steps/s"),
@@ -83,9 +79,8 @@ def main() -> None:
         f"native batched, B={b}, 1 thread": (vector_env(native, args.batch_steps, many, 1),
                                              "env steps/s"),
     }
-    if max_threads >= 2:
-        candidates[f"native batched, B={b}, 2 threads"] = (
-            vector_env(native, args.batch_steps, many, 2), "env steps/s")
+    candidates[f"native batched, B={b}, 2 threads"] = (
+        vector_env(native, args.batch_steps, many, 2), "env steps/s")
     candidates["reset (paper)"] = (resets(raw, 50), "resets/s")
     for fn, _ in candidates.values():  # warm up: compilation, the truth trajectory
         fn()
@@ -96,8 +91,7 @@ def main() -> None:
             n = fn()
             rates[name].append(n / (time.perf_counter() - start))
     best = {name: max(r) for name, r in rates.items()}
-    print(f"{args.rounds} interleaved rounds; numba threads available: {max_threads}, "
-          f"threading layer {numba.threading_layer()}")
+    print(f"{args.rounds} interleaved rounds")
     for name, (_, unit) in candidates.items():
         med = statistics.median(rates[name])
         if unit == "resets/s":
@@ -108,7 +102,7 @@ def main() -> None:
     s1 = best[f"native batched, B={b}, 1 thread"] / best[f"make_vec sync, B={b}"]
     print(f"native (1 thread) / sync: {s1:.2f}x (target >= 2x)")
     two = f"native batched, B={b}, 2 threads"
-    if two in best:
+    if two:
         print(f"native (2 threads) / sync: {best[two] / best[f'make_vec sync, B={b}']:.2f}x; "
               f"2 threads / 1 thread: {best[two] / best[f'native batched, B={b}, 1 thread']:.2f}x")
     print(f"single env: {best['single env (raw)']:.0f} steps/s (target >= 20,000)")

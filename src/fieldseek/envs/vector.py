@@ -8,14 +8,13 @@ actions, the same observations, rewards and flags (tested against B single envir
 How it is fast. Each slot's episode is a session of the runner's loop
 (:class:`~fieldseek.experiment.session.EpisodeSession`), built on reset; its array state is
 then moved into slot ``b`` of batch arrays ``(B, ...)``, and every step is one call of
-:func:`batch_step_kernel`, which runs for every slot (in parallel over the slots with numba's
-threads) the same compiled cores as the single environment: the action's velocity, the
-runner's ``move_kernel``, the map's PDE step, ``observe_kernel``, the observation features,
-the source visits and the end test. The true field depends on the scenario alone, so it is
-stepped once per step index and shared by all B episodes
-(:class:`~fieldseek.experiment.session.TruthTrajectory`). ``threads=2`` runs the slots on two
-numba threads (default one). Python does only what is per slot
-and cheap: each episode's sensor draws from its own generator, resets, and the robot loss
+:func:`batch_step_kernel`, which runs for every slot the same compiled cores as the single
+environment: the action's velocity, the runner's ``move_kernel``, the map's PDE step,
+``observe_kernel``, the observation features, the source visits and the end test. The true
+field depends on the scenario alone, so it is stepped once per step index and shared by all
+B episodes (:class:`~fieldseek.experiment.session.TruthTrajectory`). With ``threads=2`` two
+threads each run the kernel on half of the slots (it releases the GIL). Python does only
+what is per slot and cheap: each episode's sensor draws from its own generator, resets, and the robot loss
 of ``robots.failure_step`` (then the step takes two calls, around it).
 
 A mapper other than ``paper`` (or a truth trajectory too large to keep) has no compiled
@@ -32,6 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numba
@@ -66,8 +66,8 @@ __all__ = ["FEATURES", "MOVE", "OBSERVE", "FieldSeekVectorEnv", "batch_step_kern
 MOVE, OBSERVE, FEATURES = 1, 2, 4
 
 
-@numba.njit(cache=True, parallel=True)
-def batch_step_kernel(modes: np.ndarray, actions: FloatArray, ks: np.ndarray,
+@numba.njit(cache=True, nogil=True)
+def batch_step_kernel(lo: int, hi: int, modes: np.ndarray, actions: FloatArray, ks: np.ndarray,
                       truths: FloatArray, maps: FloatArray, parity: np.ndarray,
                       positions: FloatArray, offsets: FloatArray, active: BoolArray,
                       normals: FloatArray, uniforms: FloatArray, readings: FloatArray,
@@ -82,15 +82,17 @@ def batch_step_kernel(modes: np.ndarray, actions: FloatArray, ks: np.ndarray,
                       errors: FloatArray, out_filter: np.ndarray, out_position: np.ndarray,
                       out_map: np.ndarray, out_visited: np.ndarray, rewards: FloatArray,
                       omega: BoolArray, bad: BoolArray) -> None:
-    """One step of every slot: move, step the map, observe, and write the agent's outcome.
+    """One step of slots ``lo..hi-1``: move, step the map, observe, write the agent's outcome.
 
-    Slot ``b`` does what the bits of ``modes[b]`` say, in this order: ``MOVE`` (the action's
-    velocity, ``move_kernel``, the map's PDE step; ``ks[b]`` advances), ``OBSERVE``
+    It releases the GIL, so threads may run disjoint slot ranges at once. Slot ``b`` does
+    what the bits of ``modes[b]`` say, in this order: ``MOVE`` (the action's velocity, ``move_kernel``, the map's PDE step; ``ks[b]`` advances), ``OBSERVE``
     (``observe_kernel`` at ``ks[b]`` on the shared truth) and ``FEATURES`` (the observation,
     source visits, reward and the Ω-visited test). Arrays with a leading B are per slot.
 
     Parameters
     ----------
+    lo, hi : int
+        The range of slots to step.
     modes : ndarray of int64, shape (B,)
         Bits ``MOVE | OBSERVE | FEATURES``; 0 leaves the slot alone.
     actions : ndarray, shape (B, 2)
@@ -149,7 +151,7 @@ def batch_step_kernel(modes: np.ndarray, actions: FloatArray, ks: np.ndarray,
         Set where the step's true value or mapping error is not finite (``OBSERVE``).
     """
     dt = floats[sk.DT]
-    for b in numba.prange(modes.shape[0]):
+    for b in range(lo, hi):
         m = modes[b]
         k = ks[b]
         bad[b] = False
@@ -241,10 +243,9 @@ class FieldSeekVectorEnv(VectorEnv):
     autoreset_mode : {"next_step", "same_step", "disabled"} or AutoresetMode, optional
         Gymnasium's autoreset mode (default next-step).
     threads : int, optional
-        numba threads for the step (default 1; at most ``NUMBA_NUM_THREADS``). The slots are
-        independent, so the results do not depend on it. More than one pays only on idle
-        cores: with numba's OpenMP layer, threads that wait for a busy core spin (set
-        ``OMP_WAIT_POLICY=PASSIVE`` or ``NUMBA_THREADING_LAYER=workqueue`` on a shared machine).
+        Threads that step disjoint ranges of slots at once (default 1: one compiled call per
+        step). The kernel releases the GIL; the slots are independent, so the results do not
+        depend on it.
     """
 
     def __init__(self, num_envs: int = 1, scenario: str | Scenario = "paper", *,
@@ -335,6 +336,7 @@ class FieldSeekVectorEnv(VectorEnv):
         self._rewards = np.zeros(n_env)
         self._omega = np.zeros(n_env, dtype=bool)
         self._bad = np.zeros(n_env, dtype=bool)
+        self._pool: ThreadPoolExecutor | None = None
         self._modes = np.zeros(n_env, dtype=np.int64)
         self._actions = np.zeros((n_env, 2))
         self._obs_buffers(c)
@@ -373,25 +375,32 @@ class FieldSeekVectorEnv(VectorEnv):
         self._errors[b] = np.nan
 
     def _run_kernel(self) -> None:
+        """One compiled call over every slot (or one per thread over disjoint slot ranges)."""
         assert self._stepper_args is not None
         stencil, perimeter, flags, src, substeps = self._stepper_args
         floats, ints, noise = self._settings
         tracker, agent = self._tracker, self._agent
-        before = numba.get_num_threads()
-        threads = min(self.threads, numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
-        if threads != before:
-            numba.set_num_threads(threads)
-        batch_step_kernel(
-            self._modes, self._actions, self._ks, self._truth.stack, self._maps,
-            self._parity, self._positions, self._offsets, self._active, self._normals,
-            self._uniforms, self._readings, self._kf_mean, self._kf_cov, self._kf_centre,
-            self._scratch_mean, self._scratch_cov, self._visited, self._visited_sums,
-            self._tables, self._robots, floats, ints, noise, stencil, perimeter, flags, src,
-            substeps, agent.floats, agent.crop, agent.box, self._sources, tracker.wind,
-            tracker.radius, self._found, self._found_count, self.source_bonus, self._errors,
-            *self._obs, self._rewards, self._omega, self._bad)
-        if threads != before:
-            numba.set_num_threads(before)
+        args = (self._modes, self._actions, self._ks, self._truth.stack, self._maps,
+                self._parity, self._positions, self._offsets, self._active, self._normals,
+                self._uniforms, self._readings, self._kf_mean, self._kf_cov, self._kf_centre,
+                self._scratch_mean, self._scratch_cov, self._visited, self._visited_sums,
+                self._tables, self._robots, floats, ints, noise, stencil, perimeter, flags,
+                src, substeps, agent.floats, agent.crop, agent.box, self._sources,
+                tracker.wind, tracker.radius, self._found, self._found_count,
+                self.source_bonus, self._errors, *self._obs, self._rewards, self._omega,
+                self._bad)
+        n, parts = self.num_envs, min(self.threads, self.num_envs)
+        if parts == 1:
+            batch_step_kernel(0, n, *args)
+            return
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(parts - 1, thread_name_prefix="fieldseek-batch")
+        cuts = [n * i // parts for i in range(parts + 1)]
+        futures = [self._pool.submit(batch_step_kernel, cuts[i], cuts[i + 1], *args)
+                   for i in range(1, parts)]
+        batch_step_kernel(cuts[0], cuts[1], *args)
+        for future in futures:
+            future.result()
 
     # -- Gymnasium API --------------------------------------------------------------------
 
@@ -687,7 +696,10 @@ class FieldSeekVectorEnv(VectorEnv):
         return tuple(out)
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Release the render figure."""
+        """Release the render figure and the worker threads."""
+        if self.compiled and self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
         if self._drawer is not None:
             self._drawer.close()
             self._drawer = None
