@@ -14,8 +14,8 @@ environment: the action's velocity, the runner's ``move_kernel``, the map's PDE 
 field depends on the scenario alone, so it is stepped once per step index and shared by all
 B episodes (:class:`~fieldseek.experiment.session.TruthTrajectory`). With ``threads=2`` two
 threads each run the kernel on half of the slots (it releases the GIL). Python does only
-what is per slot and cheap: each episode's sensor draws from its own generator, resets, and the robot loss
-of ``robots.failure_step`` (then the step takes two calls, around it).
+what is per slot and cheap: each episode's sensor draws from its own generator, resets, and
+the robot loss of ``robots.failure_step`` (then the step takes two calls, around it).
 
 A mapper other than ``paper`` (or a truth trajectory too large to keep) has no compiled
 path: the environment then steps B single environments in turn (same results, no speed-up).
@@ -85,9 +85,10 @@ def batch_step_kernel(lo: int, hi: int, modes: np.ndarray, actions: FloatArray, 
     """One step of slots ``lo..hi-1``: move, step the map, observe, write the agent's outcome.
 
     It releases the GIL, so threads may run disjoint slot ranges at once. Slot ``b`` does
-    what the bits of ``modes[b]`` say, in this order: ``MOVE`` (the action's velocity, ``move_kernel``, the map's PDE step; ``ks[b]`` advances), ``OBSERVE``
-    (``observe_kernel`` at ``ks[b]`` on the shared truth) and ``FEATURES`` (the observation,
-    source visits, reward and the Ω-visited test). Arrays with a leading B are per slot.
+    what the bits of ``modes[b]`` say, in this order: ``MOVE`` (the action's velocity,
+    ``move_kernel``, the map's PDE step; ``ks[b]`` advances), ``OBSERVE`` (``observe_kernel``
+    at ``ks[b]`` on the shared truth) and ``FEATURES`` (the observation, source visits,
+    reward and the Ω-visited test). Arrays with a leading B are per slot.
 
     Parameters
     ----------
