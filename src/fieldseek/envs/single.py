@@ -89,6 +89,9 @@ class FieldSeekEnv(gym.Env[Any, Any]):
         Reconstruction method (default: ``estimation.method``).
     render_mode : {"rgb_array"}, optional
         ``render()`` returns an RGB frame of truth | map with the robots.
+    record_every : int, optional
+        Snapshot interval of ``env.session.result()`` (default: only the first and the last
+        step; snapshots cost a copy of three grids each).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 8}
@@ -98,7 +101,7 @@ class FieldSeekEnv(gym.Env[Any, Any]):
                  crop: int = 15, action: ActionKind = "continuous",
                  observation: Layout = "dict", source_bonus: float = 0.0,
                  value_scale: float | None = None, method: str | None = None,
-                 render_mode: str | None = None) -> None:
+                 render_mode: str | None = None, record_every: int | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")
         self.scenario = make_scenario(scenario, overrides, steps)
@@ -108,7 +111,9 @@ class FieldSeekEnv(gym.Env[Any, Any]):
         self.render_mode = render_mode
         self.observation_space = observation_space(self._agent)
         self.action_space = action_space(self._agent)
-        self.session = EpisodeSession(self.scenario, method=method)
+        every = self.scenario.run.steps if record_every is None else int(record_every)
+        recorded = self.scenario.with_overrides({"run.record_every": every})
+        self.session = EpisodeSession(recorded, method=method)
         self.sources = SourceTracker(self.scenario)
         limit = self.scenario.planner.source_limit
         self.source_limit = limit if limit > 0 else None
