@@ -99,3 +99,17 @@ def test_session_refuses_to_step_before_reset_and_past_the_budget(small):
     assert s.at_budget
     with pytest.raises(RuntimeError):
         s.step(np.zeros(2))
+
+
+def test_result_closes_the_episode(small):
+    s = EpisodeSession(small, steps=5)
+    s.reset(0)
+    s.step(np.zeros(2))
+    res = s.result()
+    assert res.steps == 1 and "stopped by the caller" in res.end_reason
+    with pytest.raises(RuntimeError):
+        s.step(np.zeros(2))
+    with pytest.raises(RuntimeError):
+        s.result()
+    s.reset(0)
+    s.step(np.zeros(2))

@@ -252,6 +252,7 @@ class EpisodeSession:
         self.truth = truth
         load_step_kernels()
         self._loop: _EpisodeLoop | None = None
+        self._finished = False
         self._k = 0
         self._seed = 0
         self._zero_velocities = np.zeros((scenario.robots.count, 2))
@@ -310,6 +311,7 @@ class EpisodeSession:
         self._loop = _SessionLoop(self.scenario, self._seat, self.mapper, self._seed,
                                   self.budget, self.truth)
         self._k = 0
+        self._finished = False
         return self._sense()
 
     def _sense(self) -> Observation:
@@ -322,6 +324,8 @@ class EpisodeSession:
     def _check_running(self) -> None:
         if self._loop is None:
             raise RuntimeError("call reset() before step()")
+        if self._finished:
+            raise RuntimeError("result() closed the episode; call reset()")
         if self._k >= self.budget:
             raise RuntimeError(f"the episode reached its budget of {self.budget} steps; "
                                "call reset()")
@@ -382,7 +386,7 @@ class EpisodeSession:
         return self._sense()
 
     def result(self, wall_seconds: float = math.nan) -> EpisodeResult:
-        """The episode so far as an :class:`EpisodeResult` (steps 0..k).
+        """The episode so far as an :class:`EpisodeResult` (steps 0..k); it ends the episode.
 
         Parameters
         ----------
@@ -395,6 +399,9 @@ class EpisodeSession:
             As :func:`~fieldseek.experiment.runner.run_episode` records it.
         """
         loop = self.loop
+        if self._finished:
+            raise RuntimeError("result() was already taken for this episode; call reset()")
+        self._finished = True
         if self._k < self.budget:
             loop.end_reason = f"stopped by the caller, at step {self._k} of {self.budget}"
         return loop.result(self.name, self._seed, self._k, wall_seconds)
