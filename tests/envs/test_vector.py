@@ -81,7 +81,7 @@ def test_disabled_autoreset_resets_the_masked_slots():
     obs, info = vec.reset(seed=[None, 9], options={"reset_mask": np.array([False, True])})
     expected, _ = env.reset(seed=9)
     np.testing.assert_array_equal(obs["map"][1], expected["map"])
-    assert info["step"][1] == 0 and info["step"][0] == 4
+    assert info["step"][1] == 0 and info["_step"].tolist() == [False, True]
 
 
 def test_make_vec_builds_the_native_batched_env():

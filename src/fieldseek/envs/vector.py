@@ -455,9 +455,9 @@ class FieldSeekVectorEnv(VectorEnv):
             return np.concatenate([f, p, m.reshape(n, -1), v.reshape(n, -1)], axis=1)
         return {"filter": f, "position": p, "map": m, "visited": v}
 
-    def _infos(self) -> dict[str, Any]:
+    def _infos(self, mask: BoolArray | None = None) -> dict[str, Any]:
         rows = self._tables[np.arange(self.num_envs), self._ks]
-        ones = np.ones(self.num_envs, dtype=bool)
+        ones = np.ones(self.num_envs, dtype=bool) if mask is None else mask.copy()
         info: dict[str, Any] = {
             "mapping_error": rows[:, sk.MAPPING_ERROR].copy(),
             "normalized_error": rows[:, sk.NORMALIZED_ERROR].copy(),
@@ -512,7 +512,7 @@ class FieldSeekVectorEnv(VectorEnv):
         self._modes[:] = np.where(mask, FEATURES, 0)
         self._run_kernel()
         self._done[mask] = False
-        return self._observation(), self._infos()
+        return self._observation(), self._infos(mask)
 
     def step(self, actions: Any) -> tuple[Any, FloatArray, BoolArray, BoolArray,
                                           dict[str, Any]]:
