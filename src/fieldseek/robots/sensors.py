@@ -12,6 +12,31 @@ Faults are modelled, not raised: a reading is missing (NaN) when the robot is in
 (``active[i]`` False: it stopped reporting) or, independently, with probability ``dropout``.
 Random numbers consumed per call: ``N`` standard normals, then ``N`` uniforms only when
 ``dropout > 0``, so a fixed seed reproduces a run bit for bit.
+
+Camera sensing (``"camera"``): each robot reads *every* node of the square of half-width
+``camera_half_width`` about it (the same node set as a footprint), each node reading with its
+own noise and its own dropout. A robot's patch occupies a fixed block of
+``S = camera_patch_side(h, spacing)²`` slots of the readings (``S = 1`` for the other modes),
+slot ``(a, b)`` ↔ node ``(i0 + a, j0 + b)`` with ``(i0, j0)`` the lowest node index inside the
+square; slots past the square or outside the grid are NaN (value and position). Per call:
+``N·S`` normals, then ``N·S`` uniforms when ``dropout > 0``.
+
+Faults beyond dropout (:class:`SensorFaults`, drawn from their own generator so that a
+seed's noise and dropouts do not change when they are switched on):
+
+- **Outliers** (``outlier_rate`` ρ, ``outlier_scale`` c): each reading independently gets a
+  spike ``± c · noise_std`` with probability ρ, the sign + or − with probability ½ each (a
+  gross-error contamination model: a 50σ spike is far outside any Gaussian's range). One
+  uniform per reading decides both: ``u < ρ/2`` → +, ``ρ/2 <= u < ρ`` → −.
+- **Stuck sensor** (``stuck_step`` s > 0): robot :data:`STUCK_ROBOT`'s reading at step s
+  (noise and spike included) is its last real one; from step s + 1 on it reports that value
+  again (every slot of a camera patch frozen). A dropout still blanks it (the link, not the
+  sensor, drops).
+- **Bursts** (``burst_dropout`` f, ``burst_length`` L): on a fraction f of the steps, in runs
+  of mean length L steps, *every* reading of every robot is missing. A two-state Markov chain:
+  a burst ends with probability ``1/L`` per step (geometric runs of mean L) and starts with
+  probability ``f / (L (1 − f))``, which makes f its stationary fraction; step 0 draws its
+  state from that stationary distribution. One uniform per step.
 """
 
 from __future__ import annotations
@@ -29,9 +54,15 @@ from fieldseek.field.grid import Grid, bilinear_kernel, sample_bilinear
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-SensingMode = Literal["point", "footprint"]
+SensingMode = Literal["point", "footprint", "camera"]
 #: Sensing modes accepted by :class:`SensorModel` (``robots.sensing`` in a scenario).
-SENSING_MODES: tuple[str, ...] = ("point", "footprint")
+SENSING_MODES: tuple[str, ...] = ("point", "footprint", "camera")
+#: The robot whose sensor ``robots.stuck_step`` freezes (the first: ``robots.failure_step``
+#: stops the last one, so the two faults never hit the same robot).
+STUCK_ROBOT = 0
+#: Stuck-sensor phases, as :func:`fault_kernel` takes them: before the step, at the step (the
+#: reading is captured), after it (the captured reading is repeated).
+STUCK_NONE, STUCK_CAPTURE, STUCK_FROZEN = 0, 1, 2
 #: Tolerance, in cells, on whether a node lies on the edge of a footprint square.
 _EDGE_TOL = 1e-9
 #: Sub-cell robot positions averaged over by :func:`footprint_variance`.
@@ -80,10 +111,92 @@ def noise_and_faults_kernel(values: FloatArray, noise_std: float, normals: Float
     active : ndarray of bool, shape (N,)
         False for robots that stopped reporting.
     """
-    for i in range(values.shape[0]):
-        values[i] += noise_std * normals[i]
-        if (dropout > 0.0 and uniforms[i] < dropout) or not active[i]:
-            values[i] = np.nan
+    none = np.empty(0)  # no spike draws, no frozen buffer
+    fault_kernel(values, 1, noise_std, normals, uniforms, dropout, active, none, 0.0, 0.0, -1,
+                 STUCK_NONE, none, False)
+
+
+@numba.njit(cache=True)
+def fault_kernel(values: FloatArray, per_robot: int, noise_std: float, normals: FloatArray,
+                 uniforms: FloatArray, dropout: float, active: BoolArray,
+                 spike_uniforms: FloatArray, outlier_rate: float, outlier_amplitude: float,
+                 stuck_robot: int, stuck_phase: int, frozen: FloatArray, burst: bool) -> None:
+    """Compiled core of every fault model (see the module doc), in place on ``values``.
+
+    Parameters
+    ----------
+    values : ndarray, shape (N·S,)
+        Noise-free readings, ``S = per_robot`` consecutive slots per robot (NaN: no node);
+        receives the reported readings, NaN where missing.
+    per_robot : int
+        Slots S per robot (1 for point and footprint sensing).
+    noise_std : float
+        Standard deviation of the noise, concentration units.
+    normals : ndarray, shape (N·S,)
+        Standard normal draws.
+    uniforms : ndarray, shape (N·S,)
+        Dropout draws in [0, 1) (may be empty when ``dropout == 0``).
+    dropout : float
+        Per-reading probability of a missing reading.
+    active : ndarray of bool, shape (N,)
+        False for robots that stopped reporting.
+    spike_uniforms : ndarray, shape (N·S,)
+        Outlier draws in [0, 1) (may be empty when ``outlier_rate == 0``).
+    outlier_rate : float
+        Per-reading probability ρ of a spike.
+    outlier_amplitude : float
+        Spike size ``outlier_scale · noise_std``, concentration units.
+    stuck_robot : int
+        Index of the robot whose sensor sticks (-1: none).
+    stuck_phase : int
+        ``STUCK_NONE``, ``STUCK_CAPTURE`` (this reading becomes the frozen one) or
+        ``STUCK_FROZEN`` (the frozen reading is reported).
+    frozen : ndarray, shape (S,)
+        The stuck robot's frozen reading per slot (written at capture).
+    burst : bool
+        A communication burst: every reading is missing.
+    """
+    for s in range(values.shape[0]):
+        i = s // per_robot
+        values[s] += noise_std * normals[s]
+        if outlier_rate > 0.0 and spike_uniforms[s] < outlier_rate:
+            if spike_uniforms[s] < 0.5 * outlier_rate:
+                values[s] += outlier_amplitude
+            else:
+                values[s] -= outlier_amplitude
+        if i == stuck_robot and stuck_phase != STUCK_NONE:
+            slot = s - i * per_robot
+            if stuck_phase == STUCK_CAPTURE:
+                frozen[slot] = values[s]
+            elif not np.isnan(values[s]):
+                values[s] = frozen[slot]
+        if (dropout > 0.0 and uniforms[s] < dropout) or not active[i] or burst:
+            values[s] = np.nan
+
+
+@numba.njit(cache=True)
+def burst_transition(burst: bool, u: float, enter: float, leave: float) -> bool:
+    """One step of the burst chain: the next state given a uniform draw ``u`` in [0, 1).
+
+    Parameters
+    ----------
+    burst : bool
+        Whether the previous step was in a burst.
+    u : float
+        The step's uniform draw.
+    enter : float
+        Probability per step that a burst starts.
+    leave : float
+        Probability per step that a burst ends (1 / mean run length).
+
+    Returns
+    -------
+    bool
+        Whether this step is in a burst.
+    """
+    if burst:
+        return u >= leave
+    return u < enter
 
 
 @numba.njit(cache=True)
@@ -282,6 +395,213 @@ def measure_footprint(
     return _apply_noise_and_faults(values, noise_std, rng, active, dropout)
 
 
+def camera_patch_side(half_width: float, spacing: float) -> int:
+    """Nodes per side of the largest camera patch (the square of half-width h about a robot).
+
+    Parameters
+    ----------
+    half_width : float
+        Half-width h of the square, domain units (>= 0).
+    spacing : float
+        Grid spacing, domain units.
+
+    Returns
+    -------
+    int
+        ``floor(2h / spacing) + 1`` (with the edge tolerance): 7 for h = 3 cells.
+    """
+    return int(math.floor(2.0 * half_width / spacing + 2.0 * _EDGE_TOL)) + 1
+
+
+@numba.njit(cache=True)
+def camera_kernel(truth: FloatArray, positions: FloatArray, spacing: float, half_width: float,
+                  side: int, nodes: FloatArray, origins: np.ndarray, out: FloatArray) -> None:
+    """Noise-free camera readings: the truth at every node of each robot's square.
+
+    Parameters
+    ----------
+    truth : ndarray, shape (nx, ny)
+        True field, concentration units.
+    positions : ndarray, shape (N, 2)
+        Robot positions, domain units.
+    spacing : float
+        Grid spacing, domain units.
+    half_width : float
+        Half-width h of the square, domain units.
+    side : int
+        Slots per side, :func:`camera_patch_side`.
+    nodes : ndarray, shape (N·side², 2)
+        Receives each slot's node position, domain units (NaN: no node in the square there).
+    origins : ndarray of int64, shape (N, 2)
+        Receives each patch's lowest node index ``(i0, j0)`` (it may lie outside the grid).
+    out : ndarray, shape (N·side²,)
+        Receives the truth at each slot's node (NaN where there is none).
+    """
+    nx, ny = truth.shape
+    hw = half_width / spacing
+    per = side * side
+    for k in range(positions.shape[0]):
+        gx, gy = positions[k, 0] / spacing, positions[k, 1] / spacing
+        i0 = int(math.ceil(gx - hw - _EDGE_TOL))
+        j0 = int(math.ceil(gy - hw - _EDGE_TOL))
+        i1 = min(int(math.floor(gx + hw + _EDGE_TOL)), nx - 1)
+        j1 = min(int(math.floor(gy + hw + _EDGE_TOL)), ny - 1)
+        origins[k, 0], origins[k, 1] = i0, j0
+        for a in range(side):
+            i = i0 + a
+            for b in range(side):
+                j = j0 + b
+                s = k * per + a * side + b
+                if 0 <= i <= i1 and 0 <= j <= j1:
+                    nodes[s, 0], nodes[s, 1] = i * spacing, j * spacing
+                    out[s] = truth[i, j]
+                else:
+                    nodes[s, 0], nodes[s, 1] = np.nan, np.nan
+                    out[s] = np.nan
+
+
+def camera_patch(truth: FloatArray, grid: Grid, positions: FloatArray, half_width: float,
+                 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """Noise-free camera patches of the robots (see the module doc for the slot layout).
+
+    Parameters
+    ----------
+    truth : ndarray, shape (nx, ny)
+        True field, concentration units.
+    grid : Grid
+        Its grid.
+    positions : ndarray, shape (N, 2)
+        Robot positions, domain units.
+    half_width : float
+        Half-width h of each square, domain units (>= 0).
+
+    Returns
+    -------
+    values : ndarray, shape (N·S,)
+        The truth at each slot's node, concentration units (NaN: no node).
+    nodes : ndarray, shape (N·S, 2)
+        Each slot's node position, domain units (NaN: no node).
+    origins : ndarray of int64, shape (N, 2)
+        Each patch's lowest node index ``(i0, j0)``.
+    """
+    if half_width < 0.0:
+        raise ValueError(f"camera half_width must be >= 0, got {half_width!r}")
+    pts = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
+    side = camera_patch_side(half_width, grid.spacing)
+    n = pts.shape[0] * side * side
+    values, nodes = np.empty(n), np.empty((n, 2))
+    origins = np.empty((pts.shape[0], 2), dtype=np.int64)
+    camera_kernel(truth, pts, float(grid.spacing), float(half_width), side, nodes, origins,
+                  values)
+    return values, nodes, origins
+
+
+@dataclass(frozen=True)
+class SensorFaults:
+    """Outliers, a stuck sensor and communication bursts (see the module doc).
+
+    Parameters
+    ----------
+    outlier_rate : float
+        Per-reading probability ρ of a spike, in [0, 1].
+    outlier_scale : float
+        Spike size in units of the noise standard deviation.
+    stuck_step : int
+        Step from which robot :data:`STUCK_ROBOT`'s sensor repeats its reading (0: never).
+    burst_dropout : float
+        Stationary fraction f of steps in a burst, in [0, 1).
+    burst_length : float
+        Mean run length L of a burst, steps (>= 1).
+    """
+
+    outlier_rate: float = 0.0
+    outlier_scale: float = 50.0
+    stuck_step: int = 0
+    burst_dropout: float = 0.0
+    burst_length: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.outlier_rate <= 1.0 or self.outlier_scale < 0.0:
+            raise ValueError(f"need 0 <= outlier_rate <= 1 and outlier_scale >= 0, got "
+                             f"{self.outlier_rate}, {self.outlier_scale}")
+        if not 0.0 <= self.burst_dropout < 1.0 or self.burst_length < 1.0:
+            raise ValueError(f"need 0 <= burst_dropout < 1 and burst_length >= 1, got "
+                             f"{self.burst_dropout}, {self.burst_length}")
+        if self.burst_enter > 1.0:
+            raise ValueError(f"burst_dropout = {self.burst_dropout} needs burst_length >= "
+                             f"{self.burst_dropout / (1.0 - self.burst_dropout):g}")
+
+    @property
+    def burst_leave(self) -> float:
+        """Probability per step that a burst ends, ``1 / L``."""
+        return 1.0 / self.burst_length
+
+    @property
+    def burst_enter(self) -> float:
+        """Probability per step that a burst starts, ``f / (L (1 − f))``."""
+        return self.burst_dropout / (self.burst_length * (1.0 - self.burst_dropout))
+
+    def stuck_phase(self, step: int) -> int:
+        """``STUCK_NONE``, ``STUCK_CAPTURE`` or ``STUCK_FROZEN`` at ``step``.
+
+        Parameters
+        ----------
+        step : int
+            Step index k.
+
+        Returns
+        -------
+        int
+            The phase code :func:`fault_kernel` takes.
+        """
+        if self.stuck_step <= 0 or step < self.stuck_step:
+            return STUCK_NONE
+        return STUCK_CAPTURE if step == self.stuck_step else STUCK_FROZEN
+
+
+@dataclass
+class FaultState:
+    """What the faults remember between steps (owned by one episode).
+
+    Parameters
+    ----------
+    frozen : ndarray, shape (S,)
+        The stuck robot's frozen reading per slot.
+    burst : bool
+        Whether the last step was in a burst.
+    """
+
+    frozen: FloatArray
+    burst: bool = False
+
+
+def burst_chain(fraction: float, mean_length: float, uniforms: FloatArray) -> BoolArray:
+    """A realisation of the burst chain, one state per uniform draw (for studies and tests).
+
+    Parameters
+    ----------
+    fraction : float
+        Stationary fraction f of steps in a burst, in [0, 1).
+    mean_length : float
+        Mean run length L, steps.
+    uniforms : ndarray, shape (K,)
+        One draw in [0, 1) per step; step 0 is in a burst when its draw is below f.
+
+    Returns
+    -------
+    ndarray of bool, shape (K,)
+        True on the steps in a burst.
+    """
+    faults = SensorFaults(burst_dropout=fraction, burst_length=mean_length)
+    out = np.zeros(len(uniforms), dtype=np.bool_)
+    state = False
+    for k, u in enumerate(np.asarray(uniforms, dtype=np.float64)):
+        state = bool(u < fraction) if k == 0 else bool(
+            burst_transition(state, float(u), faults.burst_enter, faults.burst_leave))
+        out[k] = state
+    return out
+
+
 @dataclass(frozen=True)
 class SensorModel:
     """The team's sensors, as configured by a scenario's ``[robots]`` table.
@@ -290,18 +610,24 @@ class SensorModel:
     ----------
     noise_std : float
         Standard deviation of the reading noise, concentration units.
-    sensing : {"point", "footprint"}
+    sensing : {"point", "footprint", "camera"}
         Sensing mode (``robots.sensing``).
     footprint_half_width : float
         Half-width h of the footprint square, domain units (``footprint`` mode only).
     dropout : float
         Per-reading probability of a missing reading.
+    camera_half_width : float
+        Half-width of the camera's square, domain units (``camera`` mode only).
+    faults : SensorFaults
+        Outliers, stuck sensor and bursts (none by default).
     """
 
     noise_std: float
     sensing: SensingMode = "point"
     footprint_half_width: float = 0.0
     dropout: float = 0.0
+    camera_half_width: float = 0.0
+    faults: SensorFaults = SensorFaults()
 
     def __post_init__(self) -> None:
         if self.sensing not in SENSING_MODES:
@@ -327,6 +653,57 @@ class SensorModel:
             return 0.0
         return footprint_variance(self.footprint_half_width, spacing)
 
+    def slots_per_robot(self, spacing: float) -> int:
+        """Readings per robot and step: ``camera_patch_side²`` for a camera, else 1.
+
+        Parameters
+        ----------
+        spacing : float
+            Grid spacing, domain units.
+
+        Returns
+        -------
+        int
+            The slots S per robot.
+        """
+        if self.sensing != "camera":
+            return 1
+        return camera_patch_side(self.camera_half_width, spacing) ** 2
+
+    def fault_state(self, spacing: float) -> FaultState:
+        """A fresh :class:`FaultState` for an episode (nothing frozen, no burst).
+
+        Parameters
+        ----------
+        spacing : float
+            Grid spacing, domain units.
+
+        Returns
+        -------
+        FaultState
+            The state :meth:`read` updates.
+        """
+        return FaultState(np.full(self.slots_per_robot(spacing), np.nan))
+
+    def reading_positions(self, grid: Grid, positions: FloatArray) -> FloatArray:
+        """Where each reading of :meth:`read` is taken.
+
+        Parameters
+        ----------
+        grid : Grid
+            The grid.
+        positions : ndarray, shape (N, 2)
+            Robot positions, domain units.
+
+        Returns
+        -------
+        ndarray, shape (N·S, 2)
+            The robots themselves (S = 1), or each camera slot's node (NaN: no node).
+        """
+        if self.sensing != "camera":
+            return np.array(positions, dtype=np.float64).reshape(-1, 2)
+        return camera_patch(np.zeros(grid.shape), grid, positions, self.camera_half_width)[1]
+
     def read(
         self,
         truth: FloatArray,
@@ -335,8 +712,12 @@ class SensorModel:
         rng: np.random.Generator,
         active: BoolArray | None = None,
         out: FloatArray | None = None,
+        *,
+        step: int = 0,
+        fault_rng: np.random.Generator | None = None,
+        state: FaultState | None = None,
     ) -> FloatArray:
-        """Take one reading per robot; see :func:`measure` and :func:`measure_footprint`.
+        """Take one step's readings; see :func:`measure`, :func:`measure_footprint`, the camera.
 
         Parameters
         ----------
@@ -351,19 +732,63 @@ class SensorModel:
         active : ndarray of bool, shape (N,), optional
             False for robots that stopped reporting.
         out : ndarray, shape (N,), optional
-            Buffer for the result.
+            Buffer for the result (point and footprint sensing without faults only).
+        step : int, optional
+            Step index k (the stuck sensor and the bursts depend on it).
+        fault_rng : numpy.random.Generator, optional
+            Source of the outlier and burst draws; needed when those faults are on.
+        state : FaultState, optional
+            The faults' memory (from :meth:`fault_state`); needed when any fault is on.
 
         Returns
         -------
-        ndarray, shape (N,)
-            Readings, concentration units; NaN where missing.
+        ndarray, shape (N·S,)
+            Readings, concentration units; NaN where missing (S = 1 but for a camera).
         """
-        if self.sensing == "footprint":
+        f = self.faults
+        plain = (f.outlier_rate == 0.0 and f.stuck_step == 0 and f.burst_dropout == 0.0
+                 and self.sensing != "camera")
+        if plain and self.sensing == "footprint":
             return measure_footprint(
                 truth, grid, positions, self.footprint_half_width, self.noise_std, rng,
                 active=active, dropout=self.dropout, out=out,
             )
-        return measure(
-            truth, grid, positions, self.noise_std, rng,
-            active=active, dropout=self.dropout, out=out,
-        )
+        if plain:
+            return measure(
+                truth, grid, positions, self.noise_std, rng,
+                active=active, dropout=self.dropout, out=out,
+            )
+        pts = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
+        if self.sensing == "camera":
+            values = camera_patch(truth, grid, pts, self.camera_half_width)[0]
+        elif self.sensing == "footprint":
+            values = footprint_mean(truth, grid, pts, self.footprint_half_width)
+        else:
+            values = sample_bilinear(truth, grid, pts)
+        n, per = values.shape[0], self.slots_per_robot(grid.spacing)
+        normals = np.empty(n)
+        rng.standard_normal(out=normals)
+        uniforms = np.empty(n if self.dropout > 0.0 else 0)
+        if self.dropout > 0.0:
+            rng.random(out=uniforms)
+        if state is None:
+            raise ValueError("sensor faults need the episode's FaultState "
+                             "(SensorModel.fault_state)")
+        burst, spikes = False, np.empty(0)
+        if f.burst_dropout > 0.0 or f.outlier_rate > 0.0:
+            if fault_rng is None:
+                raise ValueError("outliers and bursts need their generator (fault_rng)")
+            if f.burst_dropout > 0.0:
+                u = float(fault_rng.random())
+                state.burst = burst = bool(u < f.burst_dropout) if step == 0 else bool(
+                    burst_transition(state.burst, u, f.burst_enter, f.burst_leave))
+            if f.outlier_rate > 0.0:
+                spikes = np.empty(n)
+                fault_rng.random(out=spikes)
+        reporting = np.ones(pts.shape[0], dtype=np.bool_) if active is None else np.asarray(
+            active, bool)
+        fault_kernel(values, per, self.noise_std, normals, uniforms, self.dropout, reporting,
+                     spikes, f.outlier_rate, f.outlier_scale * self.noise_std,
+                     STUCK_ROBOT if f.stuck_step > 0 else -1, f.stuck_phase(step),
+                     state.frozen, burst)
+        return values
