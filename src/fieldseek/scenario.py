@@ -83,6 +83,12 @@ class RobotsConfig:
     faster, so that the shape can be corrected while the centre moves. ``dropout`` is the
     per-reading probability of a missing reading; ``failure_step`` > 0 is the step at which
     the last robot stops reporting for good (0: never).
+
+    Sensors as they are in the field (:mod:`fieldseek.robots.sensors`): ``sensing = "camera"``
+    reads every node within ``camera_half_width`` of a robot; ``outlier_rate`` and
+    ``outlier_scale`` (× noise_std) add spikes; ``stuck_step`` > 0 freezes the first robot's
+    reading from that step on; ``burst_dropout`` is the fraction of steps on which every
+    reading is missing, in runs of mean length ``burst_length`` steps.
     """
 
     count: int = 4
@@ -96,6 +102,12 @@ class RobotsConfig:
     max_speed_ratio: float = 2.0
     dropout: float = 0.0
     failure_step: int = 0
+    camera_half_width: float = 0.0
+    outlier_rate: float = 0.0
+    outlier_scale: float = 50.0
+    stuck_step: int = 0
+    burst_dropout: float = 0.0
+    burst_length: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -336,6 +348,55 @@ _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
     "run": {"steps": integer(1), "seed": integer(0), "record_every": integer(1)},
 }
 
+
+def fraction(*, below_one: bool = False) -> tuple[Check, str]:
+    """A number in [0, 1] (or [0, 1) with ``below_one``)."""
+    def check(v: Any) -> float:
+        x = _number(v)
+        if x < 0.0 or x > 1.0 or (below_one and x == 1.0):
+            raise ValueError
+        return x
+    return check, f"must be a number in [0, 1{')' if below_one else ']'}"
+
+
+#: Largest camera patch side in nodes (the patch buffers are preallocated at this size).
+MAX_CAMERA_SIDE = 31
+
+# Sensors as they are in the field (issue 14): the camera and the fault models.
+_SCHEMA["robots"]["sensing"] = choice("point", "footprint", "camera")
+_SCHEMA["robots"].update({
+    "camera_half_width": real(0.0), "outlier_rate": fraction(),
+    "outlier_scale": real(0.0), "stuck_step": integer(0),
+    "burst_dropout": fraction(below_one=True), "burst_length": real(1.0),
+})
+
+
+def _check_sensors(sc: Scenario) -> None:
+    """The camera and fault keys that depend on each other or on the grid."""
+    r, spacing = sc.robots, sc.grid.spacing
+    if r.sensing == "camera":
+        side = math.floor(2.0 * r.camera_half_width / spacing + 2e-9) + 1
+        if r.camera_half_width < 0.5 * spacing:
+            raise ScenarioError(
+                f"robots.camera_half_width = {r.camera_half_width:g}: must be at least half "
+                f"the grid spacing ({0.5 * spacing:g}) with sensing = 'camera' (else a patch "
+                "can hold no node)")
+        if side > MAX_CAMERA_SIDE:
+            raise ScenarioError(
+                f"robots.camera_half_width = {r.camera_half_width:g}: a patch of {side}x{side} "
+                f"nodes is above the limit of {MAX_CAMERA_SIDE}x{MAX_CAMERA_SIDE}")
+    if r.stuck_step > 0 and r.count <= MIN_ACTIVE_ROBOTS:
+        raise ScenarioError(
+            f"robots.stuck_step = {r.stuck_step}: needs robots.count > {MIN_ACTIVE_ROBOTS} (the "
+            f"stuck robot is excluded only while more than {MIN_ACTIVE_ROBOTS} remain; "
+            f"robots.count = {r.count})")
+    if r.burst_dropout > 0.0 and r.burst_dropout / (1.0 - r.burst_dropout) > r.burst_length:
+        raise ScenarioError(
+            f"robots.burst_dropout = {r.burst_dropout:g}: a fraction that high needs "
+            f"robots.burst_length >= {r.burst_dropout / (1.0 - r.burst_dropout):g} "
+            f"(got {r.burst_length:g})")
+
+
 _SECTIONS: dict[str, type] = {
     "domain": DomainConfig, "field": FieldConfig, "robots": RobotsConfig,
     "planner": PlannerConfig, "estimation": EstimationConfig, "run": RunConfig,
@@ -463,6 +524,7 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
         sections[section] = cls(**values)
     sc = Scenario(name=name, raw=copy.deepcopy(dict(tree)), base_dir=base_dir, **sections)
     _check_geometry(sc)
+    _check_sensors(sc)
     from fieldseek.field.simulation import initial_field, make_truth_stepper
 
     make_truth_stepper(sc)  # raises ScenarioError when no stable step exists

@@ -309,7 +309,8 @@ def test_update_never_raises_and_cov_stays_psd(mask, values, shift):
     np.testing.assert_allclose(state.cov, state.cov.T, atol=1e-12)
     assert np.linalg.eigvalsh(state.cov).min() > -1e-10
     expected_used = sum(mask) if sum(mask) >= params.min_readings else 0
-    assert update(state, params, pos.mean(axis=0), pos, readings).readings_used == expected_used
+    last = update(state, params, pos.mean(axis=0), pos, readings)
+    assert last.readings_used + last.rejected == expected_used  # the gate may turn some away
 
 
 def test_invalid_hyperparameters_rejected():

@@ -31,6 +31,9 @@ class ReadablePaper(PaperMapper):
     {"estimation.fill": "interpolate", "robots.dropout": 0.3},
     {"estimation.fill": "truth", "domain.boundary": "neumann", "field.advection": [0.1, 0.05]},
     {"robots.failure_step": 20, "robots.count": 5},
+    {"robots.sensing": "camera", "robots.camera_half_width": 2.5, "robots.dropout": 0.2},
+    {"robots.sensing": "camera", "robots.camera_half_width": 2.0, "estimation.fill":
+     "interpolate", "robots.outlier_rate": 0.05, "robots.stuck_step": 15},
 ])
 def test_paper_fast_path_equals_its_readable_path(small_scenario, overrides):
     sc = small_scenario.with_overrides(overrides) if overrides else small_scenario

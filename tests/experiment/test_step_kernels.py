@@ -10,7 +10,8 @@ import pytest
 
 import fieldseek as fs
 from fieldseek.estimation import kalman
-from fieldseek.estimation.reconstruction import ViewScopeFill
+from fieldseek.estimation.reconstruction import ViewScopeFill, overwrite_nodes_kernel
+from fieldseek.estimation.sensor_health import SensorHealth
 from fieldseek.experiment.metrics import mapping_errors
 from fieldseek.experiment.runner import MIN_FILTER_NOISE_STD
 from fieldseek.field.grid import polygon_mask, sample_bilinear
@@ -21,7 +22,7 @@ from fieldseek.planning.registry import build_planner
 from fieldseek.planning.visited import VisitedMap
 from fieldseek.robots.dynamics import FirstOrderDynamics
 from fieldseek.robots.formation import FormationController, formation_offsets, reform_offsets
-from fieldseek.robots.sensors import SensorModel
+from fieldseek.robots.sensors import SensorFaults, SensorModel, camera_patch
 
 
 def _context(sc: fs.Scenario) -> PlanningContext:
@@ -37,8 +38,9 @@ def _context(sc: fs.Scenario) -> PlanningContext:
 def readable_episode(sc: fs.Scenario, strategy: str, seed: int) -> dict[str, np.ndarray]:
     """One episode composed of public functions; returns the recorded arrays."""
     grid, r, f = sc.grid, sc.robots, sc.field
-    sensor_seq, planner_seq = np.random.SeedSequence(seed).spawn(2)
+    sensor_seq, planner_seq, _, fault_seq = np.random.SeedSequence(seed).spawn(4)
     sensor_rng, planner_rng = np.random.default_rng(sensor_seq), np.random.default_rng(planner_seq)
+    fault_rng = np.random.default_rng(fault_seq)
     truth, estimate = initial_field(sc), np.zeros(grid.shape)
     truth_stepper = make_truth_stepper(sc)
     estimate_stepper = make_stepper(grid, f.diffusion, f.advection, f.dt, sc.domain.boundary,
@@ -46,9 +48,16 @@ def readable_episode(sc: fs.Scenario, strategy: str, seed: int) -> dict[str, np.
     offsets = formation_offsets(r.count, r.formation_radius)
     positions = np.asarray(r.start, float) + offsets
     active = np.ones(r.count, dtype=bool)
-    sensor = SensorModel(r.noise_std, r.sensing, r.footprint_half_width, r.dropout)
+    faults = SensorFaults(r.outlier_rate, r.outlier_scale, r.stuck_step, r.burst_dropout,
+                          r.burst_length)
+    sensor = SensorModel(r.noise_std, r.sensing, r.footprint_half_width, r.dropout,
+                         r.camera_half_width, faults)
+    camera = r.sensing == "camera"
     kf = kalman.CooperativeKF(measurement_std=max(r.noise_std, MIN_FILTER_NOISE_STD),
-                              footprint_variance=sensor.footprint_variance(grid.spacing))
+                              footprint_variance=sensor.footprint_variance(grid.spacing),
+                              model_error=kalman.CAMERA_MODEL_ERROR if camera else 0.0)
+    per = sensor.slots_per_robot(grid.spacing)
+    fault_state, health = sensor.fault_state(grid.spacing), SensorHealth(r.count, per, r.noise_std)
     fill, visited = ViewScopeFill(sc.estimation.fill), VisitedMap(grid)
     controller = FormationController(r.formation_gain, r.speed * r.max_speed_ratio)
     dynamics = FirstOrderDynamics(r.speed * r.max_speed_ratio)
@@ -57,18 +66,34 @@ def readable_episode(sc: fs.Scenario, strategy: str, seed: int) -> dict[str, np.
     plan_state = planner.init(ctx, planner_rng)
     out: dict[str, list] = {"mapping_error": [], "center": [], "robots": [], "mode": [],
                             "value_estimate": [], "gradient_std": [], "value_true": [],
-                            "coverage": []}
+                            "coverage": [], "rejected_readings": []}
     for k in range(r_steps := sc.run.steps + 1):
         if k == r.failure_step and r.failure_step > 0:
             active[-1] = False
             offsets[active] = reform_offsets(positions[active], r.formation_radius)
-        readings = sensor.read(truth, grid, positions, sensor_rng, active=active)
+        readings = sensor.read(truth, grid, positions, sensor_rng, active=active, step=k,
+                               fault_rng=fault_rng, state=fault_state)
+        sensed_at = sensor.reading_positions(grid, positions)
         alive = positions[active]
         centre = alive.sum(axis=0) / len(alive)
-        state = kalman.update(state, kf, centre, positions, readings)
+        health.check(readings, positions, active, state.mean, state.centre, k)
+        state = kalman.update(state, kf, centre, sensed_at, readings)
+        readings[state.rejected_mask] = np.nan  # rejected: missing for the fill too
+        health.remember(state.mean, state.centre, positions, readings)
         gamma = polygon_mask(grid, alive)
         visited.mark_mask(*gamma)
-        fill.apply(estimate, grid, alive, readings[active], state.mean, centre, truth, gamma)
+        if camera:
+            side = int(round(np.sqrt(per)))
+            origins = camera_patch(truth, grid, positions, r.camera_half_width)[2]
+            for i in range(r.count):
+                seen = ~np.isnan(readings[i * per : (i + 1) * per]).reshape(side, side)
+                visited.mark_mask(int(origins[i, 0]), int(origins[i, 1]), seen)
+            corners = np.full(len(alive), np.nan)
+        else:
+            corners = readings[active]
+        fill.apply(estimate, grid, alive, corners, state.mean, centre, truth, gamma)
+        if camera:
+            overwrite_nodes_kernel(estimate, sensed_at, readings, grid.spacing)
         out["mapping_error"].append(mapping_errors(truth, estimate)[0])
         out["center"].append(centre)
         out["robots"].append(positions.copy())
@@ -76,6 +101,7 @@ def readable_episode(sc: fs.Scenario, strategy: str, seed: int) -> dict[str, np.
         out["gradient_std"].append(np.sqrt(np.diag(state.gradient_cov)))
         out["value_true"].append(sample_bilinear(truth, grid, centre[None])[0])
         out["coverage"].append(visited.fraction)
+        out["rejected_readings"].append(state.rejected)
         obs = Observation(k, centre.copy(), state.value, state.gradient, state.gradient_cov,
                           visited)
         plan_state, cmd = planner.step(plan_state, obs, ctx, planner_rng)
@@ -88,6 +114,7 @@ def readable_episode(sc: fs.Scenario, strategy: str, seed: int) -> dict[str, np.
         state = kalman.predict(state, kf, moved, f.dt, f.diffusion, np.asarray(f.advection))
         truth_stepper.advance(truth)
         estimate_stepper.advance(estimate)
+    out["excluded_robots"] = list(health.excluded_step)
     return {key: np.asarray(v) for key, v in out.items()}
 
 
@@ -102,6 +129,17 @@ CASES = [
     ("proposed", {"field.sources": [  # an emitting source: the truth has a source term
         {"position": [15.0, 18.0], "amplitude": 4.0, "width": 5.0, "emission": 0.5},
         {"position": [38.0, 36.0], "amplitude": 8.0, "width": 5.0}]}),
+    # Sensors as they are in the field (issue 14).
+    ("proposed", {"robots.sensing": "camera", "robots.camera_half_width": 3.0}),
+    ("random", {"robots.sensing": "camera", "robots.camera_half_width": 2.0,
+                "robots.dropout": 0.2, "estimation.fill": "interpolate",
+                "robots.failure_step": 30}),
+    ("proposed", {"robots.outlier_rate": 0.1, "robots.dropout": 0.1}),
+    ("proposed", {"robots.stuck_step": 20, "robots.burst_dropout": 0.2,
+                  "robots.burst_length": 5.0}),
+    ("lawnmower", {"robots.sensing": "camera", "robots.camera_half_width": 1.5,
+                   "robots.outlier_rate": 0.05, "robots.stuck_step": 10,
+                   "robots.burst_dropout": 0.1}),
 ]
 
 
@@ -118,6 +156,12 @@ def test_fused_episode_equals_readable_path(small_scenario: fs.Scenario, strateg
                                    err_msg=key)
     # The runner's true value is the bilinear sample at the centre, as here.
     np.testing.assert_allclose(res.value_true, ref["value_true"], rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(res.rejected_readings, ref["rejected_readings"])
+    np.testing.assert_array_equal(res.excluded_robots, ref["excluded_robots"])
+    if "robots.outlier_rate" in overrides:
+        assert res.rejected_readings.sum() > 0  # the case exercises the gate
+    if "robots.stuck_step" in overrides:
+        assert res.excluded_robots[0] > overrides["robots.stuck_step"]  # and the detector
 
 
 def test_failed_robot_does_not_drag_the_formation() -> None:

@@ -41,9 +41,28 @@ which is exact for a quadratic field; higher-order terms are absorbed by the pro
 ``Q = dt · diag(σ_z², σ_g², σ_g², σ_H², σ_H², σ_H²)`` (random walks).
 
 Missing readings (NaN) are skipped; with fewer than ``min_readings`` valid readings the
-update returns the state unchanged (predict only). The state carries its expansion point
-``centre``; an update at another centre (e.g. the centre of the N − 1 survivors after a
-robot loss) first re-expands the state there, exactly.
+update returns the state unchanged (predict only).
+
+**Outliers: an innovation gate.** Each reading's innovation ν is tested against its predicted
+variance S = hᵀPh + R before it is absorbed: a reading with ν²/S > γ² (γ =
+:data:`GATE_SIGMAS` standard deviations) is rejected and counted. Chosen over a robust
+(Huber / Student-t) update because (a) the faults to stop are gross errors tens of σ out,
+which a gate removes entirely while a Huber update still moves the state by its clipped
+influence (k σ per spike, a bias at a 5 % spike rate), (b) the accepted readings keep the
+exact Kalman covariance, and (c) the count of rejections is a plain diagnostic. Readings are
+gated in sequence, each against the belief updated by the accepted ones before it. A gate can
+lock a filter out once its belief is wrong; so the readings are first tested against the
+prior alone, and when more than half of a step's valid readings fail there the *belief* is the
+suspect, not the readings: that step absorbs them all ungated.
+
+**Model error** (camera patches). A quadratic expansion is exact only near r_c; a reading at
+offset d carries the cubic remainder, bounded by ``T₃ ρ³ / 6`` with ρ = |d_x| + |d_y| and T₃ a
+bound on the third derivatives. With ``model_error = T₃ > 0`` the filter adds ``(T₃ ρ³/6)²`` to
+each reading's variance, so far camera nodes weigh less and are not mistaken for outliers by
+the gate. 0 (the default) for the formation's point readings, as tuned.
+
+The state carries its expansion point ``centre``; an update at another centre (e.g. the
+centre of the N − 1 survivors after a robot loss) first re-expands the state there, exactly.
 """
 
 from __future__ import annotations
@@ -62,6 +81,18 @@ STATE_DIM = 6
 VALUE, GRAD_X, GRAD_Y, H_XX, H_XY, H_YY = range(STATE_DIM)
 #: Fewest valid readings for an update; with fewer the step is predict-only.
 DEFAULT_MIN_READINGS = 3
+#: Innovation gate, in standard deviations of the predicted innovation. A Gaussian innovation
+#: lies beyond 7σ with probability 2.6e-12 (two-sided): the nominal false-rejection rate is
+#: nil, and what a gate rejects on clean data is model error (the expansion's remainder). On
+#: clean ``paper`` runs point readings never exceeded 5σ, but footprint readings (h = 2), whose
+#: model is only second order, reached 6–7σ: a 5σ gate rejected 12 of 12,040 of them, 6σ 7 of
+#: 36,120, 7σ none. A spike of 50 × noise_std is ~40 predicted σ out once the filter has
+#: converged, so 7σ loses nothing against the faults it is for.
+GATE_SIGMAS = 7.0
+#: Bound T₃ on the field's third derivatives used as the camera's model error, concentration
+#: per length³: the paper scenario's plumes (amplitude 10, width 8) have |∂³z| <= 10·1.38/8³ ≈
+#: 0.027 (the process noise is tuned to the same length scale).
+CAMERA_MODEL_ERROR = 0.03
 
 
 @dataclass(frozen=True)
@@ -92,6 +123,11 @@ class CooperativeKF:
     footprint_variance : float
         Per-axis variance σ_f² of each sensor's footprint, length² (0 for point sensing;
         ``h²/3`` for a square of half-width h).
+    gate_sigmas : float
+        Innovation gate γ in predicted standard deviations (``inf``: no gate).
+    model_error : float
+        Bound T₃ on the third derivatives, [z] / length³; adds ``(T₃ ρ³/6)²`` to a reading's
+        variance at offset d, ρ = |d_x| + |d_y| (0: none).
     """
 
     measurement_std: float
@@ -103,6 +139,8 @@ class CooperativeKF:
     prior_std_hessian: float = 0.1
     min_readings: int = DEFAULT_MIN_READINGS
     footprint_variance: float = 0.0
+    gate_sigmas: float = GATE_SIGMAS
+    model_error: float = 0.0
 
     intensity: FloatArray = field(init=False, repr=False, compare=False)
 
@@ -111,6 +149,9 @@ class CooperativeKF:
             raise ValueError(f"measurement_std must be positive, got {self.measurement_std!r}")
         if self.min_readings < 1:
             raise ValueError(f"min_readings must be >= 1, got {self.min_readings!r}")
+        if not self.gate_sigmas > 0.0 or self.model_error < 0.0:
+            raise ValueError(f"need gate_sigmas > 0 and model_error >= 0, got "
+                             f"{self.gate_sigmas!r}, {self.model_error!r}")
         stds = (self.process_std_value, self.process_std_gradient, self.process_std_hessian)
         if min(stds) < 0.0:
             raise ValueError(f"process noise intensities must be >= 0, got {stds}")
@@ -118,6 +159,16 @@ class CooperativeKF:
         q = np.array([self.process_std_value**2, g, g, h, h, h])
         q.flags.writeable = False
         object.__setattr__(self, "intensity", q)
+
+    @property
+    def gate2(self) -> float:
+        """γ², the gate on ν²/S as the compiled update takes it."""
+        return self.gate_sigmas**2
+
+    @property
+    def model_var(self) -> float:
+        """``(T₃/6)²``: the model-error variance per ρ⁶, as the compiled update takes it."""
+        return (self.model_error / 6.0) ** 2
 
 
 @dataclass(eq=False, slots=True)
@@ -140,6 +191,10 @@ class KFState:
         Valid readings absorbed by the last update (0 after a predict or a skipped update).
     nis : float
         Normalised innovation squared of the last update (χ² with ``readings_used`` dof).
+    rejected : int
+        Readings the innovation gate rejected in the last update.
+    rejected_mask : ndarray of bool, shape (N,), optional
+        Which readings of the last update the gate rejected (None after a predict).
     """
 
     mean: FloatArray
@@ -147,6 +202,8 @@ class KFState:
     centre: FloatArray
     readings_used: int = 0
     nis: float = 0.0
+    rejected: int = 0
+    rejected_mask: NDArray[np.bool_] | None = None
 
     @property
     def value(self) -> float:
@@ -269,29 +326,70 @@ def _predict_kernel(
 
 
 @numba.njit(cache=True)
+def _observation_row(positions: FloatArray, i: int, cx: float, cy: float, fvar: float,
+                     r2: float, model_var: float, h: FloatArray) -> float:
+    """Fill ``h`` with reading i's observation row; return its noise variance R."""
+    dx, dy = positions[i, 0] - cx, positions[i, 1] - cy
+    h[VALUE], h[GRAD_X], h[GRAD_Y] = 1.0, dx, dy
+    h[H_XX], h[H_XY], h[H_YY] = 0.5 * (dx * dx + fvar), dx * dy, 0.5 * (dy * dy + fvar)
+    if model_var > 0.0:
+        rho = abs(dx) + abs(dy)
+        return r2 + model_var * rho**6
+    return r2
+
+
+@numba.njit(cache=True)
+def _prior_failures(m: FloatArray, p: FloatArray, positions: FloatArray, cx: float, cy: float,
+                    readings: FloatArray, r2: float, fvar: float, gate2: float,
+                    model_var: float, h: FloatArray) -> int:
+    """How many valid readings fail the gate against the prior alone."""
+    fails = 0
+    for i in range(readings.shape[0]):
+        if np.isnan(readings[i]):
+            continue
+        s = _observation_row(positions, i, cx, cy, fvar, r2, model_var, h)
+        innov = readings[i]
+        for a in range(STATE_DIM):
+            acc = 0.0
+            for b in range(STATE_DIM):
+                acc += p[a, b] * h[b]
+            s += h[a] * acc
+            innov -= h[a] * m[a]
+        if innov * innov > gate2 * s:
+            fails += 1
+    return fails
+
+
+@numba.njit(cache=True)
 def _update_kernel(
     mean: FloatArray, cov: FloatArray, positions: FloatArray, cx: float, cy: float,
-    readings: FloatArray, r2: float, fvar: float, min_readings: int,
-    m: FloatArray, p: FloatArray,
-) -> tuple[int, float]:
-    """Sequential scalar updates over the valid readings into ``(m, p)``; returns (used, NIS)."""
+    readings: FloatArray, r2: float, fvar: float, min_readings: int, gate2: float,
+    model_var: float, m: FloatArray, p: FloatArray,
+) -> tuple[int, float, int]:
+    """Sequential gated scalar updates into ``(m, p)``; returns (used, NIS, rejected).
+
+    A rejected reading is set to NaN in ``readings`` (it is then missing for everyone after
+    the filter: the fill, the mapper, the visited map).
+    """
     _copy_state(mean, cov, m, p)
     valid = 0
     for i in range(readings.shape[0]):
         if not np.isnan(readings[i]):
             valid += 1
     if valid < min_readings:
-        return 0, 0.0
+        return 0, 0.0, 0
     h = np.empty(STATE_DIM)
     ph = np.empty(STATE_DIM)
+    gated = gate2 < np.inf
+    if gated:  # most readings out against the prior: the belief is off, not the readings
+        gated = 2 * _prior_failures(m, p, positions, cx, cy, readings, r2, fvar, gate2,
+                                    model_var, h) <= valid
     nis = 0.0
+    rejected = 0
     for i in range(readings.shape[0]):
         if np.isnan(readings[i]):
             continue
-        dx, dy = positions[i, 0] - cx, positions[i, 1] - cy
-        h[VALUE], h[GRAD_X], h[GRAD_Y] = 1.0, dx, dy
-        h[H_XX], h[H_XY], h[H_YY] = 0.5 * (dx * dx + fvar), dx * dy, 0.5 * (dy * dy + fvar)
-        s = r2
+        s = _observation_row(positions, i, cx, cy, fvar, r2, model_var, h)
         innov = readings[i]
         for a in range(STATE_DIM):
             acc = 0.0
@@ -300,13 +398,17 @@ def _update_kernel(
             ph[a] = acc
             s += h[a] * acc
             innov -= h[a] * m[a]
+        if gated and innov * innov > gate2 * s:
+            rejected += 1
+            readings[i] = np.nan
+            continue
         nis += innov * innov / s
         for a in range(STATE_DIM):
             m[a] += ph[a] * innov / s
             for b in range(a, STATE_DIM):
                 p[a, b] -= ph[a] * ph[b] / s
                 p[b, a] = p[a, b]
-    return valid, nis
+    return valid - rejected, nis, rejected
 
 
 @numba.njit(cache=True)
@@ -343,8 +445,9 @@ def predict_in_place(mean: FloatArray, cov: FloatArray, centre: FloatArray, move
 @numba.njit(cache=True)
 def update_in_place(mean: FloatArray, cov: FloatArray, centre: FloatArray, cx: float,
                     cy: float, positions: FloatArray, readings: FloatArray, r2: float,
-                    fvar: float, min_readings: int, scratch_mean: FloatArray,
-                    scratch_cov: FloatArray) -> tuple[int, float]:
+                    fvar: float, min_readings: int, gate2: float, model_var: float,
+                    scratch_mean: FloatArray,
+                    scratch_cov: FloatArray) -> tuple[int, float, int]:
     """Compiled :func:`update` on buffers: ``(mean, cov, centre)`` are updated in place.
 
     Parameters
@@ -361,13 +464,17 @@ def update_in_place(mean: FloatArray, cov: FloatArray, centre: FloatArray, cx: f
     positions : ndarray, shape (N, 2)
         Robot positions, domain units.
     readings : ndarray, shape (N,)
-        Their readings, NaN where missing.
+        Their readings, NaN where missing; a reading the gate rejects is set to NaN.
     r2 : float
         Measurement variance.
     fvar : float
         Footprint variance σ_f², length².
     min_readings : int
         Fewest valid readings for an update.
+    gate2 : float
+        Square of the innovation gate γ (``inf``: no gate).
+    model_var : float
+        Model-error variance per ρ⁶, ``(T₃/6)²`` (0: none).
     scratch_mean, scratch_cov : ndarray, shapes (6,) and (6, 6)
         Work buffers.
 
@@ -376,7 +483,9 @@ def update_in_place(mean: FloatArray, cov: FloatArray, centre: FloatArray, cx: f
     used : int
         Valid readings absorbed (0: predict-only step).
     nis : float
-        Normalised innovation squared.
+        Normalised innovation squared of the absorbed readings.
+    rejected : int
+        Readings the gate rejected.
     """
     if cx != centre[0] or cy != centre[1]:
         _predict_kernel(mean, cov, cx - centre[0], cy - centre[1], 0.0, np.zeros(STATE_DIM),
@@ -384,7 +493,7 @@ def update_in_place(mean: FloatArray, cov: FloatArray, centre: FloatArray, cx: f
         _copy_state(scratch_mean, scratch_cov, mean, cov)
         centre[0], centre[1] = cx, cy
     return _update_kernel(mean, cov, positions, cx, cy, readings, r2, fvar, min_readings,
-                          mean, cov)
+                          gate2, model_var, mean, cov)
 
 
 def predict(
@@ -474,13 +583,17 @@ def update(
     KFState
         Posterior belief at ``centre``; when fewer than ``params.min_readings`` readings
         are valid it is the prior re-expanded at ``centre`` (``readings_used == 0``).
+        ``rejected`` counts the readings the innovation gate turned away and
+        ``rejected_mask`` (shape (N,)) flags them.
     """
     c = np.asarray(centre, dtype=np.float64).reshape(2)
     pos = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
-    z = np.ascontiguousarray(readings, dtype=np.float64).reshape(-1)
+    given = np.ascontiguousarray(readings, dtype=np.float64).reshape(-1)
+    z = given.copy()  # the gate blanks what it rejects; the caller's array is left alone
     m, p, at = state.mean.copy(), state.cov.copy(), state.centre.copy()
-    used, nis = update_in_place(m, p, at, float(c[0]), float(c[1]), pos, z,
-                                params.measurement_std**2, params.footprint_variance,
-                                params.min_readings, np.empty(STATE_DIM),
-                                np.empty((STATE_DIM, STATE_DIM)))
-    return KFState(m, p, at, int(used), float(nis))
+    used, nis, rejected = update_in_place(
+        m, p, at, float(c[0]), float(c[1]), pos, z, params.measurement_std**2,
+        params.footprint_variance, params.min_readings, params.gate2, params.model_var,
+        np.empty(STATE_DIM), np.empty((STATE_DIM, STATE_DIM)))
+    return KFState(m, p, at, int(used), float(nis), int(rejected),
+                   np.isnan(z) & ~np.isnan(given))

@@ -134,7 +134,8 @@ class Readings:
     step : int
         Step index k (time ``k * dt``).
     positions : ndarray, shape (M, 2)
-        Where each reading was taken, domain units (the reporting robots).
+        Where each reading was taken, domain units: the reporting robots, or with camera
+        sensing every node of their patches (M = robots × nodes).
     values : ndarray, shape (M,)
         The readings, concentration units; NaN where a reading is missing.
     noise_std : float
@@ -150,6 +151,9 @@ class Readings:
     oracle : ndarray, shape (nx, ny), optional
         The true field, given only for the ``"truth"`` fill of the ``paper`` mapper (an
         oracle for studies); None otherwise.
+    sensors : ndarray, shape (N', 2), optional
+        The reporting robots' positions when ``positions`` are not the robots (camera
+        sensing); None when they are.
     """
 
     step: int
@@ -160,6 +164,7 @@ class Readings:
     filter_mean: FloatArray
     declared: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     oracle: FloatArray | None = None
+    sensors: FloatArray | None = None
 
 
 class MapState(Protocol):

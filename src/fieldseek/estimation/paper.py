@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from fieldseek.estimation.mapper import MappingContext, Readings
-from fieldseek.estimation.reconstruction import FILL_CODES, ViewScopeFill
+from fieldseek.estimation.reconstruction import FILL_CODES, ViewScopeFill, overwrite_nodes_kernel
 from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.field.pde import FieldStepper
 
@@ -110,7 +110,7 @@ class PaperMapper:
 
     def update(self, state: PaperMapState, readings: Readings,
                ctx: MappingContext) -> PaperMapState:
-        """Overwrite the nodes of Γ (the polygon of ``readings.positions``).
+        """Overwrite the nodes of Γ (the polygon of the robots), and a camera's nodes.
 
         Parameters
         ----------
@@ -127,9 +127,20 @@ class PaperMapper:
         PaperMapState
             ``state``.
         """
-        ViewScopeFill(self.fill).apply(state.mean, ctx.grid, readings.positions,
-                                       readings.values, readings.filter_mean, readings.centre,
-                                       readings.oracle)
+        fill = ViewScopeFill(self.fill)
+        if readings.sensors is None:
+            fill.apply(state.mean, ctx.grid, readings.positions, readings.values,
+                       readings.filter_mean, readings.centre, readings.oracle)
+            return state
+        # A camera: Γ of the robots (the fan's corners from the filter's model), then every
+        # node read overwritten with its reading.
+        robots = np.ascontiguousarray(readings.sensors, dtype=np.float64).reshape(-1, 2)
+        fill.apply(state.mean, ctx.grid, robots, np.full(robots.shape[0], np.nan),
+                   readings.filter_mean, readings.centre, readings.oracle)
+        overwrite_nodes_kernel(state.mean,
+                               np.ascontiguousarray(readings.positions, dtype=np.float64),
+                               np.ascontiguousarray(readings.values, dtype=np.float64),
+                               float(ctx.grid.spacing))
         return state
 
     def forecast(self, state: PaperMapState, ctx: MappingContext) -> PaperMapState:

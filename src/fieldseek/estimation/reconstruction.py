@@ -19,6 +19,11 @@ Fill modes (``estimation.fill``)
 ``"truth"``
     An oracle that copies the true field into Γ: the best any fill of Γ alone can do.
 
+With camera sensing (``robots.sensing = "camera"``) every node a camera read is then
+overwritten with its reading (:func:`overwrite_nodes_kernel`), whatever the fill mode: a
+reading of the node itself (noise σ) beats the quadratic model far from r_c; the corners of
+the ``interpolate`` fan are then the filter's model at the robots.
+
 Measured on ``paper`` (``proposed``, 20 seeds, ``benchmarks/paper_studies.py fill``): the
 local model lowers the final mapping error by 0.41 % against interpolation (paired t-test
 p ≈ 2e-19), about as much as the truth oracle (0.38 %). The fill matters little because the
@@ -154,6 +159,28 @@ def fill_kernel(mode: int, est: FloatArray, i0: int, j0: int, mask: np.ndarray,
         _model_fill_kernel(est, i0, j0, mask, spacing, centre, mean)
     else:
         _truth_fill_kernel(est, i0, j0, mask, truth)
+
+
+@numba.njit(cache=True)
+def overwrite_nodes_kernel(est: FloatArray, nodes: FloatArray, values: FloatArray,
+                           spacing: float) -> None:
+    """Overwrite the map at observed nodes with their readings (a camera's patches).
+
+    Parameters
+    ----------
+    est : ndarray, shape (nx, ny)
+        The reconstruction, modified in place at the nodes only.
+    nodes : ndarray, shape (M, 2)
+        Node positions of the readings, domain units (on grid nodes; NaN: none).
+    values : ndarray, shape (M,)
+        The readings, concentration units; NaN (missing) leaves the node as it is.
+    spacing : float
+        Grid spacing, domain units.
+    """
+    for s in range(values.shape[0]):
+        if np.isnan(values[s]) or np.isnan(nodes[s, 0]):
+            continue
+        est[int(round(nodes[s, 0] / spacing)), int(round(nodes[s, 1] / spacing))] = values[s]
 
 
 def local_model(mean: FloatArray, centre: FloatArray, points: FloatArray) -> FloatArray:

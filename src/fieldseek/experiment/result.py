@@ -58,7 +58,12 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("source_estimates", ("source_estimate", "xy"), _LENGTH, "the mapper's sources at the end"),
     ("expected_error", ("step",), "1",
      "the mapper's own expected normalised mapping error, sqrt(2/pi) sum(std) / sum(|map|)"),
+    ("rejected_readings", ("step",), "1", "readings rejected by the filter's innovation gate"),
+    ("excluded_robots", ("robot",), "1",
+     "step each robot's sensor was excluded as frozen (-1: never)"),
 )
+#: Variables a file written before they existed may lack, with how to fill them in.
+_OPTIONAL = {"rejected_readings": ("step", 0), "excluded_robots": ("robot", -1)}
 #: Two-sigma coverage: the fraction of nodes with |z - ẑ| <= CALIBRATION_SIGMAS σ.
 CALIBRATION_SIGMAS = 2.0
 _MODES_ATTR = "mode_names"
@@ -129,6 +134,10 @@ class EpisodeResult:
         The mapper's own estimate of its normalised e_M, √(2/π) Σσ / Σ|ẑ| (NaN without σ).
     confidence_step : int
         Step at which ``planner.confidence`` ended the episode (-1: it did not).
+    rejected_readings : ndarray of int64, shape (K+1,)
+        Readings the cooperative filter's innovation gate rejected at each step.
+    excluded_robots : ndarray of int64, shape (N,)
+        Step at which each robot's sensor was found frozen and excluded (-1: never).
     """
 
     scenario: str
@@ -170,6 +179,8 @@ class EpisodeResult:
     end_reason: str = "budget"
     expected_error: FloatArray = field(default_factory=lambda: np.zeros(0))
     confidence_step: int = -1
+    rejected_readings: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    excluded_robots: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def steps(self) -> int:
@@ -290,6 +301,8 @@ class EpisodeResult:
             "end_reason": self.end_reason,
             "confidence_step": None if self.confidence_step < 0 else int(self.confidence_step),
             "steps_to_error": {f"{x:g}": self.steps_to_error(x) for x in ERROR_TARGETS},
+            "rejected_readings": int(np.sum(self.rejected_readings)),
+            "excluded_robots": [int(k) for k in self.excluded_robots],
             "wall_seconds": wall,
             "steps_per_second": self.steps / wall if wall > 0 else float("inf"),
         }
@@ -339,7 +352,10 @@ class EpisodeResult:
         grid = Grid(int(ds.sizes["x"]), int(ds.sizes["y"]), float(ds.attrs["spacing"]))
         if len(x) > 1 and not np.isclose(x[1] - x[0], grid.spacing):
             raise ValueError(f"{path}: x coordinates do not match the stored spacing")
-        arrays = {name: ds[name].values for name, *_ in _VARIABLES}
+        arrays = {name: ds[name].values for name, *_ in _VARIABLES if name in ds}
+        for name, (dim, fill) in _OPTIONAL.items():
+            if name not in arrays:
+                arrays[name] = np.full(ds.sizes[dim], fill, dtype=np.int64)
         return cls(scenario=str(ds.attrs["scenario"]), strategy=str(ds.attrs["strategy"]),
                    seed=int(ds.attrs["seed"]), dt=float(ds.attrs["dt"]), grid=grid,
                    mode=mode, wall_seconds=float(ds.attrs["wall_seconds"]),

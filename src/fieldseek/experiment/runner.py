@@ -12,8 +12,9 @@ another (:mod:`fieldseek.experiment.step_kernels`, which explains why and how th
 to the components' public functions).
 
 Randomness: the episode's seed builds a :class:`numpy.random.SeedSequence` that is split into
-independent streams for the sensors and the planner, so that changing the sensor noise does not
-change the planner's draws (and the other way round).
+independent streams for the sensors, the planner, the mapper and the sensor faults (outliers and
+bursts), so that changing the sensor noise does not change the planner's draws (and the other
+way round), and switching a fault on leaves the noise and dropouts of a seed as they were.
 """
 
 from __future__ import annotations
@@ -27,11 +28,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from fieldseek.errors import EpisodeError
-from fieldseek.estimation.kalman import CooperativeKF
+from fieldseek.estimation.kalman import CAMERA_MODEL_ERROR, CooperativeKF
 from fieldseek.estimation.kalman import init as kf_init
 from fieldseek.estimation.mapper import Mapper, MappingContext, Readings, build_mapper
 from fieldseek.estimation.paper import PaperMapper
 from fieldseek.estimation.reconstruction import NO_FILL
+from fieldseek.estimation.sensor_health import FROZEN_RATIO, MIN_TRUSTED, SensorHealth
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.field.grid import FloatArray
@@ -40,7 +42,7 @@ from fieldseek.planning.base import Command, Observation, Planner, PlanningConte
 from fieldseek.planning.registry import build_planner
 from fieldseek.planning.visited import VisitedMap
 from fieldseek.robots.formation import formation_offsets, reform_offsets
-from fieldseek.robots.sensors import SensingMode, SensorModel
+from fieldseek.robots.sensors import SensingMode, SensorFaults, SensorModel, camera_patch_side
 from fieldseek.scenario import Scenario, load_scenario
 
 #: Smallest measurement standard deviation given to the filter (a noiseless scenario would
@@ -210,10 +212,11 @@ class _EpisodeLoop:
     def __init__(self, sc: Scenario, planner: Planner, mapper: Mapper, seed: int,
                  budget: int) -> None:
         self.sc, self.planner, self.mapper, self.budget = sc, planner, mapper, budget
-        sensor_seq, planner_seq, mapper_seq = np.random.SeedSequence(seed).spawn(3)
+        sensor_seq, planner_seq, mapper_seq, fault_seq = np.random.SeedSequence(seed).spawn(4)
         self.sensor_rng = np.random.default_rng(sensor_seq)
         self.planner_rng = np.random.default_rng(planner_seq)
         self.mapper_rng = np.random.default_rng(mapper_seq)
+        self.fault_rng = np.random.default_rng(fault_seq)
         self._build_fields()
         self._build_team()
         self._build_mapper()
@@ -263,27 +266,51 @@ class _EpisodeLoop:
         self.offsets = formation_offsets(n, robots.formation_radius)
         self.positions = np.asarray(robots.start, dtype=np.float64) + self.offsets
         self.active = np.ones(n, dtype=bool)
-        sensing: SensingMode = "footprint" if robots.sensing == "footprint" else "point"
-        sensor = SensorModel(robots.noise_std, sensing, robots.footprint_half_width,
-                             robots.dropout)
+        sensing: SensingMode = ("footprint" if robots.sensing == "footprint" else
+                                "camera" if robots.sensing == "camera" else "point")
+        faults = SensorFaults(robots.outlier_rate, robots.outlier_scale, robots.stuck_step,
+                              robots.burst_dropout, robots.burst_length)
+        self.sensor = sensor = SensorModel(robots.noise_std, sensing, robots.footprint_half_width,
+                                           robots.dropout, robots.camera_half_width, faults)
+        camera = sensing == "camera"
         kf = CooperativeKF(measurement_std=max(robots.noise_std, MIN_FILTER_NOISE_STD),
-                           footprint_variance=sensor.footprint_variance(grid.spacing))
+                           footprint_variance=sensor.footprint_variance(grid.spacing),
+                           model_error=CAMERA_MODEL_ERROR if camera else 0.0)
         belief = kf_init(kf, self.positions.mean(axis=0))
         self.kf_mean, self.kf_cov, self.kf_centre = belief.mean, belief.cov, belief.centre
         self.kf_scratch = (np.empty_like(belief.mean), np.empty_like(belief.cov))
         self.process_noise = kf.intensity * f.dt
-        self.readings = np.empty(n)
-        self.normals = np.empty(n)
-        self.uniforms = np.empty(n if robots.dropout > 0.0 else 0)
+        self.per_robot = per = sensor.slots_per_robot(grid.spacing)
+        side = camera_patch_side(robots.camera_half_width, grid.spacing) if camera else 0
+        m = n * per
+        self.readings = np.empty(m)
+        self.normals = np.empty(m)
+        self.uniforms = np.empty(m if robots.dropout > 0.0 else 0)
+        self.sensed_at = np.empty((m, 2))
+        self.fault_draws = np.empty(int(faults.burst_dropout > 0.0)
+                                    + (m if faults.outlier_rate > 0.0 else 0))
+        self.frozen = np.full(per, np.nan)
+        self.health = SensorHealth(n, per, robots.noise_std)
+        h = self.health
+        self.health_buffers = (h.trusted, h.excluded_step, h.previous, h.model_previous, h.ring,
+                               h.ring_head, h.ring_fill)
+        self.origins = np.zeros((n, 2), dtype=np.int64)
+        self.seen = np.zeros((max(side, 1), max(side, 1)), dtype=np.bool_)
         self.floats, self.ints = sk.settings(
-            spacing=grid.spacing, half_width=robots.footprint_half_width,
+            spacing=grid.spacing,
+            half_width=robots.camera_half_width if camera else robots.footprint_half_width,
             noise_std=robots.noise_std, dropout=robots.dropout,
             measurement_var=kf.measurement_std**2, footprint_var=kf.footprint_variance,
             gain=robots.formation_gain, max_speed=robots.speed * robots.max_speed_ratio,
             dt=f.dt, extent=grid.extent, theta_dt=f.diffusion * f.dt,
             wind=(float(f.advection[0]), float(f.advection[1])),
             footprint=sensing == "footprint", min_readings=kf.min_readings,
-            fill_mode=NO_FILL)  # set by _build_mapper
+            fill_mode=NO_FILL,  # set by _build_mapper
+            gate2=kf.gate2, model_var=kf.model_var, camera_side=side,
+            outlier_rate=faults.outlier_rate,
+            outlier_amplitude=faults.outlier_scale * robots.noise_std,
+            burst=(faults.burst_dropout, faults.burst_enter, faults.burst_leave),
+            stuck_step=faults.stuck_step, frozen_ratio=FROZEN_RATIO, min_trusted=MIN_TRUSTED)
 
     def _planning_context(self) -> PlanningContext:
         sc, robots = self.sc, self.sc.robots
@@ -300,12 +327,16 @@ class _EpisodeLoop:
         self.sensor_rng.standard_normal(out=self.normals)
         if self.uniforms.size:
             self.sensor_rng.random(out=self.uniforms)
+        if self.fault_draws.size:
+            self.fault_rng.random(out=self.fault_draws)
         visited, sums = self.visited_buffers
         rec, state = self.rec, self.map_state
         sk.observe_kernel(self.truth, state.mean, self.positions, self.active, self.normals,
                           self.uniforms, self.readings, self.kf_mean, self.kf_cov,
                           self.kf_centre, *self.kf_scratch, visited, sums, rec.table,
-                          rec.robots, k, self.floats, self.ints)
+                          rec.robots, k, self.floats, self.ints, self.sensed_at,
+                          self.fault_draws, self.frozen, self.health_buffers, self.origins,
+                          self.seen)
         row = rec.table[k]
         if not self.paper_fast_path:
             state = self.map_state = self.mapper.update(state, self._readings(k), self.map_ctx)
@@ -326,11 +357,18 @@ class _EpisodeLoop:
         """The readings of step ``k`` by the reporting robots, as a mapper takes them."""
         act = self.active
         row = self.rec.table[k]
-        return Readings(step=k, positions=self.positions[act], values=self.readings[act],
+        sensors = None
+        if self.per_robot == 1:
+            where, values = self.positions[act], self.readings[act]
+        else:  # a camera: every node a reporting robot's patch holds
+            slots = np.repeat(act, self.per_robot) & ~np.isnan(self.sensed_at[:, 0])
+            where, values = self.sensed_at[slots], self.readings[slots]
+            sensors = self.positions[act]
+        return Readings(step=k, positions=where, values=values,
                         noise_std=self.map_ctx.noise_std,
                         centre=row[sk.CENTRE_X : sk.CENTRE_Y + 1].copy(),
                         filter_mean=self.kf_mean.copy(), declared=self.declared,
-                        oracle=self.truth if self.wants_oracle else None)
+                        oracle=self.truth if self.wants_oracle else None, sensors=sensors)
 
     def _check_finite(self, k: int, row: FloatArray) -> None:
         """Stop with one line when the truth or the map is no longer finite.
@@ -471,4 +509,6 @@ class _EpisodeLoop:
             advection_estimate=pair(sk.ADVECTION_X, n),
             source_estimates=np.asarray(state.sources, dtype=np.float64).reshape(-1, 2),
             speed_clamps=self.speed_clamps, end_reason=self.end_reason,
-            expected_error=col(sk.EXPECTED_ERROR, n), confidence_step=self.confidence_step)
+            expected_error=col(sk.EXPECTED_ERROR, n), confidence_step=self.confidence_step,
+            rejected_readings=rec.table[:n, sk.REJECTED].astype(np.int64),
+            excluded_robots=self.health.excluded_step.copy())

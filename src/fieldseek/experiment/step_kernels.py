@@ -8,8 +8,9 @@ from Python on arrays of 4 to 36 elements, those calls cost ~60 µs per step in 
 alone (argument conversion, small allocations, dispatch), more than the numerics. So the
 runner calls :func:`observe_kernel` before the planner and :func:`move_kernel` after it.
 Both only *sequence* the compiled cores that the public functions use
-(``clean_reading_kernel``, ``noise_and_faults_kernel``, ``update_in_place``,
-``polygon_mask_kernel``, ``mark_kernel``, ``fill_kernel``, ``error_sums_kernel``,
+(``clean_reading_kernel`` or ``camera_kernel``, ``fault_kernel``, ``frozen_check_kernel``,
+``update_in_place``, ``polygon_mask_kernel``, ``mark_kernel``, ``fill_kernel``,
+``overwrite_nodes_kernel``, ``error_sums_kernel``,
 ``control_kernel``, ``euler_kernel``, ``predict_in_place``), so every numerical step has one
 implementation. ``tests/experiment/test_step_kernels.py`` checks that episodes run through
 these kernels equal episodes composed from the public functions.
@@ -25,13 +26,23 @@ import numba
 import numpy as np
 
 from fieldseek.estimation.kalman import predict_in_place, update_in_place
-from fieldseek.estimation.reconstruction import fill_kernel
+from fieldseek.estimation.reconstruction import fill_kernel, overwrite_nodes_kernel
+from fieldseek.estimation.sensor_health import frozen_check_kernel, remember_model_kernel
 from fieldseek.experiment.metrics import error_sums_kernel
 from fieldseek.field.grid import BoolArray, FloatArray, bilinear_kernel, polygon_mask_kernel
 from fieldseek.planning.visited import mark_kernel
 from fieldseek.robots.dynamics import euler_kernel
 from fieldseek.robots.formation import control_kernel
-from fieldseek.robots.sensors import clean_reading_kernel, noise_and_faults_kernel
+from fieldseek.robots.sensors import (
+    STUCK_CAPTURE,
+    STUCK_FROZEN,
+    STUCK_NONE,
+    STUCK_ROBOT,
+    burst_transition,
+    camera_kernel,
+    clean_reading_kernel,
+    fault_kernel,
+)
 
 __all__ = ["COLUMNS", "error_row_kernel", "move_kernel", "observe_kernel", "settings"]
 
@@ -40,23 +51,29 @@ COLUMNS = ("mapping_error", "normalized_error", "rmse", "centre_x", "centre_y",
            "value_estimate", "value_std", "gradient_x", "gradient_y", "gradient_std_x",
            "gradient_std_y", "value_true", "gradient_true_x", "gradient_true_y", "coverage",
            "diffusion_estimate", "advection_estimate_x", "advection_estimate_y",
-           "expected_error")
+           "expected_error", "rejected_readings")
 (MAPPING_ERROR, NORMALIZED_ERROR, RMSE, CENTRE_X, CENTRE_Y, VALUE, VALUE_STD, GRAD_X, GRAD_Y,
  GRAD_STD_X, GRAD_STD_Y, VALUE_TRUE, GRAD_TRUE_X, GRAD_TRUE_Y, COVERAGE, DIFFUSION, ADVECTION_X,
- ADVECTION_Y, EXPECTED_ERROR) = range(len(COLUMNS))
+ ADVECTION_Y, EXPECTED_ERROR, REJECTED) = range(len(COLUMNS))
 
 #: Indices of the float settings.
 (SPACING, HALF_WIDTH, NOISE_STD, DROPOUT, MEASUREMENT_VAR, FOOTPRINT_VAR, GAIN, MAX_SPEED, DT,
- EXTENT_X, EXTENT_Y, THETA_DT, WIND_X, WIND_Y) = range(14)
-#: Indices of the integer settings.
-FOOTPRINT, MIN_READINGS, FILL_MODE = range(3)
+ EXTENT_X, EXTENT_Y, THETA_DT, WIND_X, WIND_Y, GATE2, MODEL_VAR, OUTLIER_RATE, OUTLIER_AMP,
+ BURST_FRACTION, BURST_ENTER, BURST_LEAVE, FROZEN_RATIO) = range(22)
+#: Indices of the integer settings. ``BURST_STATE`` is the one the kernel writes: whether the
+#: last step was in a burst.
+(FOOTPRINT, MIN_READINGS, FILL_MODE, CAMERA, SIDE, STUCK_STEP, MIN_TRUSTED,
+ BURST_STATE) = range(8)
 
 
 def settings(*, spacing: float, half_width: float, noise_std: float, dropout: float,
              measurement_var: float, footprint_var: float, gain: float, max_speed: float,
              dt: float, extent: tuple[float, float], theta_dt: float,
              wind: tuple[float, float], footprint: bool, min_readings: int,
-             fill_mode: int) -> tuple[FloatArray, np.ndarray]:
+             fill_mode: int, gate2: float = np.inf, model_var: float = 0.0,
+             camera_side: int = 0, outlier_rate: float = 0.0, outlier_amplitude: float = 0.0,
+             burst: tuple[float, float, float] = (0.0, 0.0, 1.0), stuck_step: int = 0,
+             frozen_ratio: float = 0.0, min_trusted: int = 3) -> tuple[FloatArray, np.ndarray]:
     """Pack an episode's scalars for the kernels.
 
     Parameters
@@ -64,7 +81,7 @@ def settings(*, spacing: float, half_width: float, noise_std: float, dropout: fl
     spacing : float
         Grid spacing, domain units.
     half_width : float
-        Footprint half-width, domain units.
+        Footprint (or camera) half-width, domain units.
     noise_std : float
         Reading noise standard deviation, concentration units.
     dropout : float
@@ -91,18 +108,38 @@ def settings(*, spacing: float, half_width: float, noise_std: float, dropout: fl
         Fewest valid readings for a filter update.
     fill_mode : int
         ``FILL_CODES`` of the view-scope fill (``NO_FILL`` when the mapper is not ``paper``).
+    gate2 : float, optional
+        Square of the filter's innovation gate (``inf``: none).
+    model_var : float, optional
+        The filter's model-error variance per ρ⁶.
+    camera_side : int, optional
+        Slots per side of a camera patch (0: no camera).
+    outlier_rate : float, optional
+        Per-reading spike probability.
+    outlier_amplitude : float, optional
+        Spike size, concentration units.
+    burst : tuple of float, optional
+        ``(fraction, enter, leave)`` of the burst chain (fraction 0: no bursts).
+    stuck_step : int, optional
+        Step from which robot ``STUCK_ROBOT``'s sensor repeats itself (0: never).
+    frozen_ratio : float, optional
+        The frozen-sensor test's ratio (0: no test).
+    min_trusted : int, optional
+        Robots the frozen-sensor test keeps in use.
 
     Returns
     -------
-    floats : ndarray, shape (14,)
-        Indexed by ``SPACING`` … ``WIND_Y``.
-    ints : ndarray of int64, shape (3,)
-        Indexed by ``FOOTPRINT``, ``MIN_READINGS``, ``FILL_MODE``.
+    floats : ndarray, shape (22,)
+        Indexed by ``SPACING`` … ``FROZEN_RATIO``.
+    ints : ndarray of int64, shape (8,)
+        Indexed by ``FOOTPRINT`` … ``BURST_STATE``.
     """
     floats = np.array([spacing, half_width, noise_std, dropout, measurement_var, footprint_var,
-                       gain, max_speed, dt, extent[0], extent[1], theta_dt, wind[0], wind[1]],
-                      dtype=np.float64)
-    ints = np.array([int(footprint), min_readings, fill_mode], dtype=np.int64)
+                       gain, max_speed, dt, extent[0], extent[1], theta_dt, wind[0], wind[1],
+                       gate2, model_var, outlier_rate, outlier_amplitude, burst[0], burst[1],
+                       burst[2], frozen_ratio], dtype=np.float64)
+    ints = np.array([int(footprint), min_readings, fill_mode, int(camera_side > 0),
+                     max(camera_side, 1), stuck_step, min_trusted, 0], dtype=np.int64)
     return floats, ints
 
 
@@ -129,7 +166,11 @@ def observe_kernel(truth: FloatArray, estimate: FloatArray, positions: FloatArra
                    readings: FloatArray, kf_mean: FloatArray, kf_cov: FloatArray,
                    kf_centre: FloatArray, scratch_mean: FloatArray, scratch_cov: FloatArray,
                    visited: BoolArray, visited_sums: np.ndarray, table: FloatArray,
-                   robots: FloatArray, k: int, floats: FloatArray, ints: np.ndarray) -> None:
+                   robots: FloatArray, k: int, floats: FloatArray, ints: np.ndarray,
+                   sensed_at: FloatArray, fault_draws: FloatArray, frozen: FloatArray,
+                   health: tuple[BoolArray, np.ndarray, FloatArray, FloatArray, FloatArray,
+                                 np.ndarray, np.ndarray],
+                   origins: np.ndarray, seen: BoolArray) -> None:
     """Sense, update the filter, mark and fill Γ, and write row ``k`` of the table.
 
     Parameters
@@ -140,12 +181,13 @@ def observe_kernel(truth: FloatArray, estimate: FloatArray, positions: FloatArra
         Robot positions, domain units.
     active : ndarray of bool, shape (N,)
         Robots still reporting.
-    normals : ndarray, shape (N,)
-        This step's standard normal draws for the reading noise.
-    uniforms : ndarray, shape (N,)
+    normals : ndarray, shape (N·S,)
+        This step's standard normal draws for the reading noise (S slots per robot: 1, or a
+        camera patch's).
+    uniforms : ndarray, shape (N·S,)
         This step's dropout draws (may be empty when the dropout is 0).
-    readings : ndarray, shape (N,)
-        Receives the readings, NaN where missing.
+    readings : ndarray, shape (N·S,)
+        Receives the readings, NaN where missing (and for excluded robots).
     kf_mean, kf_cov, kf_centre : ndarray
         The filter's belief (shapes (6,), (6, 6), (2,)), updated in place.
     scratch_mean, scratch_cov : ndarray
@@ -161,24 +203,80 @@ def observe_kernel(truth: FloatArray, estimate: FloatArray, positions: FloatArra
     k : int
         Step index.
     floats, ints : ndarray
-        Settings from :func:`settings`.
+        Settings from :func:`settings` (``ints[BURST_STATE]`` is updated).
+    sensed_at : ndarray, shape (N·S, 2)
+        Receives where each reading is taken: the robots, or the camera's nodes.
+    fault_draws : ndarray, shape (B + N·S',)
+        The fault stream's draws: the burst chain's (B = 1 when bursts are on, else 0), then
+        one per reading for the outliers (S' = S when they are on, else 0).
+    frozen : ndarray, shape (S,)
+        The stuck sensor's frozen reading.
+    health : tuple of ndarray
+        The frozen-sensor test's buffers (``SensorHealth``'s trusted, excluded_step,
+        previous, model_previous, ring, ring_head, ring_fill).
+    origins : ndarray of int64, shape (N, 2)
+        Work buffer for the camera patches' lowest node indices.
+    seen : ndarray of bool, shape (side, side)
+        Work buffer for marking a camera patch visited.
     """
     spacing = floats[SPACING]
-    clean_reading_kernel(truth, positions, spacing, ints[FOOTPRINT] != 0, floats[HALF_WIDTH],
-                         readings)
-    noise_and_faults_kernel(readings, floats[NOISE_STD], normals, uniforms, floats[DROPOUT],
-                            active)
+    n = positions.shape[0]
+    camera = ints[CAMERA] != 0
+    per = ints[SIDE] * ints[SIDE] if camera else 1
+    if camera:
+        camera_kernel(truth, positions, spacing, floats[HALF_WIDTH], ints[SIDE], sensed_at,
+                      origins, readings)
+    else:
+        clean_reading_kernel(truth, positions, spacing, ints[FOOTPRINT] != 0,
+                             floats[HALF_WIDTH], readings)
+        for i in range(n):
+            sensed_at[i, 0], sensed_at[i, 1] = positions[i, 0], positions[i, 1]
+    burst, first = False, 0
+    if floats[BURST_FRACTION] > 0.0:
+        u = fault_draws[0]
+        burst = u < floats[BURST_FRACTION] if k == 0 else burst_transition(
+            ints[BURST_STATE] != 0, u, floats[BURST_ENTER], floats[BURST_LEAVE])
+        ints[BURST_STATE] = int(burst)
+        first = 1
+    stuck, phase = STUCK_ROBOT if ints[STUCK_STEP] > 0 else -1, STUCK_NONE
+    if stuck >= 0 and k >= ints[STUCK_STEP]:
+        phase = STUCK_CAPTURE if k == ints[STUCK_STEP] else STUCK_FROZEN
+    fault_kernel(readings, per, floats[NOISE_STD], normals, uniforms, floats[DROPOUT], active,
+                 fault_draws[first:], floats[OUTLIER_RATE], floats[OUTLIER_AMP], stuck, phase,
+                 frozen, burst)
+    trusted, excluded, previous, model_previous, ring, head, fill = health
+    if floats[FROZEN_RATIO] > 0.0:
+        frozen_check_kernel(readings, per, positions, active, trusted, previous,
+                            model_previous, ring, head, fill, kf_mean, kf_centre,
+                            floats[NOISE_STD] ** 2, floats[FROZEN_RATIO], ints[MIN_TRUSTED],
+                            excluded, k)
     cx, cy = _centre_of(positions, active)
-    update_in_place(kf_mean, kf_cov, kf_centre, cx, cy, positions, readings,
-                    floats[MEASUREMENT_VAR], floats[FOOTPRINT_VAR], ints[MIN_READINGS],
-                    scratch_mean, scratch_cov)
+    _, _, rejected = update_in_place(
+        kf_mean, kf_cov, kf_centre, cx, cy, sensed_at, readings, floats[MEASUREMENT_VAR],
+        floats[FOOTPRINT_VAR], ints[MIN_READINGS], floats[GATE2], floats[MODEL_VAR],
+        scratch_mean, scratch_cov)
+    if floats[FROZEN_RATIO] > 0.0:
+        remember_model_kernel(kf_mean, kf_centre, positions, readings, per, model_previous)
     alive = _active_rows(positions, active)
     i0, j0, mask = polygon_mask_kernel(alive, spacing, truth.shape[0], truth.shape[1])
     if mask.size > 0:
         mark_kernel(visited, visited_sums, i0, j0, mask)
+    if camera:
+        side = ints[SIDE]
+        for i in range(n):
+            for a in range(side):
+                for b in range(side):
+                    seen[a, b] = not np.isnan(readings[i * per + a * side + b])
+            mark_kernel(visited, visited_sums, origins[i, 0], origins[i, 1], seen)
+        corners = np.full(alive.shape[0], np.nan)  # the fan's corners: the filter's model
+    else:
+        corners = readings[active]
     fill_kernel(ints[FILL_MODE], estimate, i0, j0, mask, spacing, np.array([cx, cy]),
-                kf_mean, alive, readings[active], truth)
+                kf_mean, alive, corners, truth)
+    if camera and ints[FILL_MODE] >= 0:
+        overwrite_nodes_kernel(estimate, sensed_at, readings, spacing)
     _record_row(truth, estimate, kf_mean, kf_cov, cx, cy, spacing, visited_sums, table[k])
+    table[k, REJECTED] = rejected
     for i in range(positions.shape[0]):
         robots[k, i, 0], robots[k, i, 1] = positions[i, 0], positions[i, 1]
 
