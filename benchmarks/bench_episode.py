@@ -10,7 +10,8 @@ planner's Observation), the compiled move kernel, and each planner replaying one
 observations. The paper group's public Python code (SAM-RL, Python loops over cells) takes
 0.05–0.065 s per step on this machine for the same grid (measured there, quoted here): the
 ratio to 0.05 s is printed. ``--compare`` also times ``fieldseek compare`` with 3 strategies ×
-20 seeds on 2 worker processes (target: under 30 s).
+20 seeds on 2 worker processes (target: under 30 s). ``--camera`` times only camera sensing
+(half-width 3 cells) against point sensing, interleaved (target: at most 2x).
 """
 
 from __future__ import annotations
@@ -55,6 +56,25 @@ def episode_step_seconds(sc: fs.Scenario, strategies: tuple[str, ...],
         for strategy in strategies:
             res = fs.run_episode(sc, strategy=strategy, seed=seed)
             times[strategy].append(res.wall_seconds / res.steps)
+    return times
+
+
+#: The camera compared with point sensing (issue 14): a half-width of 3 cells.
+CAMERA = {"robots.sensing": "camera", "robots.camera_half_width": 3.0}
+#: Target: a camera step costs at most this many point-sensor steps.
+CAMERA_TARGET_RATIO = 2.0
+
+
+def camera_step_seconds(sc: fs.Scenario, rounds: int = EPISODES) -> dict[str, list[float]]:
+    """Seconds per step of ``proposed`` with point sensors and with cameras, interleaved."""
+    cases = {"point": sc, "camera h=3": sc.with_overrides(CAMERA)}
+    for case in cases.values():
+        fs.run_episode(case, strategy="proposed", seed=0)  # warm-up
+    times: dict[str, list[float]] = {name: [] for name in cases}
+    for seed in range(rounds):
+        for name, case in cases.items():
+            res = fs.run_episode(case, strategy="proposed", seed=seed)
+            times[name].append(res.wall_seconds / res.steps)
     return times
 
 
@@ -127,8 +147,19 @@ def compare_seconds() -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--compare", action="store_true", help="also time fieldseek compare")
+    parser.add_argument("--camera", action="store_true",
+                        help="only the camera against point sensing (interleaved)")
     args = parser.parse_args()
     sc = fs.load_scenario("paper")
+    if args.camera:
+        times = camera_step_seconds(sc)
+        point = float(np.min(times["point"]))
+        print(f"proposed on paper, µs per step, best and median of {EPISODES} episodes:")
+        for name, t in times.items():
+            best = float(np.min(t))
+            print(f"  {name:11s} {best * 1e6:6.1f} µs (median {np.median(t) * 1e6:5.1f})  "
+                  f"{best / point:.2f}x point (target <= {CAMERA_TARGET_RATIO:g}x)")
+        return
     print(f"paper scenario, 100x100, 4 robots; µs per step, best and median of {EPISODES} "
           "episodes after a warm-up")
     strategies = ("proposed", "lawnmower", "random")
