@@ -9,7 +9,8 @@ For each case it runs the same seeds and prints, against the clean case:
 * the value error: the same with ``|value_estimate − value_true|``;
 * ``both``: seeds in which both true sources were found (``true_sources_found == 2``);
 * the final mapping error e_M (mean over seeds) and its ratio to the clean case's;
-* rejected readings (total and as a fraction of the readings taken), robots excluded and the
+* rejected readings (total and as a fraction of the reading slots: N per step, N·S for a
+  camera, whose slots past the grid or the square hold no node), robots excluded and the
   exclusion lag after ``stuck_step``, and whether any recorded array holds a NaN.
 
 Steps before :data:`SETTLE_STEPS` are left out of the error medians (the prior of step 0).
@@ -53,7 +54,8 @@ def one_run(case: str, seed: int) -> dict[str, Any]:
         sc = sc.with_overrides(overrides)
     res = fs.run_episode(sc, strategy="proposed", seed=seed)
     g, gt = res.gradient_estimate[SETTLE_STEPS:], res.gradient_true[SETTLE_STEPS:]
-    cos = np.sum(g * gt, axis=1) / (np.linalg.norm(g, axis=1) * np.linalg.norm(gt, axis=1))
+    with np.errstate(invalid="ignore", divide="ignore"):  # a zero gradient has no angle
+        cos = np.sum(g * gt, axis=1) / (np.linalg.norm(g, axis=1) * np.linalg.norm(gt, axis=1))
     angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     value = np.abs(res.value_estimate - res.value_true)[SETTLE_STEPS:]
     per = 1
@@ -98,7 +100,7 @@ def main() -> None:
     print(f"paper / proposed, {args.seeds} seeds; errors: medians over seeds of per-episode "
           f"medians (steps >= {SETTLE_STEPS})")
     print("| case | angle error ° (× clean) | value error | both found | final e_M (× clean) | "
-          "rejected (fraction) | excluded, lag (steps) | NaN |")
+          "rejected (of slots) | excluded, lag (steps) | NaN |")
     print("|---|---|---|---|---|---|---|---|")
     for case, rs in by_case.items():
         angle = float(np.median([r["angle"] for r in rs]))

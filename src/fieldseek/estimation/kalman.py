@@ -56,10 +56,11 @@ prior alone, and when more than half of a step's valid readings fail there the *
 suspect, not the readings: that step absorbs them all ungated.
 
 **Model error** (camera patches). A quadratic expansion is exact only near r_c; a reading at
-offset d carries the cubic remainder, bounded by ``T₃ ρ³ / 6`` with ρ = |d_x| + |d_y| and T₃ a
-bound on the third derivatives. With ``model_error = T₃ > 0`` the filter adds ``(T₃ ρ³/6)²`` to
-each reading's variance, so far camera nodes weigh less and are not mistaken for outliers by
-the gate. 0 (the default) for the formation's point readings, as tuned.
+offset d carries the cubic remainder, of size ``T₃ ρ³ / 6`` with ρ = |d_x| + |d_y| and T₃ the
+scale of the third derivatives (:data:`CAMERA_MODEL_ERROR`). With ``model_error = T₃ > 0``
+the filter adds ``(T₃ ρ³/6)²`` to each reading's variance, so far camera nodes weigh less and
+are not mistaken for outliers by the gate. 0 (the default) for the formation's point
+readings, as tuned.
 
 The state carries its expansion point ``centre``; an update at another centre (e.g. the
 centre of the N − 1 survivors after a robot loss) first re-expands the state there, exactly.
@@ -82,17 +83,25 @@ VALUE, GRAD_X, GRAD_Y, H_XX, H_XY, H_YY = range(STATE_DIM)
 #: Fewest valid readings for an update; with fewer the step is predict-only.
 DEFAULT_MIN_READINGS = 3
 #: Innovation gate, in standard deviations of the predicted innovation. A Gaussian innovation
-#: lies beyond 7σ with probability 2.6e-12 (two-sided): the nominal false-rejection rate is
-#: nil, and what a gate rejects on clean data is model error (the expansion's remainder). On
-#: clean ``paper`` runs point readings never exceeded 5σ, but footprint readings (h = 2), whose
-#: model is only second order, reached 6–7σ: a 5σ gate rejected 12 of 12,040 of them, 6σ 7 of
-#: 36,120, 7σ none. A spike of 50 × noise_std is ~40 predicted σ out once the filter has
-#: converged, so 7σ loses nothing against the faults it is for.
-GATE_SIGMAS = 7.0
-#: Bound T₃ on the field's third derivatives used as the camera's model error, concentration
-#: per length³: the paper scenario's plumes (amplitude 10, width 8) have |∂³z| <= 10·1.38/8³ ≈
-#: 0.027 (the process noise is tuned to the same length scale).
-CAMERA_MODEL_ERROR = 0.03
+#: lies beyond 10σ with probability 1.5e-23: the nominal false-rejection rate is nil, and what
+#: a gate rejects on clean data is model error (the quadratic expansion's remainder). Measured
+#: on clean runs: point readings on ``paper`` never exceeded 5σ; footprint readings (h = 2),
+#: whose model is only second order, reached 6–7σ (a 5σ gate rejected 12 of 12,040, 6σ 7 of
+#: 36,120); near an *emitting* source (``advection`` with emission 0.1, 600 steps, seeds 0–2),
+#: whose peak is far sharper than a quadratic, a 7σ gate rejected 43 of 7,212 readings (0.6 %)
+#: in runs of consecutive steps and added a false declaration in 2 of 3 runs; 10σ rejected
+#: none of either. A spike of 50 × noise_std is ~40 predicted σ out once the filter has
+#: converged, so 10σ loses nothing against the faults it is for.
+GATE_SIGMAS = 10.0
+#: Scale T₃ of the field's third derivatives used as the camera's model error, concentration
+#: per length³. Tuned on ``paper`` (camera h = 3, ``proposed``, seeds 0–3; median gradient-angle
+#: error, fraction of clean readings rejected, of readings rejected with 5 % spikes):
+#: T₃ = 0.03 (the plumes' *largest* third derivative, 10·1.38/8³): 2.92°, 0, 1.6 %;
+#: 0.01: 1.74°, 0, 2.7 %; 0.003: 1.18°, 0, 3.7 %; 0.001: 0.91°, 0, 3.7 %; 0: 0.93°, 0.07 %,
+#: 3.8 %. The bound is far too cautious (third derivatives vanish at the peaks where the
+#: formation dithers, and ``ρ³`` over-counts the diagonal); the smallest value with no clean
+#: rejection is kept.
+CAMERA_MODEL_ERROR = 0.001
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,11 @@ healthy sensor's change from below, whatever the field does; the filter's predic
 used then, because its errors (after a burst, or a spike it absorbed while its prior was
 vague) inflate δ and, in a first version that used ``2σ² + δ²``, excluded 2 healthy robots in
 20 episodes with outliers and 2 with bursts. A healthy noisy sensor has a ratio of at least
-about 1; its chance of falling below 0.01 over 10 differences is that of a χ² with ~10 degrees
-of freedom falling below 0.1, ~1e-9 per test. So a robot sitting still on a flat field is not
-flagged; a noise-free one is tested only where the filter predicts change (``Σ e > 0``).
+about 1. Its chance of falling below 0.01: the 10 differences of 11 noise draws give
+``Σd²/2σ² = ½ nᵀLn`` (L the path graph's Laplacian, nonzero eigenvalues λ_j with Πλ_j = 11),
+and for small t ``P(Σ (λ_j/2) χ²₁ < t) ≈ t⁵ / (5! √11)``: 2.5e-8 per test at t = 0.1, 3e-5 per
+300-step episode of 4 robots. So a robot sitting still on a flat field is not flagged; a
+noise-free one is tested only where the filter predicts change (``Σ e > 0``).
 
 A flagged robot is *excluded*: its readings are no longer used by the filter, the fill or the
 mapper (it keeps its place in the formation), and the step is recorded. At least

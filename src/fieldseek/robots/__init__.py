@@ -10,7 +10,10 @@ from fieldseek.robots.formation import (
     shape_error,
 )
 from fieldseek.robots.sensors import (
+    SensorFaults,
     SensorModel,
+    burst_chain,
+    camera_patch,
     footprint_mean,
     footprint_variance,
     measure,
@@ -21,7 +24,10 @@ __all__ = [
     "MIN_ROBOTS",
     "FirstOrderDynamics",
     "FormationController",
+    "SensorFaults",
     "SensorModel",
+    "burst_chain",
+    "camera_patch",
     "formation_centre",
     "footprint_mean",
     "footprint_variance",
