@@ -124,7 +124,7 @@ def planner_step_seconds(sc: fs.Scenario, strategy: str, repeats: int = 5) -> fl
             seen.append(obs)
             return planner.step(state, obs, ctx, rng)
 
-    loop = _EpisodeLoop(sc, Recording(), 0, sc.run.steps)
+    loop = _EpisodeLoop(sc, Recording(), PaperMapper(), 0, sc.run.steps)
     loop.run(None)
 
     def replay() -> None:

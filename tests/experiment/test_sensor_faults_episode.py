@@ -129,3 +129,13 @@ def test_bad_sensor_keys_are_refused_in_one_line_naming_the_key(small_scenario, 
     with pytest.raises(ScenarioError) as info:
         small_scenario.with_overrides(override)
     assert named in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_result_file_from_before_the_fault_fields_still_loads(small_scenario, tmp_path):
+    res = fs.run_episode(small_scenario.with_overrides({"run.steps": 10}), seed=0)
+    ds = res.to_dataset().drop_vars(["rejected_readings", "excluded_robots"])
+    ds.to_netcdf(tmp_path / "old.nc", engine="netcdf4")
+    old = fs.EpisodeResult.load(tmp_path / "old.nc")
+    assert old.rejected_readings.tolist() == [0] * 11
+    assert old.excluded_robots.tolist() == [-1] * 4
+    np.testing.assert_array_equal(old.mapping_error, res.mapping_error)
