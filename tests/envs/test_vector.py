@@ -152,3 +152,36 @@ def test_two_threads_give_the_same_batch():
         b, rb, *_ = two.step(act)
         np.testing.assert_array_equal(ra, rb)
         np.testing.assert_array_equal(a["map"], b["map"])
+
+
+@pytest.mark.parametrize("extra", [{"robots.sensing": "camera", "robots.camera_half_width": 2.0},
+                                   {"robots.outlier_rate": 0.1, "robots.burst_dropout": 0.2}])
+def test_cameras_and_faults_step_single_envs_with_the_same_results(extra):
+    # Their state is per episode: the batched env steps B single envs instead of one kernel.
+    over = {**small_overrides(6), **extra}
+    vec = FieldSeekVectorEnv(2, "paper", overrides=over)
+    assert not vec.compiled
+    envs = [FieldSeekEnv("paper", overrides=over) for _ in range(2)]
+    vec.reset(seed=3)
+    for i, env in enumerate(envs):
+        env.reset(seed=3 + i)
+    rng = np.random.default_rng(1)
+    done = np.zeros(2, dtype=bool)
+    for _ in range(8):
+        actions = rng.uniform(-1, 1, (2, 2)).astype(np.float32)
+        got = vec.step(actions)
+        expected = singles_step(envs, done, actions, AutoresetMode.NEXT_STEP)
+        assert_batch_equals(*got, expected)
+        done = np.array([e[2] or e[3] for e in expected])
+
+
+def test_the_batched_kernel_keeps_each_slots_frozen_sensor_memory():
+    over = small_overrides(6)
+    vec = FieldSeekVectorEnv(2, "paper", overrides=over)
+    assert vec.compiled
+    vec.reset(seed=0)
+    vec.step(np.zeros((2, 2), dtype=np.float32))
+    for b in range(2):  # the loops read the slot's memory, which the kernel writes
+        health = vec._sessions[b].loop.health
+        assert np.shares_memory(health.previous, vec._sensing.previous[b])
+    assert np.isfinite(vec._sensing.previous).all()

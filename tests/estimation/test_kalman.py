@@ -309,7 +309,8 @@ def test_update_never_raises_and_cov_stays_psd(mask, values, shift):
     np.testing.assert_allclose(state.cov, state.cov.T, atol=1e-12)
     assert np.linalg.eigvalsh(state.cov).min() > -1e-10
     expected_used = sum(mask) if sum(mask) >= params.min_readings else 0
-    assert update(state, params, pos.mean(axis=0), pos, readings).readings_used == expected_used
+    last = update(state, params, pos.mean(axis=0), pos, readings)
+    assert last.readings_used + last.rejected == expected_used  # the gate may turn some away
 
 
 def test_invalid_hyperparameters_rejected():
@@ -364,8 +365,10 @@ def test_update_in_place_is_the_textbook_batch_update(fvar, move):
     z[2] = np.nan
     r2 = 0.05
     mean, cov, centre = m.copy(), p.copy(), at.copy()
-    used, nis = update_in_place(mean, cov, centre, c[0], c[1], pos, z, r2, fvar, 3,
-                                np.empty(STATE_DIM), np.empty((STATE_DIM, STATE_DIM)))
+    used, nis, rejected = update_in_place(mean, cov, centre, c[0], c[1], pos, z, r2, fvar, 3,
+                                          np.inf, 0.0, np.empty(STATE_DIM),
+                                          np.empty((STATE_DIM, STATE_DIM)))  # no gate
+    assert rejected == 0
     # Textbook: re-expand at c (exact shift), then one batch update with all valid readings.
     f = _transition_matrix(*(c - at), 0.0)
     m0, p0 = f @ m, f @ p @ f.T

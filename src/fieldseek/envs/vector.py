@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from typing import Any
 
 import numba
@@ -43,6 +44,7 @@ from gymnasium.vector.utils import batch_space
 from fieldseek.envs._common import FrameDrawer, action_space, make_scenario, observation_space
 from fieldseek.envs.single import FieldSeekEnv
 from fieldseek.estimation.paper import PaperMapper
+from fieldseek.estimation.sensor_health import FROZEN_WINDOW
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession, TruthTrajectory
 from fieldseek.field.grid import BoolArray, FloatArray
@@ -81,7 +83,11 @@ def batch_step_kernel(lo: int, hi: int, modes: np.ndarray, actions: FloatArray, 
                       found: np.ndarray, found_count: np.ndarray, bonus: float,
                       errors: FloatArray, out_filter: np.ndarray, out_position: np.ndarray,
                       out_map: np.ndarray, out_visited: np.ndarray, rewards: FloatArray,
-                      omega: BoolArray, bad: BoolArray) -> None:
+                      omega: BoolArray, bad: BoolArray, sensed_at: FloatArray,
+                      fault_draws: FloatArray, frozen: FloatArray, trusted: BoolArray,
+                      excluded: np.ndarray, previous: FloatArray, model_previous: FloatArray,
+                      ring: FloatArray, ring_head: np.ndarray, ring_fill: np.ndarray,
+                      origins: np.ndarray, seen: BoolArray) -> None:
     """One step of slots ``lo..hi-1``: move, step the map, observe, write the agent's outcome.
 
     It releases the GIL, so threads may run disjoint slot ranges at once. Slot ``b`` does
@@ -150,6 +156,11 @@ def batch_step_kernel(lo: int, hi: int, modes: np.ndarray, actions: FloatArray, 
         Receives the Ω-visited test.
     bad : ndarray of bool, shape (B,)
         Set where the step's true value or mapping error is not finite (``OBSERVE``).
+    sensed_at, fault_draws, frozen, origins, seen : ndarray
+        Per slot, the sensing buffers of ``observe_kernel`` (point sensors without faults:
+        the batched env refuses the rest and steps single envs instead).
+    trusted, excluded, previous, model_previous, ring, ring_head, ring_fill : ndarray
+        Per slot, the frozen-sensor test's memory (``SensorHealth``'s arrays).
     """
     dt = floats[sk.DT]
     for b in range(lo, hi):
@@ -174,10 +185,14 @@ def batch_step_kernel(lo: int, hi: int, modes: np.ndarray, actions: FloatArray, 
             k += 1
             ks[b] = k
         if m & 2:
+            health = (trusted[b], excluded[b], previous[b], model_previous[b], ring[b],
+                      ring_head[b], ring_fill[b])
             sk.observe_kernel(truths[k], maps[b, parity[b]], positions[b], active[b], normals[b],
                               uniforms[b], readings[b], kf_mean[b], kf_cov[b],
                               kf_centre[b], scratch_mean[b], scratch_cov[b], visited[b],
-                              visited_sums[b], tables[b], robots[b], k, floats, ints)
+                              visited_sums[b], tables[b], robots[b], k, floats, ints,
+                              sensed_at[b], fault_draws[b], frozen[b], health, origins[b],
+                              seen[b])
             row = tables[b, k]
             bad[b] = not (math.isfinite(row[sk.VALUE_TRUE])
                           and math.isfinite(row[sk.MAPPING_ERROR]))
@@ -203,6 +218,55 @@ def batch_step_kernel(lo: int, hi: int, modes: np.ndarray, actions: FloatArray, 
 
 _MODE_NAMES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP,
                "disabled": AutoresetMode.DISABLED}
+
+
+@dataclass
+class _SlotSensing:
+    """Per-slot sensing buffers and frozen-sensor memory of point sensors without faults."""
+
+    sensed_at: FloatArray
+    fault_draws: FloatArray
+    frozen: FloatArray
+    trusted: BoolArray
+    excluded: np.ndarray
+    previous: FloatArray
+    model_previous: FloatArray
+    ring: FloatArray
+    ring_head: np.ndarray
+    ring_fill: np.ndarray
+    origins: np.ndarray
+    seen: BoolArray
+
+    @classmethod
+    def allocate(cls, slots: int, robots: int) -> _SlotSensing:
+        """Buffers for ``slots`` episodes of ``robots`` point sensors."""
+        window = FROZEN_WINDOW
+        return cls(np.zeros((slots, robots, 2)), np.zeros((slots, 0)),
+                   np.full((slots, 1), np.nan), np.ones((slots, robots), dtype=np.bool_),
+                   np.full((slots, robots), -1, dtype=np.int64), np.zeros((slots, robots)),
+                   np.zeros((slots, robots)), np.zeros((slots, robots, window, 2)),
+                   np.zeros((slots, robots), dtype=np.int64),
+                   np.zeros((slots, robots), dtype=np.int64),
+                   np.zeros((slots, robots, 2), dtype=np.int64),
+                   np.zeros((slots, 1, 1), dtype=np.bool_))
+
+    def adopt(self, b: int, loop: Any) -> None:
+        """Move a freshly reset loop's sensor memory into slot ``b``; the loop then uses it."""
+        h = loop.health
+        for name, mine in (("trusted", self.trusted), ("excluded_step", self.excluded),
+                           ("previous", self.previous), ("model_previous", self.model_previous),
+                           ("ring", self.ring), ("ring_head", self.ring_head),
+                           ("ring_fill", self.ring_fill)):
+            mine[b] = getattr(h, name)
+            setattr(h, name, mine[b])
+        loop.health_buffers = (h.trusted, h.excluded_step, h.previous, h.model_previous,
+                               h.ring, h.ring_head, h.ring_fill)
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The buffers in :func:`batch_step_kernel`'s order."""
+        return (self.sensed_at, self.fault_draws, self.frozen, self.trusted, self.excluded,
+                self.previous, self.model_previous, self.ring, self.ring_head,
+                self.ring_fill, self.origins, self.seen)
 
 
 def _autoreset_mode(mode: str | AutoresetMode) -> AutoresetMode:
@@ -290,8 +354,11 @@ class FieldSeekVectorEnv(VectorEnv):
         self._sessions = [EpisodeSession(quiet, method=method, truth=self._truth)
                           for _ in range(self.num_envs)]
         self._sensor_rngs: list[np.random.Generator] = []
+        r = self.scenario.robots
+        plain_sensors = (r.sensing != "camera" and r.outlier_rate == 0.0 and r.stuck_step == 0
+                         and r.burst_dropout == 0.0)  # their state is per episode, not batched
         self.compiled = (type(self._sessions[0].mapper) is PaperMapper
-                         and self._truth.cacheable)
+                         and self._truth.cacheable and plain_sensors)
         self._envs: list[FieldSeekEnv] = []
         if self.compiled:
             self._allocate()
@@ -340,6 +407,7 @@ class FieldSeekVectorEnv(VectorEnv):
         self._pool: ThreadPoolExecutor | None = None
         self._modes = np.zeros(n_env, dtype=np.int64)
         self._actions = np.zeros((n_env, 2))
+        self._sensing = _SlotSensing.allocate(n_env, n)
         self._obs_buffers(c)
         self._stepper_args: tuple[Any, ...] | None = None
 
@@ -374,6 +442,7 @@ class FieldSeekVectorEnv(VectorEnv):
         self._found[b] = 0
         self._found_count[b] = 0
         self._errors[b] = np.nan
+        self._sensing.adopt(b, loop)
 
     def _run_kernel(self) -> None:
         """One compiled call over every slot (or one per thread over disjoint slot ranges)."""
@@ -389,7 +458,7 @@ class FieldSeekVectorEnv(VectorEnv):
                 src, substeps, agent.floats, agent.crop, agent.box, self._sources,
                 tracker.wind, tracker.radius, self._found, self._found_count,
                 self.source_bonus, self._errors, *self._obs, self._rewards, self._omega,
-                self._bad)
+                self._bad, *self._sensing.arrays())
         n, parts = self.num_envs, min(self.threads, self.num_envs)
         if parts == 1:
             batch_step_kernel(0, n, *args)
