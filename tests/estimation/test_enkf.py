@@ -292,3 +292,28 @@ def test_faults_walls_and_substeps_run_and_still_beat_the_paper(small_scenario, 
     enkf = fs.run_episode(sc, strategy="proposed", seed=0, mapper=EnKFMapper())
     assert np.all(np.isfinite(enkf.normalized_error))
     assert enkf.normalized_error[-1] < paper.normalized_error[-1]
+
+
+def test_online_identification_learns_theta_and_the_wind_from_a_wrong_prior(small_scenario):
+    sc = small_scenario.with_overrides({
+        "field.advection": [0.1, 0.05], "estimation.method": "enkf", "run.steps": 150,
+        "estimation.identify": ["diffusion", "advection"], "estimation.prior_diffusion": 0.05,
+        "estimation.prior_advection": [0.0, 0.0]})
+    for seed in (0, 1):
+        res = fs.run_episode(sc, strategy="proposed", seed=seed)
+        assert res.diffusion_estimate[0] == pytest.approx(0.05, rel=0.2)
+        assert res.diffusion_estimate[-1] == pytest.approx(0.1, rel=0.2)
+        np.testing.assert_allclose(res.advection_estimate[-1], [0.1, 0.05], atol=0.015)
+        assert res.normalized_error[-1] < 0.2
+
+
+def test_identified_parameters_stay_in_their_box():
+    grid = Grid(20, 20, 1.0)
+    ctx = context(grid, identify=("diffusion", "advection"), prior_diffusion=0.1)
+    mapper = EnKFMapper(ensemble=8, diffusion_spread=3.0, advection_spread=5.0)
+    state = mapper.init(ctx, np.random.default_rng(0))
+    mapper.forecast(state, ctx)
+    theta = np.exp(state.params[:, 0])
+    assert theta.min() >= 0.1 / 4.0 - 1e-12 and theta.max() <= 0.1 * 4.0 + 1e-12
+    assert np.abs(state.params[:, 1:]).max() <= 0.5 + 1e-12
+    assert np.all(np.isfinite(state.members))

@@ -156,8 +156,8 @@ class EnKFMapper:
     localization: float = 15.0
     prior_length: float = 8.0
     prior_amplitude: float = 1.0
-    diffusion_spread: float = 0.5
-    advection_spread: float = 0.1
+    diffusion_spread: float = 0.3
+    advection_spread: float = 0.05
     parameter_weight: float = 1.0
     name: str = "enkf"
 
@@ -215,6 +215,7 @@ class EnKFMapper:
         EnKFState
             Map ẑ = 0, spread ≈ ``prior_amplitude``.
         """
+        ek.load_kernels()
         n, grid = self.ensemble, ctx.grid
         members = self.prior_ensemble(grid, ctx.boundary, rng)
         theta0, v0 = ctx.start_diffusion, ctx.start_advection

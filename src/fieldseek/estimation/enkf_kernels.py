@@ -25,14 +25,17 @@ Kernels
 
 from __future__ import annotations
 
+import functools
+
 import numba
 import numpy as np
 
 from fieldseek.field.grid import FloatArray
 from fieldseek.field.pde import SUBNORMAL_FLUSH, _substep_kernel
 
-__all__ = ["analysis_kernel", "forecast_kernel", "gaspari_cohn", "member_stencil_kernel",
-           "positive_part_kernel", "spread_kernel"]
+__all__ = ["analysis_kernel", "forecast_kernel", "gaspari_cohn", "load_kernels",
+           "member_setup_kernel", "member_stencil_kernel", "positive_part_kernel",
+           "spread_kernel"]
 
 #: Scheme codes as the project's kernels take them.
 UPWIND, CENTRAL, LAX_WENDROFF = 0, 1, 2
@@ -378,3 +381,26 @@ def member_setup_kernel(theta: FloatArray, vx: FloatArray, vy: FloatArray, sub_d
         flags[n, 1] = scheme
         flags[n, 2] = 1 if neumann else 0
         flags[n, 3] = 0
+
+
+@functools.cache
+def load_kernels() -> None:
+    """Load (or compile) every kernel here once per process, on a tiny ensemble.
+
+    The mapper calls it from ``init``, before an episode's clock starts, so that no step pays
+    for numba's loading (~0.1 s from the on-disk cache, a few seconds to compile).
+    """
+    n, nx, ny = 2, 4, 4
+    x, spare = np.zeros((n, nx, ny)), np.zeros((n, nx, ny))
+    stencils, perimeters = np.zeros((n, 3, 3)), np.zeros((n, 3))
+    flags = np.zeros((n, 4), dtype=np.int64)
+    theta, v = np.full(n, 0.1), np.zeros(n)
+    member_setup_kernel(theta, v, v, 1.0, 1.0, LAX_WENDROFF, False, stencils, perimeters, flags)
+    mean = np.zeros((nx, ny))
+    forecast_kernel(x, spare, stencils, perimeters, flags, 1, np.zeros((1, 1)), mean)
+    params = np.zeros((n, 1))
+    analysis_kernel(x, mean, params, np.zeros(1), np.ones((1, 2)), np.ones(1), 1.0, 1.0, 1.0,
+                    1.0, True, np.zeros(n), np.zeros(n), np.zeros((nx, ny)),
+                    np.zeros(4, dtype=np.int64))
+    spread_kernel(x, mean, np.zeros((nx, ny)))
+    positive_part_kernel(mean, 0, nx - 1, 0, ny - 1, np.zeros((nx, ny)))
