@@ -31,7 +31,7 @@ import numba
 import numpy as np
 
 from fieldseek.field.grid import FloatArray
-from fieldseek.field.pde import SUBNORMAL_FLUSH, _substep_kernel
+from fieldseek.field.pde import _substep_kernel
 
 __all__ = ["analysis_kernel", "forecast_kernel", "gaspari_cohn", "load_kernels",
            "member_setup_kernel", "member_stencil_kernel", "positive_part_kernel",
@@ -173,7 +173,8 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
     the mean moves by ``K_i (y − h(x̄))`` and the anomalies by ``−α K_i a_n`` with
     ``α = 1 / (1 + √(R/s))``, so that the analysis spread is the Kalman one without perturbed
     observations. The parameters are updated with the same formula and weight
-    ``param_weight`` instead of ρ.
+    ``param_weight`` instead of ρ. Subnormals are not flushed here: the increments are of
+    the size of the members, and the forecast's stencil flushes every step.
 
     Parameters
     ----------
@@ -280,8 +281,7 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
             for a in range(bi):
                 xr, gr = xn[i0 + a], gain[a]
                 for b in range(bj):
-                    v = xr[j0 + b] + gr[b] * step
-                    xr[j0 + b] = v if abs(v) >= SUBNORMAL_FLUSH else 0.0
+                    xr[j0 + b] += gr[b] * step
         for q in range(n_params):
             c = param_mean[q]
             cov = 0.0
