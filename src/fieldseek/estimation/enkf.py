@@ -238,8 +238,9 @@ class EnKFMapper:
         if names:
             # The widest parameters fix one scheme and one substep count for the ensemble.
             scheme = resolve_scheme(ctx.scheme, theta0, v0, grid.spacing, ctx.dt)
-            worst = np.array([bounds[1], bounds[3], bounds[3]])
-            limit = stable_dt(worst[0], worst[1:], grid.spacing, scheme)
+            theta_max = bounds[1] if "log_diffusion" in names else theta0
+            wind = (np.full(2, bounds[3]) if "advection_x" in names else np.abs(v0))
+            limit = stable_dt(theta_max, wind, grid.spacing, scheme)
             substeps = 1 if ctx.dt <= limit else math.ceil(ctx.dt / (STABILITY_SAFETY * limit))
         else:
             stepper = ctx.stepper()
