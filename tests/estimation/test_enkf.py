@@ -268,6 +268,10 @@ def test_factory_reads_the_estimation_table_and_refuses_bad_values(small_scenari
         EnKFMapper(ensemble=1)
     with pytest.raises(ValueError, match="localization"):
         EnKFMapper(localization=0.0)
+    with pytest.raises(ValueError, match="advection_spread"):
+        EnKFMapper(advection_spread=-0.1)
+    with pytest.raises(ValueError, match="parameter_weight"):
+        EnKFMapper(parameter_weight=1.5)
 
 
 def test_closed_loop_beats_the_paper_mapper_with_a_sensible_spread(small_scenario):

@@ -167,6 +167,9 @@ class EnKFMapper:
         for key in ("localization", "prior_length", "prior_amplitude"):
             if not getattr(self, key) > 0.0:
                 raise ValueError(f"estimation.{key} = {getattr(self, key)}: must be > 0")
+        for key in ("diffusion_spread", "advection_spread"):
+            if not getattr(self, key) >= 0.0:
+                raise ValueError(f"estimation.{key} = {getattr(self, key)}: must be >= 0")
         if not 0.0 <= self.parameter_weight <= 1.0:
             raise ValueError(f"estimation.parameter_weight = {self.parameter_weight}: "
                              "must be in [0, 1]")
