@@ -136,16 +136,22 @@ class EnKFMapper:
         Gaspari–Cohn length c, domain units (``estimation.localization``): the weight is
         0.21 at c and zero from 2c on, so a reading updates the nodes within 2c of it.
     prior_length : float
-        Correlation length ℓ of the prior fields, domain units: of the order of a plume's
-        width (8 in the built-ins), so that one reading informs its plume's neighbourhood.
+        Correlation length ℓ of the prior fields, domain units: about the autocorrelation
+        length of a plume of width w (w√2 ≈ 11 for the built-ins' w = 8), so that one reading
+        informs its plume's neighbourhood. Of 6, 8, 10, 12 and 14, 10 gave the lowest final
+        error of ``proposed`` on all three built-ins and the non-Gaussian field (5 seeds).
     prior_amplitude : float
-        Pointwise prior standard deviation, concentration units: a fraction of the built-ins'
-        peak concentration (10), so that the first readings dominate the prior.
+        Pointwise prior standard deviation, concentration units: a tenth of the built-ins'
+        peak concentration (10), so that the first readings dominate the prior. It sets σ
+        where nothing was read: 1 puts the calibration of ``proposed`` runs near 0.95, 2
+        pushes it to 0.99–1.0.
     diffusion_spread : float
-        Prior standard deviation of log θ_n when θ is identified.
+        Prior standard deviation of log θ_n when θ is identified (0.3: θ within a factor
+        1.35 at one sd; 0.5 left θ̂ noisier, ±0.045 against ±0.016 on 4 seeds).
     advection_spread : float
         Prior standard deviation of each wind component when v is identified, domain units
-        per unit time.
+        per unit time (0.05: half the built-in wind; 0.1 blurred the map more while v was
+        being learnt).
     parameter_weight : float
         Weight of the parameters' update (their "localisation"), in [0, 1].
     name : str
@@ -154,7 +160,7 @@ class EnKFMapper:
 
     ensemble: int = 32
     localization: float = 15.0
-    prior_length: float = 8.0
+    prior_length: float = 10.0
     prior_amplitude: float = 1.0
     diffusion_spread: float = 0.3
     advection_spread: float = 0.05
