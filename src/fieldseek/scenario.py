@@ -144,13 +144,22 @@ class EstimationConfig:
     prior_advection: tuple[float, float] = (0.0, 0.0)
     ensemble: int = 32
     localization: float = 15.0
+    given: tuple[tuple[str, Any], ...] = ()
 
     def options(self) -> dict[str, Any]:
-        """The section as a plain dict, as mapper factories take it."""
+        """The section as a plain dict, as mapper factories take it (method options too)."""
         return {"method": self.method, "fill": self.fill, "identify": self.identify,
                 "prior_diffusion": self.prior_diffusion,
                 "prior_advection": self.prior_advection, "ensemble": self.ensemble,
-                "localization": self.localization}
+                "localization": self.localization, **dict(self.given)}
+
+
+#: The keys of ``[estimation]`` that are fields of :class:`EstimationConfig`; the others are
+#: a method's own options, kept as given (each method owns its defaults).
+_ESTIMATION_OWN = frozenset({"method", "fill", "identify", "prior_diffusion",
+                             "prior_advection", "ensemble", "localization"})
+#: Most members an ensemble method may be asked for.
+MAX_ENSEMBLE = 4096
 
 
 @dataclass(frozen=True)
@@ -385,7 +394,11 @@ _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
     "estimation": {"method": text(), "fill": choice("interpolate", "local-model", "truth"),
                    "identify": subset("diffusion", "advection"),
                    "prior_diffusion": real(0.0, strict=True), "prior_advection": pair(real()),
-                   "ensemble": integer(2), "localization": real(0.0, strict=True)},
+                   "ensemble": integer(2, MAX_ENSEMBLE), "localization": real(0.0, strict=True),
+                   # a method's own options: stored only when given, defaulted by the method
+                   "prior_length": real(0.0, strict=True),
+                   "prior_amplitude": real(0.0, strict=True), "diffusion_spread": real(0.0),
+                   "advection_spread": real(0.0), "parameter_weight": real(0.0, hi=1.0)},
     "run": {"steps": integer(1), "seed": integer(0, MAX_SEED), "record_every": integer(1)},
 }
 
@@ -572,8 +585,9 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
         values = _check_table(table, section)
         if section == "field":
             values["sources"] = _sources(table)
-        if section == "planner":
-            own = {"strategy", "source_limit", "confidence"}
+        if section in ("planner", "estimation"):
+            own = (_ESTIMATION_OWN if section == "estimation"
+                   else {"strategy", "source_limit", "confidence"})
             values = {**{k: v for k, v in values.items() if k in own},
                       "given": tuple(sorted((k, v) for k, v in values.items() if k not in own))}
         sections[section] = cls(**values)

@@ -254,3 +254,16 @@ def test_an_episode_that_ends_early_says_why(small_scenario):
     assert "Algorithm 1 found no unvisited destination" in res.summary()["end_reason"]
     full = fs.run_episode(small_scenario, strategy="lawnmower", seed=0, steps=5)
     assert full.end_reason == "budget"
+
+
+def test_a_methods_own_keys_reach_its_factory_and_are_checked(small_scenario):
+    sc = small_scenario.with_overrides({"estimation.method": "enkf",
+                                        "estimation.prior_length": 7.0,
+                                        "estimation.parameter_weight": 0.5})
+    mapper = build_mapper("enkf", sc.estimation.options())
+    assert mapper.prior_length == 7.0 and mapper.parameter_weight == 0.5
+    assert "prior_length" not in small_scenario.estimation.options()  # the method's default
+    with pytest.raises(fs.ScenarioError, match="estimation.parameter_weight"):
+        small_scenario.with_overrides({"estimation.parameter_weight": 2.0})
+    with pytest.raises(fs.ScenarioError, match="estimation.ensemble"):
+        small_scenario.with_overrides({"estimation.ensemble": 10**6})
