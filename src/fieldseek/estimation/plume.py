@@ -1,0 +1,689 @@
+"""Online source-term estimation as a mapper (``estimation.method = "plume"``).
+
+The field is modelled as the PDE's evolution of a few sources (:mod:`.plume_model`): initial
+Gaussian plumes and continuous emitters, fitted to *every* reading so far by a few warm-started
+Levenberg–Marquardt iterations per step (:mod:`.plume_fit`); θ and v join the fit when
+``estimation.identify`` names them.
+
+The map
+    The map ``M`` is carried across each step by the project's stepper (the fitted emitters'
+    release added after every substep, as the truth's stepper does), so it has the walls and
+    the scheme of the truth; each step the change of the analytic free-space model caused by
+    the new parameters (and by structural changes) is added to it. The free-space model and
+    ``M`` differ by what the walls did; that difference, read at each new reading, is stored
+    with it as an offset so that the fit sees the walls too.
+Structure
+    One structural move every ``search_every`` steps, so that no step stalls: add a source at
+    a declared source the model lacks or at the worst-explained reading, turn a plume into an
+    emitter, drop the weakest source, or restart v from the drift of the brightest source's
+    fitted centre. A move is kept when it lowers the BIC ``χ² + P ln N`` by ``bic_margin``.
+The gate
+    A source is *trusted* when its mass and position are well determined by the fit's
+    covariance and readings were taken near its centre. Where untrusted sources dominate the
+    model, or before any source is trusted, the map blends into the paper's reconstruction
+    (a :class:`~fieldseek.estimation.paper.PaperMapper` state run inside this one, propagated
+    with this mapper's θ and v).
+Uncertainty
+    ``std`` is the parameter covariance ``σ² (JᵀJ)⁻¹`` (inflated by the reduced χ²) pushed to
+    the grid by finite differences of the model field, plus a model-discrepancy term
+    proportional to the map and, where the map blends, the disagreement of the two maps. It is
+    computed when read (the recorder reads it at its snapshots only).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from fieldseek.estimation.mapper import MappingContext, Readings
+from fieldseek.estimation.paper import PaperMapper, PaperMapState
+from fieldseek.estimation.plume_fit import Bounds, FitResult, History, Model, lm_fit, residuals
+from fieldseek.estimation.plume_model import (
+    KIND_EMITTER,
+    KIND_PLUME,
+    PARAMS_PER_SOURCE,
+    field_kernel,
+    mirrors,
+    predict_kernel,
+    quadrature,
+)
+from fieldseek.field.grid import FloatArray, bilinear_kernel
+from fieldseek.field.pde import FieldStepper
+
+_DEBUG = False
+__all__ = ["PlumeMapState", "PlumeMapper", "plume_factory"]
+
+#: Readings reserved per robot and step budget at the start (the history doubles beyond).
+HISTORY_HEADROOM = 1.25
+#: Relative change of θ, or change of v in grid spacings per step, that rebuilds the stepper.
+STEPPER_REBUILD_THETA, STEPPER_REBUILD_WIND = 0.01, 1e-3
+#: Finite-difference step of ``std``'s directional derivatives, in standard deviations
+#: along each Cholesky column of the covariance (small enough to be linear, large enough
+#: for double precision: the model is smooth).
+FD_STEP = 1e-3
+#: A source whose doubt is below this is reported in ``sources``.
+TRUST_DOUBT = 0.5
+#: Floor of the blend's denominator, relative to the largest model value (avoids 0/0).
+BLEND_FLOOR = 1e-12
+
+
+@dataclass
+class PlumeMapState:
+    """State of the ``plume`` mapper (its arrays are updated in place).
+
+    Attributes
+    ----------
+    mean : ndarray, shape (nx, ny)
+        The map ẑ (the model map blended with the paper's where the model is doubtful).
+    model_map : ndarray, shape (nx, ny)
+        The model map M, evolved by the stepper.
+    spare : ndarray, shape (nx, ny)
+        Second buffer of the propagation.
+    doubt : ndarray, shape (nx, ny)
+        Blend weight g ∈ [0, 1] of the paper's map.
+    paper : PaperMapState
+        The paper's reconstruction run alongside.
+    model : Model
+        The sources, θ and v.
+    fit : FitResult
+        The last fit.
+    history : History
+        Every valid reading.
+    trusted : ndarray of bool, shape (S,)
+        Sources reported in ``sources`` (doubt below :data:`TRUST_DOUBT`).
+    declared_tried : int
+        Declared sources already offered to the search.
+    source_doubt : ndarray, shape (S,)
+        The gate's doubt per source in [0, 1] (the paper's share where it dominates).
+    stepper : FieldStepper
+        The stepper of ``model_map`` (θ, v of the model).
+    emission : ndarray, shape (nx, ny)
+        Release of the fitted emitters per substep (zero without emitters).
+    t : float
+        Time of the map, time units.
+    step : int
+        Steps updated so far.
+    track : ndarray, shape (K + 1, 3)
+        ``[t, x, y]`` of the brightest source's centre per step (for the wind restart).
+    track_n : int
+        Rows of ``track`` in use.
+    quad : tuple of ndarray
+        Gauss–Legendre nodes and weights on [0, 1] for the emitters' puff ages.
+    """
+
+    mean: FloatArray
+    model_map: FloatArray
+    spare: FloatArray
+    doubt: FloatArray
+    paper: PaperMapState
+    model: Model
+    fit: FitResult
+    history: History
+    trusted: np.ndarray
+    stepper: FieldStepper
+    emission: FloatArray
+    t: float = 0.0
+    step: int = 0
+    track: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    track_n: int = 0
+    declared_tried: int = 0
+    source_doubt: FloatArray = field(default_factory=lambda: np.zeros(0))
+    quad: tuple[FloatArray, FloatArray] = field(default_factory=lambda: quadrature(1))
+    _std: FloatArray | None = None
+    _std_fn: Any = None
+
+    @property
+    def std(self) -> FloatArray:
+        """Per-node standard deviation of ``mean``, shape (nx, ny) (computed when read)."""
+        if self._std is None:
+            self._std = self._std_fn(self)
+        return self._std
+
+    @property
+    def diffusion(self) -> float:
+        """The θ of the model, domain units² per unit time."""
+        return float(self.model.theta)
+
+    @property
+    def advection(self) -> FloatArray:
+        """The v of the model, shape (2,), domain units per unit time."""
+        return self.model.v.copy()
+
+    @property
+    def sources(self) -> FloatArray:
+        """Trusted sources now, shape (S, 2): emitters where they emit, plumes' centres now."""
+        m = self.model
+        pos = m.src[:, :2] + np.where(m.kinds[:, None] == KIND_PLUME, self.t * m.v[None, :],
+                                      0.0)
+        return np.asarray(pos[self.trusted].reshape(-1, 2))
+
+
+@dataclass(frozen=True)
+class PlumeMapper:
+    """Source-term estimation: fit a few plumes and emitters to every reading so far.
+
+    Parameters
+    ----------
+    fill : str
+        Fill of the paper's reconstruction run inside (``estimation.fill``).
+    max_sources : int
+        Upper bound on the number of sources K (the BIC chooses below it).
+    initial_width : float
+        Width of a new source, domain units (the fit moves it).
+    width_bounds : tuple of float
+        Bounds of a source's width, in grid spacings.
+    quadrature_order : int
+        Gauss–Legendre nodes over an emitter's puff ages (12 keeps the emitter within 0.1 %
+        of the stepper, tested).
+    iterations : int
+        Levenberg–Marquardt iterations per step (warm-started).
+    search_every : int
+        Steps between structural moves.
+    search_iterations : int
+        Iterations given to a structural candidate before its BIC is compared.
+    bic_margin : float
+        BIC decrease (χ² units) a structural move must achieve.
+    add_threshold : float
+        Worst standardised residual that triggers an *add* move.
+    gate_low, gate_high : float
+        Uncertainty ``sd(log mass) + sd(position)/width`` of a source below which it is
+        trusted fully and above which the paper's map replaces it (see :meth:`_gate`).
+    gate_seen : float
+        A trusted source had a reading within this many widths of its centre.
+    discrepancy : float
+        Relative model discrepancy of the map (std term ``discrepancy · |M|``).
+    max_wind : float
+        Bound of each identified wind component, domain units per unit time.
+    name : str
+        Method name.
+    """
+
+    fill: str = "local-model"
+    max_sources: int = 4
+    initial_width: float = 5.0
+    width_bounds: tuple[float, float] = (0.5, 30.0)
+    quadrature_order: int = 12
+    iterations: int = 1
+    search_every: int = 5
+    search_iterations: int = 3
+    bic_margin: float = 10.0
+    add_threshold: float = 6.0
+    gate_low: float = 0.3
+    gate_high: float = 1.0
+    gate_seen: float = 2.0
+    discrepancy: float = 0.01
+    max_wind: float = 1.0
+    name: str = "plume"
+
+    # -- episode setup -----------------------------------------------------------------------
+    def init(self, ctx: MappingContext, rng: np.random.Generator) -> PlumeMapState:
+        """Empty model, zero map, the paper's state alongside.
+
+        Parameters
+        ----------
+        ctx : MappingContext
+            Grid, walls, dt, θ and v (or their priors), noise, step budget.
+        rng : numpy.random.Generator
+            Not used (the method is deterministic).
+
+        Returns
+        -------
+        PlumeMapState
+            No sources, ẑ = 0.
+        """
+        shape = ctx.grid.shape
+        model = Model(np.zeros((0, PARAMS_PER_SOURCE)), np.zeros(0, dtype=np.int64),
+                      float(ctx.start_diffusion), ctx.start_advection)
+        stepper = ctx.stepper(model.theta, model.v)
+        paper = PaperMapper(self.fill).init(self._paper_ctx(ctx, model), rng)
+        robots_guess = 8  # readings per step reserved; the history doubles when exceeded
+        hist = History.allocate(int(HISTORY_HEADROOM * robots_guess * (ctx.steps + 1)))
+        fit = FitResult(0.0, 0, np.zeros(0, dtype=np.int64))
+        state = PlumeMapState(np.zeros(shape), np.zeros(shape), np.zeros(shape),
+                              np.ones(shape), paper, model, fit, hist, np.zeros(0, bool),
+                              stepper, np.zeros(shape), track=np.zeros((ctx.steps + 1, 3)),
+                              quad=quadrature(self.quadrature_order))
+        state._std_fn = lambda st: self._std(st, ctx)
+        return state
+
+    @staticmethod
+    def _paper_ctx(ctx: MappingContext, model: Model) -> MappingContext:
+        return dataclasses.replace(ctx, diffusion=model.theta, advection=model.v.copy())
+
+    def _geom(self, ctx: MappingContext, model: Model, h: float) -> FloatArray:
+        g = ctx.grid
+        sign = -1.0 if ctx.boundary == "dirichlet" else 1.0
+        images = [sign if model.v[a] == 0.0 and not self._wind_free(ctx) else 0.0
+                  for a in range(2)]
+        return np.array([g.spacing, g.nx, g.ny, images[0], images[1],
+                         *mirrors(g.extent, g.spacing, ctx.boundary), h])
+
+    @staticmethod
+    def _wind_free(ctx: MappingContext) -> bool:
+        # Images are exact only without wind; an identified wind is never exactly zero.
+        return "advection" in ctx.identify
+
+    def _bounds(self, ctx: MappingContext) -> Bounds:
+        g = ctx.grid
+        lo, hi = self.width_bounds
+        theta0 = ctx.start_diffusion
+        return Bounds(np.zeros(2), np.array(g.extent),
+                      (math.log(lo * g.spacing), math.log(hi * g.spacing)),
+                      (math.log(theta0 / 20.0), math.log(theta0 * 20.0)), self.max_wind)
+
+    # -- the step --------------------------------------------------------------------------
+    def update(self, state: PlumeMapState, readings: Readings,
+               ctx: MappingContext) -> PlumeMapState:
+        """Assimilate one step: store the readings, refit, maybe change the structure, gate.
+
+        Parameters
+        ----------
+        state : PlumeMapState
+            Modified in place.
+        readings : Readings
+            This step's readings (NaN where missing), the filter's local model, declared
+            sources.
+        ctx : MappingContext
+            Static facts of the episode.
+
+        Returns
+        -------
+        PlumeMapState
+            ``state``, whose ``mean`` is the map at this step.
+        """
+        state.t = readings.step * ctx.dt
+        state._std = None
+        PaperMapper(self.fill).update(state.paper, readings, ctx)
+        model, h = state.model, ctx.dt / state.stepper.substeps
+        geom = self._geom(ctx, model, h)
+        quad = state.quad
+        ok = np.isfinite(readings.values)
+        if ok.any():
+            xy = np.ascontiguousarray(readings.positions[ok], dtype=np.float64)
+            offsets = self._offsets(state, xy, geom, quad, ctx)
+            state.history.append(xy, state.t, readings.values[ok], offsets)
+        before = model.copy()
+        bounds = self._bounds(ctx)
+        state.fit = lm_fit(model, state.history, readings.noise_std, ctx.identify, bounds,
+                           geom, quad, self.iterations)
+        if state.step % self.search_every == 0:
+            self._search(state, readings, ctx, bounds, geom, quad)
+        self._track(state)
+        self._inject(state, before, ctx, quad, h)
+        self._refresh_stepper(state, ctx)
+        state.source_doubt = self._gate(state, ctx)
+        state.trusted = state.source_doubt < TRUST_DOUBT
+        self._blend(state, ctx, quad, h)
+        state.step += 1
+        return state
+
+    def forecast(self, state: PlumeMapState, ctx: MappingContext) -> PlumeMapState:
+        """Carry both maps across one step of the PDE (with the fitted release).
+
+        Parameters
+        ----------
+        state : PlumeMapState
+            Modified in place.
+        ctx : MappingContext
+            Supplies the walls.
+
+        Returns
+        -------
+        PlumeMapState
+            ``state``, its ``mean`` at the next step's time.
+        """
+        st = state.stepper
+        emitting = bool(np.any(state.model.kinds == KIND_EMITTER))
+        a, b = state.model_map, state.spare
+        for _ in range(st.substeps):
+            st.substep(a, b)
+            if emitting:
+                b += state.emission
+                if ctx.boundary == "dirichlet":
+                    _zero_walls(b)
+            a, b = b, a
+        state.model_map, state.spare = a, b
+        PaperMapper(self.fill).forecast(state.paper, ctx)
+        state.t += ctx.dt
+        state._std = None
+        self._mix(state)
+        return state
+
+    # -- pieces of the step ---------------------------------------------------------------
+    def _offsets(self, state: PlumeMapState, xy: FloatArray, geom: FloatArray,
+                 quad: tuple[FloatArray, FloatArray], ctx: MappingContext) -> FloatArray:
+        """Map minus free-space model at the new readings (what the walls did)."""
+        m = xy.shape[0]
+        on_map = np.empty(m)
+        bilinear_kernel(state.model_map, xy, ctx.grid.spacing, on_map)
+        free = np.empty(m)
+        model = state.model
+        predict_kernel(model.src, model.kinds, model.glob(), xy[:, 0].copy(), xy[:, 1].copy(),
+                       np.full(m, state.t), geom, quad[0], quad[1], free, np.empty((0, 0)),
+                       False)
+        return np.asarray(on_map - free)
+
+    def _field(self, model: Model, ctx: MappingContext, t: float,
+               quad: tuple[FloatArray, FloatArray], h: float,
+               which: np.ndarray | None = None) -> FloatArray:
+        """The analytic model field at time ``t`` (optionally of some sources only)."""
+        out = np.zeros(ctx.grid.shape)
+        use = np.ones(model.count, dtype=bool) if which is None else which
+        field_kernel(model.src, model.kinds, model.glob(), t, self._geom(ctx, model, h),
+                     quad[0], quad[1], use, 1.0, out)
+        return out
+
+    def _inject(self, state: PlumeMapState, before: Model, ctx: MappingContext,
+                quad: tuple[FloatArray, FloatArray], h: float) -> None:
+        """Add the change of the analytic field caused by this step's new parameters."""
+        after = state.model
+        if (after.count == before.count and np.array_equal(after.src, before.src)
+                and after.theta == before.theta and np.array_equal(after.v, before.v)):
+            return
+        for m, sign in ((after, 1.0), (before, -1.0)):
+            field_kernel(m.src, m.kinds, m.glob(), state.t, self._geom(ctx, m, h), quad[0],
+                         quad[1], np.ones(m.count, dtype=bool), sign, state.model_map)
+        if ctx.boundary == "dirichlet":
+            _zero_walls(state.model_map)
+        emitters = after.kinds == KIND_EMITTER
+        if emitters.any() or (before.kinds == KIND_EMITTER).any():
+            src = after.src[emitters]
+            x, y = ctx.grid.coordinates()
+            w2 = np.exp(2.0 * src[:, 2])
+            gx = np.exp(-0.5 * (x[:, None] - src[None, :, 0]) ** 2 / w2[None, :])
+            gy = np.exp(-0.5 * (y[:, None] - src[None, :, 1]) ** 2 / w2[None, :])
+            state.emission[:] = (gx * (src[:, 4] * h)[None, :]) @ gy.T
+
+    def _refresh_stepper(self, state: PlumeMapState, ctx: MappingContext) -> None:
+        """Rebuild the steppers when the identified θ or v moved enough."""
+        m, st = state.model, state.paper
+        moved_theta = abs(m.theta - st.diffusion) > STEPPER_REBUILD_THETA * st.diffusion
+        moved_wind = float(np.abs(m.v - st.advection).max()) * ctx.dt > (
+            STEPPER_REBUILD_WIND * ctx.grid.spacing)
+        if not (moved_theta or moved_wind):
+            return
+        state.stepper = ctx.stepper(m.theta, m.v)
+        st.stepper = ctx.stepper(m.theta, m.v)
+        st.diffusion, st.advection = m.theta, m.v.copy()
+
+    def _track(self, state: PlumeMapState) -> None:
+        """Record the current centre of the brightest source (for the wind restart)."""
+        m = state.model
+        if m.count == 0:
+            return
+        s = int(np.argmax(m.src[:, 3] * np.exp(2.0 * m.src[:, 2])))
+        centre = m.src[s, :2] + (state.t * m.v if m.kinds[s] == KIND_PLUME else 0.0)
+        n = state.track_n
+        if n and np.hypot(*(state.track[n - 1, 1:] - centre)) > math.exp(m.src[s, 2]):
+            n = 0  # another source became the brightest: start a new track
+        state.track[n] = (state.t, centre[0], centre[1])
+        state.track_n = n + 1
+
+    # -- structural search ---------------------------------------------------------------
+    def _search(self, state: PlumeMapState, readings: Readings, ctx: MappingContext,
+                bounds: Bounds, geom: FloatArray, quad: tuple[FloatArray, FloatArray]) -> None:
+        """Try one structural move and keep it when it lowers the BIC enough."""
+        model, res = state.model, state.fit.residuals
+        misfit = res.size > 0 and float(res.max()) > self.add_threshold * readings.noise_std
+        if model.count < self.max_sources and (
+                misfit or self._undeclared(state, readings) is not None):
+            move = "add"
+        elif model.count == 0:
+            return
+        else:
+            moves = ["emit", "drop"] + (["wind"] if "advection" in ctx.identify else [])
+            move = moves[(state.step // self.search_every) % len(moves)]
+        trial = getattr(self, f"_propose_{move}")(state, readings, ctx)
+        if trial is None:
+            return
+        fit = lm_fit(trial, state.history, readings.noise_std, ctx.identify, bounds, geom,
+                     quad, self.search_iterations)
+        simpler = fit.free.size < state.fit.free.size
+        if fit.bic < state.fit.bic - (0.0 if simpler else self.bic_margin):
+            state.model.src, state.model.kinds = trial.src, trial.kinds
+            state.model.theta, state.model.v[:] = trial.theta, trial.v
+            state.model.damping = trial.damping
+            state.fit = fit
+
+    @staticmethod
+    def _undeclared(state: PlumeMapState, readings: Readings) -> FloatArray | None:
+        """A source the planner declared that no model source is within a width of."""
+        model = state.model
+        now = model.src[:, :2] + np.where(model.kinds[:, None] == KIND_PLUME,
+                                          state.t * model.v[None, :], 0.0)
+        widths = np.exp(model.src[:, 2])
+        for i in range(state.declared_tried, readings.declared.shape[0]):
+            p = readings.declared[i]
+            if model.count == 0 or np.min(np.hypot(*(now - p).T) / widths) > 1.0:
+                return np.asarray(p, dtype=np.float64)
+        return None
+
+    def _propose_add(self, state: PlumeMapState, readings: Readings,
+                     ctx: MappingContext) -> Model | None:
+        model, hist = state.model, state.history
+        if model.count >= self.max_sources or hist.n == 0:
+            return None
+        pos, value, t_seen = None, 0.0, state.t
+        undeclared = self._undeclared(state, readings)
+        if undeclared is not None:
+            pos, value = undeclared, float(readings.filter_mean[0])
+            state.declared_tried = readings.declared.shape[0]  # each declaration tried once
+        else:
+            res = state.fit.residuals
+            worst = int(np.argmax(res))
+            pos = np.array([hist.data[0, worst], hist.data[1, worst]])
+            value, t_seen = float(res[worst]), float(hist.data[2, worst])
+        pos = pos - t_seen * model.v
+        w0 = self.initial_width
+        amp = max(value, 0.0) * (w0 * w0 + 2.0 * model.theta * t_seen) / (w0 * w0)
+        trial = model.copy()
+        trial.src = np.vstack([model.src, [pos[0], pos[1], math.log(w0), amp, 0.0]])
+        trial.kinds = np.append(model.kinds, KIND_PLUME)
+        trial.damping = 1e-2
+        return trial
+
+    def _propose_emit(self, state: PlumeMapState, readings: Readings,
+                      ctx: MappingContext) -> Model | None:
+        """Turn a plume into an emitter, or an emitter whose release vanished into a plume."""
+        model = state.model
+        s = (state.step // self.search_every) % model.count
+        trial = model.copy()
+        if model.kinds[s] == KIND_EMITTER:
+            trial.kinds[s] = KIND_PLUME
+            trial.src[s, 4] = 0.0
+            return trial
+        trial.kinds[s] = KIND_EMITTER
+        # Start with a release that keeps today's peak: A w²/s² ≈ R ∫ w²/s² dτ.
+        w2 = math.exp(2.0 * model.src[s, 2])
+        span = max(state.t, ctx.dt)
+        trial.src[s, 4] = 0.5 * model.src[s, 3] * w2 / (w2 + 2.0 * model.theta * span) / span
+        trial.src[s, 3] *= 0.5
+        return trial
+
+    def _propose_drop(self, state: PlumeMapState, readings: Readings,
+                      ctx: MappingContext) -> Model | None:
+        model = state.model
+        if model.count == 0:
+            return None
+        mass = (model.src[:, 3] + model.src[:, 4] * max(state.t, ctx.dt)) * np.exp(
+            2.0 * model.src[:, 2])
+        s = int(np.argmin(mass))
+        trial = model.copy()
+        keep = np.arange(model.count) != s
+        trial.src, trial.kinds = trial.src[keep], trial.kinds[keep]
+        return trial
+
+    def _propose_wind(self, state: PlumeMapState, readings: Readings,
+                      ctx: MappingContext) -> Model | None:
+        n = state.track_n
+        if n < 3:
+            return None
+        tr = state.track[:n]
+        dt = tr[:, 0] - tr[:, 0].mean()
+        span = float(np.ptp(tr[:, 0]))
+        if span <= 0.0:
+            return None
+        drift = (dt @ (tr[:, 1:] - tr[:, 1:].mean(axis=0))) / float(dt @ dt)
+        model = state.model
+        trial = model.copy()
+        trial.v = model.v + drift
+        plume = trial.kinds == KIND_PLUME
+        # Keep each plume where it is now: p + v t unchanged.
+        trial.src[plume, :2] -= state.t * drift[None, :]
+        trial.damping = 1e-2
+        return trial
+
+    # -- gate, blend, uncertainty -----------------------------------------------------------
+    def _covariance(self, state: PlumeMapState) -> FloatArray:
+        fit = state.fit
+        if fit.free.size == 0:
+            return np.zeros((0, 0))
+        dof = max(fit.n - fit.free.size, 1)
+        scale = max(fit.chi2 / dof, 1.0)
+        normal = fit.normal + np.diag(np.full(fit.free.size, 1e-12 * max(
+            float(np.diag(fit.normal).max()), 1.0)))
+        try:
+            cov = np.linalg.inv(normal)
+        except np.linalg.LinAlgError:
+            return np.full_like(normal, np.inf)
+        return np.asarray(cov * scale)
+
+    def _gate(self, state: PlumeMapState, ctx: MappingContext) -> FloatArray:
+        """Doubt per source in [0, 1]: 0 when its mass and position are well determined.
+
+        The uncertainty of a source is ``u = sd(log mass) + sd(position) / width``, the
+        relative L1 change of its field under one standard deviation of the fit; the doubt
+        rises linearly from 0 at ``gate_low`` to 1 at ``gate_high``. A source no reading came
+        within ``gate_seen`` widths of (only its tail was seen) is doubted fully.
+        """
+        model, fit, hist = state.model, state.fit, state.history
+        doubt = np.ones(model.count)
+        if model.count == 0 or fit.free.size == 0 or hist.n == 0:
+            return doubt
+        cov = self._covariance(state)
+        where = {int(c): i for i, c in enumerate(fit.free)}
+        xs, ys, ts = hist.column(0), hist.column(1), hist.column(2)
+        for s in range(model.count):
+            base = PARAMS_PER_SOURCE * s
+            if base + 3 not in where:
+                continue
+            ix, iy, iw, ia = (where[base + c] for c in range(4))
+            span = max(state.t, ctx.dt) if model.kinds[s] == KIND_EMITTER else 0.0
+            amount = model.src[s, 3] + model.src[s, 4] * span  # ∝ the mass over w²
+            if amount <= 0.0:
+                continue
+            # var(log mass), mass ∝ (A + R t) w²: d/dA = 1/(A+Rt), d/dR = t/(A+Rt), d/dlog w = 2.
+            idx, grad = [ia, iw], [1.0 / amount, 2.0]
+            if span and base + 4 in where:
+                idx.append(where[base + 4])
+                grad.append(span / amount)
+            var_mass = float(np.asarray(grad) @ cov[np.ix_(idx, idx)] @ np.asarray(grad))
+            pos_var = float(np.linalg.eigvalsh(cov[np.ix_([ix, iy], [ix, iy])]).max())
+            w2 = math.exp(2.0 * model.src[s, 2])
+            s2 = w2 + 2.0 * model.theta * ts
+            shift = ts if model.kinds[s] == KIND_PLUME else 0.0
+            cx = model.src[s, 0] + model.v[0] * shift
+            cy = model.src[s, 1] + model.v[1] * shift
+            seen = float(np.min(((xs - cx) ** 2 + (ys - cy) ** 2) / s2))
+            if not (math.isfinite(var_mass) and math.isfinite(pos_var)) or (
+                    seen > self.gate_seen ** 2):
+                continue
+            s_now = math.sqrt(w2 + 2.0 * model.theta * (state.t if span == 0.0 else 0.0))
+            u = math.sqrt(max(var_mass, 0.0)) + math.sqrt(max(pos_var, 0.0)) / s_now
+            doubt[s] = min(max((u - self.gate_low) / (self.gate_high - self.gate_low), 0.0),
+                           1.0)
+            if _DEBUG:
+                print("gate", s, var_mass ** 0.5, pos_var ** 0.5, seen ** 0.5, u, doubt[s])
+        return doubt
+
+    def _blend(self, state: PlumeMapState, ctx: MappingContext,
+               quad: tuple[FloatArray, FloatArray], h: float) -> None:
+        """Set the paper's weight g: 1 without sources, else the doubt-weighted share."""
+        model, doubt = state.model, state.source_doubt
+        if model.count == 0:
+            state.doubt[:] = 1.0
+        elif not doubt.any():
+            state.doubt[:] = 0.0
+        else:
+            total = np.zeros(ctx.grid.shape)
+            doubted = np.zeros(ctx.grid.shape)
+            for s in range(model.count):
+                one = np.abs(self._field(model, ctx, state.t, quad, h,
+                                         np.arange(model.count) == s))
+                total += one
+                if doubt[s] > 0.0:
+                    doubted += doubt[s] * one
+            floor = BLEND_FLOOR * max(float(total.max()), 1e-300)
+            np.divide(doubted, total + floor, out=state.doubt)
+        self._mix(state)
+
+    @staticmethod
+    def _mix(state: PlumeMapState) -> None:
+        g = state.doubt
+        np.multiply(1.0 - g, state.model_map, out=state.mean)
+        state.mean += g * state.paper.mean
+
+    def _std(self, state: PlumeMapState, ctx: MappingContext) -> FloatArray:
+        """σ of ``mean``: parameter covariance on the grid, discrepancy, blend disagreement."""
+        var = (self.discrepancy * state.model_map) ** 2
+        model, fit = state.model, state.fit
+        h = ctx.dt / state.stepper.substeps
+        quad = state.quad
+        if fit.free.size and model.count:
+            cov = self._covariance(state)
+            if np.all(np.isfinite(cov)):
+                # σ² = Σ_c (J L_c)², L Lᵀ = cov: one directional difference per column.
+                lower = np.linalg.cholesky(cov + np.diag(np.full(cov.shape[0], 1e-300)))
+                base_vec = model.vector()
+                geom = self._geom(ctx, model, h)
+                use = np.ones(model.count, dtype=bool)
+                diff = np.empty(ctx.grid.shape)
+                shifted = model.copy()
+                for c in range(lower.shape[1]):
+                    vec = base_vec.copy()
+                    vec[fit.free] += FD_STEP * lower[:, c]
+                    shifted.set_vector(vec)
+                    diff[:] = 0.0
+                    field_kernel(shifted.src, shifted.kinds, shifted.glob(), state.t, geom,
+                                 quad[0], quad[1], use, 1.0 / FD_STEP, diff)
+                    field_kernel(model.src, model.kinds, model.glob(), state.t, geom,
+                                 quad[0], quad[1], use, -1.0 / FD_STEP, diff)
+                    var += diff * diff
+        var = (1.0 - state.doubt) ** 2 * var + (state.doubt * (
+            state.model_map - state.paper.mean)) ** 2
+        return np.asarray(np.sqrt(var))
+
+
+def _zero_walls(z: FloatArray) -> None:
+    z[0, :] = 0.0
+    z[-1, :] = 0.0
+    z[:, 0] = 0.0
+    z[:, -1] = 0.0
+
+
+def plume_factory(options: Mapping[str, Any]) -> PlumeMapper:
+    """Build the plume mapper from the ``[estimation]`` table.
+
+    Parameters
+    ----------
+    options : mapping
+        Reads ``fill`` and, where present, ``plume_max_sources``, ``plume_search_every``,
+        ``plume_iterations`` and ``plume_discrepancy``; ignores the other keys.
+
+    Returns
+    -------
+    PlumeMapper
+        The mapper.
+    """
+    defaults = PlumeMapper()
+    return PlumeMapper(
+        fill=str(options.get("fill", defaults.fill)),
+        max_sources=int(options.get("plume_max_sources", defaults.max_sources)),
+        search_every=int(options.get("plume_search_every", defaults.search_every)),
+        iterations=int(options.get("plume_iterations", defaults.iterations)),
+        discrepancy=float(options.get("plume_discrepancy", defaults.discrepancy)))

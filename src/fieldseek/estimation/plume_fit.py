@@ -1,0 +1,363 @@
+"""The fit of the ``plume`` mapper: reading history, Levenberg–Marquardt, BIC, covariance.
+
+All readings so far live in a :class:`History` (preallocated, grown by doubling). A
+:class:`Model` is the structure (source rows and kinds) plus θ and v; :func:`lm_fit` runs a
+few damped Gauss–Newton (Levenberg–Marquardt) iterations of it on the whole history with the
+analytic Jacobian of :func:`~fieldseek.estimation.plume_model.predict_kernel`, warm-started
+from the current parameters and damping. The criterion of the structural search is the BIC
+``χ² + n_free ln N``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fieldseek.estimation.plume_model import (
+    GLOBAL_COLUMNS,
+    KIND_EMITTER,
+    PARAMS_PER_SOURCE,
+    predict_kernel,
+)
+from fieldseek.field.grid import FloatArray
+
+__all__ = ["Bounds", "FitResult", "History", "Model", "lm_fit"]
+
+#: Damping bounds of Levenberg–Marquardt: below the floor it is Gauss–Newton, above the
+#: ceiling a step is hopeless and the iteration stops.
+LM_DAMPING_MIN, LM_DAMPING_MAX = 1e-6, 1e6
+#: Damping after a failed step grows by this factor, after a good step shrinks by its third.
+LM_DAMPING_GROWTH = 4.0
+#: Regularisation added to the normal matrix's diagonal (relative to its largest entry) so
+#: that an unobserved parameter gives a solvable system.
+NORMAL_RIDGE = 1e-10
+
+
+@dataclass
+class History:
+    """Every valid reading so far, in preallocated columns grown by doubling.
+
+    Attributes
+    ----------
+    data : ndarray, shape (5, capacity)
+        Rows x, y (domain units), t (time units), value and offset (concentration units):
+        the offset is what the map's walls add to the free-space model at the reading.
+    n : int
+        Readings held.
+    """
+
+    data: FloatArray
+    n: int = 0
+
+    @classmethod
+    def allocate(cls, capacity: int) -> History:
+        """An empty history.
+
+        Parameters
+        ----------
+        capacity : int
+            Initial capacity, readings.
+
+        Returns
+        -------
+        History
+            With ``n == 0``.
+        """
+        return cls(np.zeros((5, max(int(capacity), 1))))
+
+    def append(self, xy: FloatArray, t: float, values: FloatArray, offsets: FloatArray) -> None:
+        """Append readings (already stripped of NaN).
+
+        Parameters
+        ----------
+        xy : ndarray, shape (M, 2)
+            Positions, domain units.
+        t : float
+            Their time, time units.
+        values, offsets : ndarray, shape (M,)
+            Readings and wall offsets, concentration units.
+        """
+        m = values.shape[0]
+        if self.n + m > self.data.shape[1]:
+            grown = np.zeros((5, max(2 * self.data.shape[1], self.n + m)))
+            grown[:, : self.n] = self.data[:, : self.n]
+            self.data = grown
+        sl = slice(self.n, self.n + m)
+        self.data[0, sl] = xy[:, 0]
+        self.data[1, sl] = xy[:, 1]
+        self.data[2, sl] = t
+        self.data[3, sl] = values
+        self.data[4, sl] = offsets
+        self.n += m
+
+    def column(self, row: int) -> FloatArray:
+        """Row ``row`` of the held readings (a view), shape (n,)."""
+        return self.data[row, : self.n]
+
+
+@dataclass
+class Model:
+    """A model structure with its parameters.
+
+    Attributes
+    ----------
+    src : ndarray, shape (S, 5)
+        Source rows ``[p_x, p_y, log w, A, R]``.
+    kinds : ndarray of int64, shape (S,)
+        Source kinds.
+    theta : float
+        θ, domain units² per unit time.
+    v : ndarray, shape (2,)
+        Wind, domain units per unit time.
+    damping : float
+        The Levenberg–Marquardt damping to start the next iterations from.
+    """
+
+    src: FloatArray
+    kinds: np.ndarray
+    theta: float
+    v: FloatArray
+    damping: float = 1e-3
+
+    def copy(self) -> Model:
+        """A deep copy.
+
+        Returns
+        -------
+        Model
+            Owning its arrays.
+        """
+        return Model(self.src.copy(), self.kinds.copy(), self.theta, self.v.copy(),
+                     self.damping)
+
+    @property
+    def count(self) -> int:
+        """Number of sources S."""
+        return int(self.src.shape[0])
+
+    def glob(self) -> FloatArray:
+        """``[θ, v_x, v_y]`` as the kernel takes it, shape (3,)."""
+        return np.array([self.theta, self.v[0], self.v[1]])
+
+    def free_columns(self, identify: tuple[str, ...]) -> np.ndarray:
+        """Jacobian columns that are fitted.
+
+        Parameters
+        ----------
+        identify : tuple of str
+            The identified global parameters (``"diffusion"``, ``"advection"``).
+
+        Returns
+        -------
+        ndarray of int64, shape (P,)
+            Positions, log-width and A of every source, R of emitters, then log θ and v.
+        """
+        cols: list[int] = []
+        for s in range(self.count):
+            base = PARAMS_PER_SOURCE * s
+            cols.extend(base + c for c in range(4))
+            if self.kinds[s] == KIND_EMITTER:
+                cols.append(base + 4)
+        g = PARAMS_PER_SOURCE * self.count
+        if "diffusion" in identify:
+            cols.append(g)
+        if "advection" in identify:
+            cols.extend((g + 1, g + 2))
+        return np.array(cols, dtype=np.int64)
+
+    def vector(self) -> FloatArray:
+        """All parameters as the Jacobian orders them, shape (5 S + 3,)."""
+        return np.concatenate([self.src.ravel(), [math.log(self.theta), *self.v]])
+
+    def set_vector(self, vec: FloatArray) -> None:
+        """Set the parameters from a vector ordered as :meth:`vector`."""
+        n = PARAMS_PER_SOURCE * self.count
+        self.src[:] = vec[:n].reshape(self.count, PARAMS_PER_SOURCE)
+        self.theta = math.exp(vec[n])
+        self.v[:] = vec[n + 1 : n + 3]
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Box constraints of the fit (parameters are clipped onto it after each step).
+
+    Attributes
+    ----------
+    lo, hi : ndarray, shape (2,)
+        Corners of the box the source positions stay in, domain units.
+    log_width : tuple of float
+        Bounds of log w (w in domain units).
+    log_theta : tuple of float
+        Bounds of log θ.
+    max_wind : float
+        Bound of |v_x| and |v_y|, domain units per unit time.
+    """
+
+    lo: FloatArray
+    hi: FloatArray
+    log_width: tuple[float, float]
+    log_theta: tuple[float, float]
+    max_wind: float
+
+    def clip(self, model: Model) -> None:
+        """Clip ``model``'s parameters onto the box, in place."""
+        s = model.src
+        np.clip(s[:, 0], self.lo[0], self.hi[0], out=s[:, 0])
+        np.clip(s[:, 1], self.lo[1], self.hi[1], out=s[:, 1])
+        np.clip(s[:, 2], self.log_width[0], self.log_width[1], out=s[:, 2])
+        np.maximum(s[:, 3:5], 0.0, out=s[:, 3:5])
+        model.theta = float(np.clip(model.theta, math.exp(self.log_theta[0]),
+                                    math.exp(self.log_theta[1])))
+        np.clip(model.v, -self.max_wind, self.max_wind, out=model.v)
+
+
+@dataclass
+class FitResult:
+    """What :func:`lm_fit` leaves behind for the gate, the uncertainty and the search.
+
+    Attributes
+    ----------
+    chi2 : float
+        Σ ((value − offset − prediction) / σ)² at the final parameters.
+    n : int
+        Readings fitted.
+    free : ndarray of int64, shape (P,)
+        The fitted columns.
+    normal : ndarray, shape (P, P)
+        JᵀJ / σ² at the last linearisation (the inverse parameter covariance).
+    residuals : ndarray, shape (n,)
+        Value − offset − prediction at the final parameters, concentration units.
+    """
+
+    chi2: float
+    n: int
+    free: np.ndarray
+    normal: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    residuals: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def bic(self) -> float:
+        """The Bayesian information criterion ``χ² + P ln N``."""
+        return self.chi2 + self.free.size * math.log(max(self.n, 2))
+
+
+@dataclass
+class _Scratch:
+    out: FloatArray
+    jac: FloatArray
+
+
+def _predict(model: Model, hist: History, geom: FloatArray, quad: tuple[FloatArray, FloatArray],
+             scratch: _Scratch, want_jac: bool) -> tuple[FloatArray, FloatArray]:
+    n, cols = hist.n, PARAMS_PER_SOURCE * model.count + GLOBAL_COLUMNS
+    if scratch.out.shape[0] < n or (want_jac and scratch.jac.shape != (max(n, 1), cols)):
+        scratch.out = np.empty(max(n, scratch.out.shape[0] * 2, 1))
+    out = scratch.out[:n]
+    if want_jac and scratch.jac.shape != (n, cols):
+        scratch.jac = np.empty((n, cols))
+    jac = scratch.jac if want_jac else np.empty((0, 0))
+    predict_kernel(model.src, model.kinds, model.glob(), hist.column(0), hist.column(1),
+                   hist.column(2), geom, quad[0], quad[1], out, jac, want_jac)
+    return out, jac
+
+
+def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, ...],
+           bounds: Bounds, geom: FloatArray, quad: tuple[FloatArray, FloatArray],
+           iterations: int, free: np.ndarray | None = None) -> FitResult:
+    """Run a few Levenberg–Marquardt iterations on every reading; ``model`` is updated.
+
+    Parameters
+    ----------
+    model : Model
+        Start (and, on return, result) of the fit; its damping is carried over.
+    hist : History
+        The readings.
+    noise_std : float
+        Reading noise σ, concentration units.
+    identify : tuple of str
+        Identified global parameters.
+    bounds : Bounds
+        Box constraints.
+    geom : ndarray, shape (10,)
+        Grid and wall geometry (see :func:`predict_kernel`).
+    quad : tuple of ndarray
+        Quadrature nodes and weights on [0, 1].
+    iterations : int
+        Number of steps tried (accepted or not); each costs one evaluation with the
+        Jacobian (after an accepted step) and one without.
+    free : ndarray of int64, optional
+        Columns to fit (default: :meth:`Model.free_columns`).
+
+    Returns
+    -------
+    FitResult
+        χ², the normal matrix and the free columns at the final parameters.
+    """
+    free = model.free_columns(identify) if free is None else free
+    inv = 1.0 / noise_std
+    scratch = _Scratch(np.empty(0), np.empty((0, 0)))
+    target = hist.column(3) - hist.column(4)
+    normal = np.zeros((free.size, free.size))
+    resid = np.zeros(hist.n)
+    chi2 = math.nan
+    fresh = True  # the Jacobian must be (re)computed at the current parameters
+    for _ in range(max(iterations, 1)):
+        if fresh:
+            pred, jac = _predict(model, hist, geom, quad, scratch, True)
+            resid = (target - pred) * inv
+            chi2 = float(resid @ resid)
+            if hist.n == 0 or free.size == 0:
+                break
+            jf = jac[:, free] * inv
+            normal = jf.T @ jf
+            grad = jf.T @ resid
+            fresh = False
+        diag = np.diag(normal)
+        ridge = NORMAL_RIDGE * max(float(diag.max()), 1.0)
+        try:
+            step = np.linalg.solve(normal + np.diag(model.damping * diag + ridge), grad)
+        except np.linalg.LinAlgError:
+            break
+        trial = model.copy()
+        vec = trial.vector()
+        vec[free] += step
+        trial.set_vector(vec)
+        bounds.clip(trial)
+        tpred, _ = _predict(trial, hist, geom, quad, scratch, False)
+        tres = (target - tpred) * inv
+        tchi2 = float(tres @ tres)
+        if tchi2 < chi2:
+            model.src[:], model.theta, model.v[:] = trial.src, trial.theta, trial.v
+            model.damping = max(model.damping / (LM_DAMPING_GROWTH - 1.0), LM_DAMPING_MIN)
+            chi2, resid, fresh = tchi2, tres, True
+        else:
+            model.damping = min(model.damping * LM_DAMPING_GROWTH, LM_DAMPING_MAX)
+            if model.damping >= LM_DAMPING_MAX:
+                break
+    return FitResult(chi2, hist.n, free, normal, resid * noise_std)
+
+
+def residuals(model: Model, hist: History, geom: FloatArray,
+              quad: tuple[FloatArray, FloatArray]) -> FloatArray:
+    """Readings minus the model (offsets included), shape (n,), concentration units.
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    hist : History
+        The readings.
+    geom : ndarray, shape (10,)
+        Grid and wall geometry.
+    quad : tuple of ndarray
+        Quadrature of [0, 1].
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``value − offset − prediction``.
+    """
+    pred, _ = _predict(model, hist, geom, quad, _Scratch(np.empty(0), np.empty((0, 0))), False)
+    return np.asarray(hist.column(3) - hist.column(4) - pred)
