@@ -53,19 +53,25 @@ from fieldseek.estimation.plume_model import (
     quadrature,
 )
 from fieldseek.field.grid import FloatArray, bilinear_kernel
-from fieldseek.field.pde import FieldStepper
+from fieldseek.field.pde import STABILITY_SAFETY, FieldStepper
+from fieldseek.field.stencil import coefficients, resolve_scheme
 
 _DEBUG = False
 __all__ = ["PlumeMapState", "PlumeMapper", "plume_factory"]
 
 #: Readings reserved per robot and step budget at the start (the history doubles beyond).
 HISTORY_HEADROOM = 1.25
-#: Relative change of θ, or change of v in grid spacings per step, that rebuilds the stepper.
-STEPPER_REBUILD_THETA, STEPPER_REBUILD_WIND = 0.01, 1e-3
+#: Relative change of θ, or change of v in grid spacings per step, that rebuilds the
+#: steppers (a rebuild costs ~15 us; a stale θ or v would drift the map from the model).
+STEPPER_REBUILD_THETA, STEPPER_REBUILD_WIND = 1e-6, 1e-8
 #: Finite-difference step of ``std``'s directional derivatives, in standard deviations
 #: along each Cholesky column of the covariance (small enough to be linear, large enough
 #: for double precision: the model is smooth).
 FD_STEP = 1e-3
+#: Readings needed before the residuals' robust scale replaces the noise in the fit.
+MIN_READINGS_FOR_SCALE = 40
+#: Median absolute deviation to standard deviation, for Gaussian residuals.
+MAD_TO_STD = 1.4826
 #: A source whose doubt is below this is reported in ``sources``.
 TRUST_DOUBT = 0.5
 #: Floor of the blend's denominator, relative to the largest model value (avoids 0/0).
@@ -96,6 +102,8 @@ class PlumeMapState:
         Every valid reading.
     trusted : ndarray of bool, shape (S,)
         Sources reported in ``sources`` (doubt below :data:`TRUST_DOUBT`).
+    noise : float
+        σ the fit weighs the readings with, concentration units (see :meth:`_noise_scale`).
     declared_tried : int
         Declared sources already offered to the search.
     source_doubt : ndarray, shape (S,)
@@ -131,6 +139,7 @@ class PlumeMapState:
     step: int = 0
     track: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
     track_n: int = 0
+    noise: float = 1.0
     declared_tried: int = 0
     source_doubt: FloatArray = field(default_factory=lambda: np.zeros(0))
     quad: tuple[FloatArray, FloatArray] = field(default_factory=lambda: quadrature(1))
@@ -196,7 +205,14 @@ class PlumeMapper:
     gate_seen : float
         A trusted source had a reading within this many widths of its centre.
     discrepancy : float
-        Relative model discrepancy of the map (std term ``discrepancy · |M|``).
+        Relative model discrepancy at the map's peak: the std term
+        ``discrepancy · M_max^(1-p) |M|^p``.
+    wall_discrepancy : float
+        Fraction of the walls' effect on the map (map minus free-space model) taken as
+        uncertain.
+    discrepancy_power : float
+        The exponent p < 1 of that term (the relative discrepancy grows into the tails:
+        measured on the built-ins, ~0.3 % at the peak and ~1-4 % four decades below).
     max_wind : float
         Bound of each identified wind component, domain units per unit time.
     name : str
@@ -216,7 +232,9 @@ class PlumeMapper:
     gate_low: float = 0.3
     gate_high: float = 1.0
     gate_seen: float = 2.0
-    discrepancy: float = 0.01
+    discrepancy: float = 0.003
+    discrepancy_power: float = 0.8
+    wall_discrepancy: float = 0.1
     max_wind: float = 1.0
     name: str = "plume"
 
@@ -309,7 +327,8 @@ class PlumeMapper:
             state.history.append(xy, state.t, readings.values[ok], offsets)
         before = model.copy()
         bounds = self._bounds(ctx)
-        state.fit = lm_fit(model, state.history, readings.noise_std, ctx.identify, bounds,
+        state.noise = self._noise_scale(state, readings.noise_std)
+        state.fit = lm_fit(model, state.history, state.noise, ctx.identify, bounds,
                            geom, quad, self.iterations)
         if state.step % self.search_every == 0:
             self._search(state, readings, ctx, bounds, geom, quad)
@@ -355,6 +374,20 @@ class PlumeMapper:
         return state
 
     # -- pieces of the step ---------------------------------------------------------------
+    @staticmethod
+    def _noise_scale(state: PlumeMapState, noise_std: float) -> float:
+        """σ of the fit: the readings' noise, or the residuals' robust scale when larger.
+
+        A model that cannot fit the readings to their noise (footprint readings taken as
+        point readings, a source type the model lacks) must not read its misfit as
+        information: its χ², BIC and covariance are taken at the scale it achieves.
+        """
+        res = state.fit.residuals
+        if res.size < MIN_READINGS_FOR_SCALE:
+            return noise_std
+        mad = float(np.median(np.abs(res - np.median(res))))
+        return max(noise_std, MAD_TO_STD * mad)
+
     def _offsets(self, state: PlumeMapState, xy: FloatArray, geom: FloatArray,
                  quad: tuple[FloatArray, FloatArray], ctx: MappingContext) -> FloatArray:
         """Map minus free-space model at the new readings (what the walls did)."""
@@ -407,8 +440,7 @@ class PlumeMapper:
             STEPPER_REBUILD_WIND * ctx.grid.spacing)
         if not (moved_theta or moved_wind):
             return
-        state.stepper = ctx.stepper(m.theta, m.v)
-        st.stepper = ctx.stepper(m.theta, m.v)
+        state.stepper = st.stepper = _restepper(ctx, m.theta, m.v, state.stepper)
         st.diffusion, st.advection = m.theta, m.v.copy()
 
     def _track(self, state: PlumeMapState) -> None:
@@ -429,19 +461,19 @@ class PlumeMapper:
                 bounds: Bounds, geom: FloatArray, quad: tuple[FloatArray, FloatArray]) -> None:
         """Try one structural move and keep it when it lowers the BIC enough."""
         model, res = state.model, state.fit.residuals
-        misfit = res.size > 0 and float(res.max()) > self.add_threshold * readings.noise_std
-        if model.count < self.max_sources and (
-                misfit or self._undeclared(state, readings) is not None):
-            move = "add"
-        elif model.count == 0:
+        misfit = res.size > 0 and float(res.max()) > self.add_threshold * state.noise
+        wants_add = model.count < self.max_sources and (
+            misfit or self._undeclared(state, readings) is not None)
+        moves = (["add"] if wants_add else []) + (
+            ["emit", "drop"] + (["wind"] if "advection" in ctx.identify else [])
+            if model.count else [])
+        if not moves:
             return
-        else:
-            moves = ["emit", "drop"] + (["wind"] if "advection" in ctx.identify else [])
-            move = moves[(state.step // self.search_every) % len(moves)]
+        move = moves[(state.step // self.search_every) % len(moves)]
         trial = getattr(self, f"_propose_{move}")(state, readings, ctx)
         if trial is None:
             return
-        fit = lm_fit(trial, state.history, readings.noise_std, ctx.identify, bounds, geom,
+        fit = lm_fit(trial, state.history, state.noise, ctx.identify, bounds, geom,
                      quad, self.search_iterations)
         simpler = fit.free.size < state.fit.free.size
         if fit.bic < state.fit.bic - (0.0 if simpler else self.bic_margin):
@@ -559,7 +591,8 @@ class PlumeMapper:
         The uncertainty of a source is ``u = sd(log mass) + sd(position) / width``, the
         relative L1 change of its field under one standard deviation of the fit; the doubt
         rises linearly from 0 at ``gate_low`` to 1 at ``gate_high``. A source no reading came
-        within ``gate_seen`` widths of (only its tail was seen) is doubted fully.
+        within ``gate_seen`` widths of (only its tail was seen), or one the fit pushed onto the
+        edge of Ω, is doubted fully.
         """
         model, fit, hist = state.model, state.fit, state.history
         doubt = np.ones(model.count)
@@ -590,8 +623,10 @@ class PlumeMapper:
             cx = model.src[s, 0] + model.v[0] * shift
             cy = model.src[s, 1] + model.v[1] * shift
             seen = float(np.min(((xs - cx) ** 2 + (ys - cy) ** 2) / s2))
+            on_bound = bool(np.any(model.src[s, :2] <= 0.0) or np.any(
+                model.src[s, :2] >= np.asarray(ctx.grid.extent)))
             if not (math.isfinite(var_mass) and math.isfinite(pos_var)) or (
-                    seen > self.gate_seen ** 2):
+                    seen > self.gate_seen ** 2) or on_bound:
                 continue
             s_now = math.sqrt(w2 + 2.0 * model.theta * (state.t if span == 0.0 else 0.0))
             u = math.sqrt(max(var_mass, 0.0)) + math.sqrt(max(pos_var, 0.0)) / s_now
@@ -630,15 +665,30 @@ class PlumeMapper:
 
     def _std(self, state: PlumeMapState, ctx: MappingContext) -> FloatArray:
         """σ of ``mean``: parameter covariance on the grid, discrepancy, blend disagreement."""
-        var = (self.discrepancy * state.model_map) ** 2
+        # Model discrepancy: relative where the map is high, growing relatively into the
+        # tails (where the continuous model's tails and the discrete truth's part).
+        level = np.abs(state.model_map)
+        peak = float(level.max())
+        var = (self.discrepancy * peak ** (1.0 - self.discrepancy_power)
+               * level ** self.discrepancy_power) ** 2 if peak > 0.0 else np.zeros_like(level)
         model, fit = state.model, state.fit
         h = ctx.dt / state.stepper.substeps
         quad = state.quad
+        if model.count:
+            # What the walls did to the map (the free-space model minus the map): uncertain
+            # in part, as a source's wall history before it was found is not in the map.
+            free = np.zeros(ctx.grid.shape)
+            geom = self._geom(ctx, model, h)
+            geom[3:5] = 0.0
+            field_kernel(model.src, model.kinds, model.glob(), state.t, geom, quad[0],
+                         quad[1], np.ones(model.count, dtype=bool), 1.0, free)
+            var += (self.wall_discrepancy * (free - state.model_map)) ** 2
         if fit.free.size and model.count:
             cov = self._covariance(state)
             if np.all(np.isfinite(cov)):
                 # σ² = Σ_c (J L_c)², L Lᵀ = cov: one directional difference per column.
-                lower = np.linalg.cholesky(cov + np.diag(np.full(cov.shape[0], 1e-300)))
+                evals, evecs = np.linalg.eigh(0.5 * (cov + cov.T))
+                lower = evecs * np.sqrt(np.maximum(evals, 0.0))[None, :]
                 base_vec = model.vector()
                 geom = self._geom(ctx, model, h)
                 use = np.ones(model.count, dtype=bool)
@@ -657,6 +707,25 @@ class PlumeMapper:
         var = (1.0 - state.doubt) ** 2 * var + (state.doubt * (
             state.model_map - state.paper.mean)) ** 2
         return np.asarray(np.sqrt(var))
+
+
+def _restepper(ctx: MappingContext, theta: float, v: FloatArray,
+               like: FieldStepper) -> FieldStepper:
+    """The stepper for a new θ and v, without :func:`make_stepper`'s stability bisection.
+
+    The substep count of ``like`` is kept when the new coefficients satisfy the explicit
+    positivity bound ``Δt_sub (4θ/Δ² + (|v_x| + |v_y|)/Δ) ≤`` :data:`STABILITY_SAFETY`
+    (sufficient for every scheme here) and the scheme does not change; otherwise the
+    project's stepper is built (a bisection of ~30 ms, rare).
+    """
+    spacing = ctx.grid.spacing
+    scheme = resolve_scheme(ctx.scheme, theta, v, spacing, ctx.dt)
+    sub_dt = ctx.dt / like.substeps
+    rate = 4.0 * theta / spacing**2 + float(np.abs(v).sum()) / spacing
+    if scheme != like.scheme or sub_dt * rate > STABILITY_SAFETY:
+        return ctx.stepper(theta, v)
+    return FieldStepper(ctx.grid, coefficients(theta, v, spacing, sub_dt, scheme),
+                        like.substeps, ctx.dt, like.stability_limit, ctx.boundary)
 
 
 def _zero_walls(z: FloatArray) -> None:
@@ -686,4 +755,6 @@ def plume_factory(options: Mapping[str, Any]) -> PlumeMapper:
         max_sources=int(options.get("plume_max_sources", defaults.max_sources)),
         search_every=int(options.get("plume_search_every", defaults.search_every)),
         iterations=int(options.get("plume_iterations", defaults.iterations)),
-        discrepancy=float(options.get("plume_discrepancy", defaults.discrepancy)))
+        discrepancy=float(options.get("plume_discrepancy", defaults.discrepancy)),
+        discrepancy_power=float(options.get("plume_discrepancy_power",
+                                            defaults.discrepancy_power)))
