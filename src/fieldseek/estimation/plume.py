@@ -42,7 +42,7 @@ import numpy as np
 
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.paper import PaperMapper, PaperMapState
-from fieldseek.estimation.plume_fit import Bounds, FitResult, History, Model, lm_fit, residuals
+from fieldseek.estimation.plume_fit import Bounds, FitResult, History, Model, lm_fit
 from fieldseek.estimation.plume_model import (
     KIND_EMITTER,
     KIND_PLUME,
@@ -56,7 +56,6 @@ from fieldseek.field.grid import FloatArray, bilinear_kernel
 from fieldseek.field.pde import STABILITY_SAFETY, FieldStepper
 from fieldseek.field.stencil import coefficients, resolve_scheme
 
-_DEBUG = False
 __all__ = ["PlumeMapState", "PlumeMapper", "plume_factory"]
 
 #: Readings reserved per robot and step budget at the start (the history doubles beyond).
@@ -232,9 +231,9 @@ class PlumeMapper:
     gate_low: float = 0.3
     gate_high: float = 1.0
     gate_seen: float = 2.0
-    discrepancy: float = 0.003
+    discrepancy: float = 0.002
     discrepancy_power: float = 0.8
-    wall_discrepancy: float = 0.1
+    wall_discrepancy: float = 0.075
     max_wind: float = 1.0
     name: str = "plume"
 
@@ -443,12 +442,17 @@ class PlumeMapper:
         state.stepper = st.stepper = _restepper(ctx, m.theta, m.v, state.stepper)
         st.diffusion, st.advection = m.theta, m.v.copy()
 
+    @staticmethod
+    def _brightest(model: Model) -> int:
+        """Index of the source of the largest initial mass (∝ A w²)."""
+        return int(np.argmax(model.src[:, 3] * np.exp(2.0 * model.src[:, 2])))
+
     def _track(self, state: PlumeMapState) -> None:
         """Record the current centre of the brightest source (for the wind restart)."""
         m = state.model
         if m.count == 0:
             return
-        s = int(np.argmax(m.src[:, 3] * np.exp(2.0 * m.src[:, 2])))
+        s = self._brightest(m)
         centre = m.src[s, :2] + (state.t * m.v if m.kinds[s] == KIND_PLUME else 0.0)
         n = state.track_n
         if n and np.hypot(*(state.track[n - 1, 1:] - centre)) > math.exp(m.src[s, 2]):
@@ -563,10 +567,16 @@ class PlumeMapper:
         drift = (dt @ (tr[:, 1:] - tr[:, 1:].mean(axis=0))) / float(dt @ dt)
         model = state.model
         trial = model.copy()
-        trial.v = model.v + drift
+        # The fitted centre follows the readings whatever v is: its drift is the wind.
+        trial.v = np.clip(drift, -self.max_wind, self.max_wind)
         plume = trial.kinds == KIND_PLUME
-        # Keep each plume where it is now: p + v t unchanged.
-        trial.src[plume, :2] -= state.t * drift[None, :]
+        # Keep each plume where it is now (p + v t unchanged); the tracked one where its
+        # track's line puts it now.
+        trial.src[plume, :2] += state.t * (model.v - trial.v)[None, :]
+        s = self._brightest(model)
+        if model.kinds[s] == KIND_PLUME:
+            now = tr[:, 1:].mean(axis=0) + drift * (state.t - tr[:, 0].mean())
+            trial.src[s, :2] = now - state.t * trial.v
         trial.damping = 1e-2
         return trial
 
@@ -632,8 +642,6 @@ class PlumeMapper:
             u = math.sqrt(max(var_mass, 0.0)) + math.sqrt(max(pos_var, 0.0)) / s_now
             doubt[s] = min(max((u - self.gate_low) / (self.gate_high - self.gate_low), 0.0),
                            1.0)
-            if _DEBUG:
-                print("gate", s, var_mass ** 0.5, pos_var ** 0.5, seen ** 0.5, u, doubt[s])
         return doubt
 
     def _blend(self, state: PlumeMapState, ctx: MappingContext,

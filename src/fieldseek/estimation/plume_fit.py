@@ -337,27 +337,3 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
             if model.damping >= LM_DAMPING_MAX:
                 break
     return FitResult(chi2, hist.n, free, normal, resid * noise_std)
-
-
-def residuals(model: Model, hist: History, geom: FloatArray,
-              quad: tuple[FloatArray, FloatArray]) -> FloatArray:
-    """Readings minus the model (offsets included), shape (n,), concentration units.
-
-    Parameters
-    ----------
-    model : Model
-        The model.
-    hist : History
-        The readings.
-    geom : ndarray, shape (10,)
-        Grid and wall geometry.
-    quad : tuple of ndarray
-        Quadrature of [0, 1].
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        ``value − offset − prediction``.
-    """
-    pred, _ = _predict(model, hist, geom, quad, _Scratch(np.empty(0), np.empty((0, 0))), False)
-    return np.asarray(hist.column(3) - hist.column(4) - pred)

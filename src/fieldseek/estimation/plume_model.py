@@ -30,8 +30,8 @@ import numpy as np
 
 from fieldseek.field.grid import FloatArray
 
-__all__ = ["GLOBAL_COLUMNS", "KIND_EMITTER", "KIND_PLUME", "PARAMS_PER_SOURCE",
-           "axis_columns", "field_kernel", "grid_field", "mirrors", "grid_terms", "predict_kernel", "quadrature"]
+__all__ = ["GLOBAL_COLUMNS", "KIND_EMITTER", "KIND_PLUME", "PARAMS_PER_SOURCE", "field_kernel",
+           "mirrors", "predict_kernel", "quadrature"]
 
 #: Columns of a source row: p_x, p_y, log w, A (initial peak), R (release peak per time).
 PARAMS_PER_SOURCE = 5
@@ -307,118 +307,3 @@ def field_kernel(src: FloatArray, kinds: np.ndarray, glob: FloatArray, t: float,
                 row = out[i]
                 for j in range(j0, j1):
                     row[j] += a * gy[j]
-
-
-def grid_terms(src: FloatArray, kinds: np.ndarray, theta: float, v: FloatArray, t: float,
-               qnodes: FloatArray, qweights: FloatArray,
-               h: float) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
-    """The separable Gaussian terms of the model field at time ``t``.
-
-    The field is ``Σ_m coef_m exp(-(x - cx_m)² / 2 s2_m) exp(-(y - cy_m)² / 2 s2_m)`` (plus
-    images, added by :func:`axis_columns`).
-
-    Parameters
-    ----------
-    src : ndarray, shape (S, 5)
-        Source rows (see :func:`predict_kernel`).
-    kinds : ndarray of int, shape (S,)
-        Source kinds.
-    theta : float
-        θ, domain units² per unit time.
-    v : ndarray, shape (2,)
-        Wind, domain units per unit time.
-    t : float
-        Time, time units.
-    qnodes, qweights : ndarray, shape (Q,)
-        Quadrature of [0, 1] for the emitters.
-    h : float
-        The emission substep, time units.
-
-    Returns
-    -------
-    coef, centres, s2 : ndarray, shapes (T,), (T, 2), (T,)
-        Peak, centre (domain units) and variance (domain units²) of each term.
-    owner : ndarray of int, shape (T,)
-        The source of each term.
-    """
-    coefs: list[FloatArray] = []
-    taus: list[FloatArray] = []
-    owners: list[FloatArray] = []
-    for s in range(src.shape[0]):
-        tau = np.array([t])
-        wts = np.array([src[s, 3]])
-        if kinds[s] == KIND_EMITTER and t > 0.0:
-            tau = np.concatenate([tau, t * qnodes, [0.0, t]])
-            wts = np.concatenate([wts, src[s, 4] * np.concatenate(
-                [t * qweights, [0.5 * h, -0.5 * h]])])
-        w2 = math.exp(2.0 * src[s, 2])
-        s2 = w2 + 2.0 * theta * tau
-        coefs.append(wts * w2 / s2)
-        taus.append(tau)
-        owners.append(np.full(tau.size, s))
-    if not coefs:
-        empty = np.zeros(0)
-        return empty, np.zeros((0, 2)), empty, np.zeros(0, dtype=np.int64)
-    tau_all = np.concatenate(taus)
-    owner = np.concatenate(owners).astype(np.int64)
-    w2_all = np.exp(2.0 * src[owner, 2])
-    centres = src[owner, :2] + tau_all[:, None] * np.asarray(v, dtype=np.float64)[None, :]
-    return np.concatenate(coefs), centres, w2_all + 2.0 * theta * tau_all, owner
-
-
-def axis_columns(coord: FloatArray, centres: FloatArray, s2: FloatArray, images: float,
-                 lo: float, hi: float) -> FloatArray:
-    """1-D Gaussian factors of the terms on one axis's nodes, images included.
-
-    Parameters
-    ----------
-    coord : ndarray, shape (n,)
-        Node coordinates on the axis, domain units.
-    centres : ndarray, shape (T,)
-        Term centres on the axis, domain units.
-    s2 : ndarray, shape (T,)
-        Term variances, domain units².
-    images : float
-        Image sign (−1 Dirichlet, +1 Neumann, 0 for no images).
-    lo, hi : float
-        The mirror lines of the two walls (:func:`mirrors`), domain units.
-
-    Returns
-    -------
-    ndarray, shape (n, T)
-        ``exp(-(x - c)² / 2 s2)`` plus ``images`` times the same about each wall.
-    """
-    inv = -0.5 / s2[None, :]
-    out = np.exp(inv * (coord[:, None] - centres[None, :]) ** 2)
-    if images != 0.0:
-        out += images * np.exp(inv * (coord[:, None] - (2.0 * lo - centres[None, :])) ** 2)
-        out += images * np.exp(inv * (coord[:, None] - (2.0 * hi - centres[None, :])) ** 2)
-    return out
-
-
-def grid_field(x: FloatArray, y: FloatArray, coef: FloatArray, centres: FloatArray,
-               s2: FloatArray, images: tuple[float, float],
-               walls: FloatArray) -> FloatArray:
-    """The model field on the grid from its separable terms (one matrix product).
-
-    Parameters
-    ----------
-    x, y : ndarray, shapes (nx,), (ny,)
-        Node coordinates, domain units.
-    coef, centres, s2 : ndarray, shapes (T,), (T, 2), (T,)
-        The terms (:func:`grid_terms`).
-    images : tuple of float
-        Image sign per axis.
-    walls : ndarray, shape (4,)
-        Mirror lines ``[x_lo, x_hi, y_lo, y_hi]`` (:func:`mirrors`), domain units.
-
-    Returns
-    -------
-    ndarray, shape (nx, ny)
-        ``Σ_m coef_m X_m(x) Y_m(y)``.
-    """
-    if coef.size == 0:
-        return np.zeros((x.size, y.size))
-    gx = axis_columns(x, centres[:, 0], s2, images[0], walls[0], walls[1])
-    gy = axis_columns(y, centres[:, 1], s2, images[1], walls[2], walls[3])
-    return np.asarray((gx * coef[None, :]) @ gy.T)
