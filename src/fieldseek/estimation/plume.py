@@ -13,21 +13,17 @@ The map
     ``M`` differ by what the walls did; that difference, read at each new reading, is stored
     with it as an offset so that the fit sees the walls too.
 Structure
-    One structural move every ``search_every`` steps, so that no step stalls: add a source at
-    a declared source the model lacks or at the worst-explained reading, turn a plume into an
-    emitter, drop the weakest source, or restart v from the drift of the brightest source's
-    fitted centre. A move is kept when it lowers the BIC ``χ² + P ln N`` by ``bic_margin``.
-The gate
-    A source is *trusted* when its mass and position are well determined by the fit's
-    covariance and readings were taken near its centre. Where untrusted sources dominate the
-    model, or before any source is trusted, the map blends into the paper's reconstruction
-    (a :class:`~fieldseek.estimation.paper.PaperMapper` state run inside this one, propagated
-    with this mapper's θ and v).
-Uncertainty
-    ``std`` is the parameter covariance ``σ² (JᵀJ)⁻¹`` (inflated by the reduced χ²) pushed to
-    the grid by finite differences of the model field, plus a model-discrepancy term
-    proportional to the map and, where the map blends, the disagreement of the two maps. It is
-    computed when read (the recorder reads it at its snapshots only).
+    One structural move every ``search_every`` steps (:mod:`.plume_search`), so that no step
+    stalls: add a source, turn a plume into an emitter or back, drop the weakest source, or
+    restart v from the drift of the brightest source's fitted centre; kept when it lowers the
+    BIC ``χ² + P ln N``.
+Gate, blend, uncertainty (:mod:`.plume_gate`)
+    A source whose mass or position the fit leaves uncertain, or whose centre no reading came
+    near, is doubted; where doubted sources dominate the model, and before any source exists,
+    the map is the paper's reconstruction (a :class:`~fieldseek.estimation.paper.PaperMapper`
+    state run inside this one, propagated with this mapper's θ and v). ``std`` is the fit's
+    covariance pushed to the grid plus model-discrepancy terms; it is computed when read (the
+    recorder reads it at its snapshots only).
 """
 
 from __future__ import annotations
@@ -43,6 +39,7 @@ import numpy as np
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.paper import PaperMapper, PaperMapState
 from fieldseek.estimation.plume_fit import Bounds, FitResult, History, Model, lm_fit
+from fieldseek.estimation.plume_gate import blend, mix, source_doubt, std_field
 from fieldseek.estimation.plume_model import (
     KIND_EMITTER,
     KIND_PLUME,
@@ -52,6 +49,7 @@ from fieldseek.estimation.plume_model import (
     predict_kernel,
     quadrature,
 )
+from fieldseek.estimation.plume_search import brightest, search
 from fieldseek.field.grid import FloatArray, bilinear_kernel
 from fieldseek.field.pde import STABILITY_SAFETY, FieldStepper
 from fieldseek.field.stencil import coefficients, resolve_scheme
@@ -63,18 +61,12 @@ HISTORY_HEADROOM = 1.25
 #: Relative change of θ, or change of v in grid spacings per step, that rebuilds the
 #: steppers (a rebuild costs ~15 us; a stale θ or v would drift the map from the model).
 STEPPER_REBUILD_THETA, STEPPER_REBUILD_WIND = 1e-6, 1e-8
-#: Finite-difference step of ``std``'s directional derivatives, in standard deviations
-#: along each Cholesky column of the covariance (small enough to be linear, large enough
-#: for double precision: the model is smooth).
-FD_STEP = 1e-3
 #: Readings needed before the residuals' robust scale replaces the noise in the fit.
 MIN_READINGS_FOR_SCALE = 40
 #: Median absolute deviation to standard deviation, for Gaussian residuals.
 MAD_TO_STD = 1.4826
 #: A source whose doubt is below this is reported in ``sources``.
 TRUST_DOUBT = 0.5
-#: Floor of the blend's denominator, relative to the largest model value (avoids 0/0).
-BLEND_FLOOR = 1e-12
 
 
 @dataclass
@@ -265,14 +257,31 @@ class PlumeMapper:
                               np.ones(shape), paper, model, fit, hist, np.zeros(0, bool),
                               stepper, np.zeros(shape), track=np.zeros((ctx.steps + 1, 3)),
                               quad=quadrature(self.quadrature_order))
-        state._std_fn = lambda st: self._std(st, ctx)
+        state._std_fn = lambda st: std_field(self, st, ctx)
         return state
 
     @staticmethod
     def _paper_ctx(ctx: MappingContext, model: Model) -> MappingContext:
         return dataclasses.replace(ctx, diffusion=model.theta, advection=model.v.copy())
 
-    def _geom(self, ctx: MappingContext, model: Model, h: float) -> FloatArray:
+    def geometry(self, ctx: MappingContext, model: Model, h: float) -> FloatArray:
+        """The kernels' geometry vector (see :func:`predict_kernel`) for ``model``.
+
+        Parameters
+        ----------
+        ctx : MappingContext
+            Grid and walls.
+        model : Model
+            Its wind decides the image axes (images only on a windless axis, and never
+            while the wind is identified).
+        h : float
+            The emission substep, time units.
+
+        Returns
+        -------
+        ndarray, shape (10,)
+            Spacing, grid size, image signs, mirror lines, h.
+        """
         g = ctx.grid
         sign = -1.0 if ctx.boundary == "dirichlet" else 1.0
         images = [sign if model.v[a] == 0.0 and not self._wind_free(ctx) else 0.0
@@ -317,7 +326,7 @@ class PlumeMapper:
         state._std = None
         PaperMapper(self.fill).update(state.paper, readings, ctx)
         model, h = state.model, ctx.dt / state.stepper.substeps
-        geom = self._geom(ctx, model, h)
+        geom = self.geometry(ctx, model, h)
         quad = state.quad
         ok = np.isfinite(readings.values)
         if ok.any():
@@ -330,13 +339,13 @@ class PlumeMapper:
         state.fit = lm_fit(model, state.history, state.noise, ctx.identify, bounds,
                            geom, quad, self.iterations)
         if state.step % self.search_every == 0:
-            self._search(state, readings, ctx, bounds, geom, quad)
+            search(self, state, readings, ctx, bounds, geom, quad)
         self._track(state)
         self._inject(state, before, ctx, quad, h)
         self._refresh_stepper(state, ctx)
-        state.source_doubt = self._gate(state, ctx)
+        state.source_doubt = source_doubt(self, state, ctx)
         state.trusted = state.source_doubt < TRUST_DOUBT
-        self._blend(state, ctx, quad, h)
+        blend(self, state, ctx, quad, h)
         state.step += 1
         return state
 
@@ -369,7 +378,7 @@ class PlumeMapper:
         PaperMapper(self.fill).forecast(state.paper, ctx)
         state.t += ctx.dt
         state._std = None
-        self._mix(state)
+        mix(state)
         return state
 
     # -- pieces of the step ---------------------------------------------------------------
@@ -400,13 +409,34 @@ class PlumeMapper:
                        False)
         return np.asarray(on_map - free)
 
-    def _field(self, model: Model, ctx: MappingContext, t: float,
-               quad: tuple[FloatArray, FloatArray], h: float,
-               which: np.ndarray | None = None) -> FloatArray:
-        """The analytic model field at time ``t`` (optionally of some sources only)."""
+    def model_field(self, model: Model, ctx: MappingContext, t: float,
+                    quad: tuple[FloatArray, FloatArray], h: float,
+                    which: np.ndarray | None = None) -> FloatArray:
+        """The analytic model field at time ``t`` (optionally of some sources only).
+
+        Parameters
+        ----------
+        model : Model
+            Sources, θ and v.
+        ctx : MappingContext
+            Grid and walls.
+        t : float
+            Time, time units.
+        quad : tuple of ndarray
+            Quadrature of [0, 1] for the emitters.
+        h : float
+            The emission substep, time units.
+        which : ndarray of bool, shape (S,), optional
+            The sources to include (default: all).
+
+        Returns
+        -------
+        ndarray, shape (nx, ny)
+            The free-space (or mirrored) model on the nodes, concentration units.
+        """
         out = np.zeros(ctx.grid.shape)
         use = np.ones(model.count, dtype=bool) if which is None else which
-        field_kernel(model.src, model.kinds, model.glob(), t, self._geom(ctx, model, h),
+        field_kernel(model.src, model.kinds, model.glob(), t, self.geometry(ctx, model, h),
                      quad[0], quad[1], use, 1.0, out)
         return out
 
@@ -418,7 +448,7 @@ class PlumeMapper:
                 and after.theta == before.theta and np.array_equal(after.v, before.v)):
             return
         for m, sign in ((after, 1.0), (before, -1.0)):
-            field_kernel(m.src, m.kinds, m.glob(), state.t, self._geom(ctx, m, h), quad[0],
+            field_kernel(m.src, m.kinds, m.glob(), state.t, self.geometry(ctx, m, h), quad[0],
                          quad[1], np.ones(m.count, dtype=bool), sign, state.model_map)
         if ctx.boundary == "dirichlet":
             _zero_walls(state.model_map)
@@ -442,280 +472,18 @@ class PlumeMapper:
         state.stepper = st.stepper = _restepper(ctx, m.theta, m.v, state.stepper)
         st.diffusion, st.advection = m.theta, m.v.copy()
 
-    @staticmethod
-    def _brightest(model: Model) -> int:
-        """Index of the source of the largest initial mass (∝ A w²)."""
-        return int(np.argmax(model.src[:, 3] * np.exp(2.0 * model.src[:, 2])))
-
     def _track(self, state: PlumeMapState) -> None:
         """Record the current centre of the brightest source (for the wind restart)."""
         m = state.model
         if m.count == 0:
             return
-        s = self._brightest(m)
+        s = brightest(m)
         centre = m.src[s, :2] + (state.t * m.v if m.kinds[s] == KIND_PLUME else 0.0)
         n = state.track_n
         if n and np.hypot(*(state.track[n - 1, 1:] - centre)) > math.exp(m.src[s, 2]):
             n = 0  # another source became the brightest: start a new track
         state.track[n] = (state.t, centre[0], centre[1])
         state.track_n = n + 1
-
-    # -- structural search ---------------------------------------------------------------
-    def _search(self, state: PlumeMapState, readings: Readings, ctx: MappingContext,
-                bounds: Bounds, geom: FloatArray, quad: tuple[FloatArray, FloatArray]) -> None:
-        """Try one structural move and keep it when it lowers the BIC enough."""
-        model, res = state.model, state.fit.residuals
-        misfit = res.size > 0 and float(res.max()) > self.add_threshold * state.noise
-        wants_add = model.count < self.max_sources and (
-            misfit or self._undeclared(state, readings) is not None)
-        moves = (["add"] if wants_add else []) + (
-            ["emit", "drop"] + (["wind"] if "advection" in ctx.identify else [])
-            if model.count else [])
-        if not moves:
-            return
-        move = moves[(state.step // self.search_every) % len(moves)]
-        trial = getattr(self, f"_propose_{move}")(state, readings, ctx)
-        if trial is None:
-            return
-        fit = lm_fit(trial, state.history, state.noise, ctx.identify, bounds, geom,
-                     quad, self.search_iterations)
-        simpler = fit.free.size < state.fit.free.size
-        if fit.bic < state.fit.bic - (0.0 if simpler else self.bic_margin):
-            state.model.src, state.model.kinds = trial.src, trial.kinds
-            state.model.theta, state.model.v[:] = trial.theta, trial.v
-            state.model.damping = trial.damping
-            state.fit = fit
-
-    @staticmethod
-    def _undeclared(state: PlumeMapState, readings: Readings) -> FloatArray | None:
-        """A source the planner declared that no model source is within a width of."""
-        model = state.model
-        now = model.src[:, :2] + np.where(model.kinds[:, None] == KIND_PLUME,
-                                          state.t * model.v[None, :], 0.0)
-        widths = np.exp(model.src[:, 2])
-        for i in range(state.declared_tried, readings.declared.shape[0]):
-            p = readings.declared[i]
-            if model.count == 0 or np.min(np.hypot(*(now - p).T) / widths) > 1.0:
-                return np.asarray(p, dtype=np.float64)
-        return None
-
-    def _propose_add(self, state: PlumeMapState, readings: Readings,
-                     ctx: MappingContext) -> Model | None:
-        model, hist = state.model, state.history
-        if model.count >= self.max_sources or hist.n == 0:
-            return None
-        pos, value, t_seen = None, 0.0, state.t
-        undeclared = self._undeclared(state, readings)
-        if undeclared is not None:
-            pos, value = undeclared, float(readings.filter_mean[0])
-            state.declared_tried = readings.declared.shape[0]  # each declaration tried once
-        else:
-            res = state.fit.residuals
-            worst = int(np.argmax(res))
-            pos = np.array([hist.data[0, worst], hist.data[1, worst]])
-            value, t_seen = float(res[worst]), float(hist.data[2, worst])
-        pos = pos - t_seen * model.v
-        w0 = self.initial_width
-        amp = max(value, 0.0) * (w0 * w0 + 2.0 * model.theta * t_seen) / (w0 * w0)
-        trial = model.copy()
-        trial.src = np.vstack([model.src, [pos[0], pos[1], math.log(w0), amp, 0.0]])
-        trial.kinds = np.append(model.kinds, KIND_PLUME)
-        trial.damping = 1e-2
-        return trial
-
-    def _propose_emit(self, state: PlumeMapState, readings: Readings,
-                      ctx: MappingContext) -> Model | None:
-        """Turn a plume into an emitter, or an emitter whose release vanished into a plume."""
-        model = state.model
-        s = (state.step // self.search_every) % model.count
-        trial = model.copy()
-        if model.kinds[s] == KIND_EMITTER:
-            trial.kinds[s] = KIND_PLUME
-            trial.src[s, 4] = 0.0
-            return trial
-        trial.kinds[s] = KIND_EMITTER
-        # Start with a release that keeps today's peak: A w²/s² ≈ R ∫ w²/s² dτ.
-        w2 = math.exp(2.0 * model.src[s, 2])
-        span = max(state.t, ctx.dt)
-        trial.src[s, 4] = 0.5 * model.src[s, 3] * w2 / (w2 + 2.0 * model.theta * span) / span
-        trial.src[s, 3] *= 0.5
-        return trial
-
-    def _propose_drop(self, state: PlumeMapState, readings: Readings,
-                      ctx: MappingContext) -> Model | None:
-        model = state.model
-        if model.count == 0:
-            return None
-        mass = (model.src[:, 3] + model.src[:, 4] * max(state.t, ctx.dt)) * np.exp(
-            2.0 * model.src[:, 2])
-        s = int(np.argmin(mass))
-        trial = model.copy()
-        keep = np.arange(model.count) != s
-        trial.src, trial.kinds = trial.src[keep], trial.kinds[keep]
-        return trial
-
-    def _propose_wind(self, state: PlumeMapState, readings: Readings,
-                      ctx: MappingContext) -> Model | None:
-        n = state.track_n
-        if n < 3:
-            return None
-        tr = state.track[:n]
-        dt = tr[:, 0] - tr[:, 0].mean()
-        span = float(np.ptp(tr[:, 0]))
-        if span <= 0.0:
-            return None
-        drift = (dt @ (tr[:, 1:] - tr[:, 1:].mean(axis=0))) / float(dt @ dt)
-        model = state.model
-        trial = model.copy()
-        # The fitted centre follows the readings whatever v is: its drift is the wind.
-        trial.v = np.clip(drift, -self.max_wind, self.max_wind)
-        plume = trial.kinds == KIND_PLUME
-        # Keep each plume where it is now (p + v t unchanged); the tracked one where its
-        # track's line puts it now.
-        trial.src[plume, :2] += state.t * (model.v - trial.v)[None, :]
-        s = self._brightest(model)
-        if model.kinds[s] == KIND_PLUME:
-            now = tr[:, 1:].mean(axis=0) + drift * (state.t - tr[:, 0].mean())
-            trial.src[s, :2] = now - state.t * trial.v
-        trial.damping = 1e-2
-        return trial
-
-    # -- gate, blend, uncertainty -----------------------------------------------------------
-    def _covariance(self, state: PlumeMapState) -> FloatArray:
-        fit = state.fit
-        if fit.free.size == 0:
-            return np.zeros((0, 0))
-        dof = max(fit.n - fit.free.size, 1)
-        scale = max(fit.chi2 / dof, 1.0)
-        normal = fit.normal + np.diag(np.full(fit.free.size, 1e-12 * max(
-            float(np.diag(fit.normal).max()), 1.0)))
-        try:
-            cov = np.linalg.inv(normal)
-        except np.linalg.LinAlgError:
-            return np.full_like(normal, np.inf)
-        return np.asarray(cov * scale)
-
-    def _gate(self, state: PlumeMapState, ctx: MappingContext) -> FloatArray:
-        """Doubt per source in [0, 1]: 0 when its mass and position are well determined.
-
-        The uncertainty of a source is ``u = sd(log mass) + sd(position) / width``, the
-        relative L1 change of its field under one standard deviation of the fit; the doubt
-        rises linearly from 0 at ``gate_low`` to 1 at ``gate_high``. A source no reading came
-        within ``gate_seen`` widths of (only its tail was seen), or one the fit pushed onto the
-        edge of Ω, is doubted fully.
-        """
-        model, fit, hist = state.model, state.fit, state.history
-        doubt = np.ones(model.count)
-        if model.count == 0 or fit.free.size == 0 or hist.n == 0:
-            return doubt
-        cov = self._covariance(state)
-        where = {int(c): i for i, c in enumerate(fit.free)}
-        xs, ys, ts = hist.column(0), hist.column(1), hist.column(2)
-        for s in range(model.count):
-            base = PARAMS_PER_SOURCE * s
-            if base + 3 not in where:
-                continue
-            ix, iy, iw, ia = (where[base + c] for c in range(4))
-            span = max(state.t, ctx.dt) if model.kinds[s] == KIND_EMITTER else 0.0
-            amount = model.src[s, 3] + model.src[s, 4] * span  # ∝ the mass over w²
-            if amount <= 0.0:
-                continue
-            # var(log mass), mass ∝ (A + R t) w²: d/dA = 1/(A+Rt), d/dR = t/(A+Rt), d/dlog w = 2.
-            idx, grad = [ia, iw], [1.0 / amount, 2.0]
-            if span and base + 4 in where:
-                idx.append(where[base + 4])
-                grad.append(span / amount)
-            var_mass = float(np.asarray(grad) @ cov[np.ix_(idx, idx)] @ np.asarray(grad))
-            pos_var = float(np.linalg.eigvalsh(cov[np.ix_([ix, iy], [ix, iy])]).max())
-            w2 = math.exp(2.0 * model.src[s, 2])
-            s2 = w2 + 2.0 * model.theta * ts
-            shift = ts if model.kinds[s] == KIND_PLUME else 0.0
-            cx = model.src[s, 0] + model.v[0] * shift
-            cy = model.src[s, 1] + model.v[1] * shift
-            seen = float(np.min(((xs - cx) ** 2 + (ys - cy) ** 2) / s2))
-            on_bound = bool(np.any(model.src[s, :2] <= 0.0) or np.any(
-                model.src[s, :2] >= np.asarray(ctx.grid.extent)))
-            if not (math.isfinite(var_mass) and math.isfinite(pos_var)) or (
-                    seen > self.gate_seen ** 2) or on_bound:
-                continue
-            s_now = math.sqrt(w2 + 2.0 * model.theta * (state.t if span == 0.0 else 0.0))
-            u = math.sqrt(max(var_mass, 0.0)) + math.sqrt(max(pos_var, 0.0)) / s_now
-            doubt[s] = min(max((u - self.gate_low) / (self.gate_high - self.gate_low), 0.0),
-                           1.0)
-        return doubt
-
-    def _blend(self, state: PlumeMapState, ctx: MappingContext,
-               quad: tuple[FloatArray, FloatArray], h: float) -> None:
-        """Set the paper's weight g: 1 without sources, else the doubt-weighted share."""
-        model, doubt = state.model, state.source_doubt
-        if model.count == 0:
-            state.doubt[:] = 1.0
-        elif not doubt.any():
-            state.doubt[:] = 0.0
-        else:
-            total = np.zeros(ctx.grid.shape)
-            doubted = np.zeros(ctx.grid.shape)
-            for s in range(model.count):
-                one = np.abs(self._field(model, ctx, state.t, quad, h,
-                                         np.arange(model.count) == s))
-                total += one
-                if doubt[s] > 0.0:
-                    doubted += doubt[s] * one
-            floor = BLEND_FLOOR * max(float(total.max()), 1e-300)
-            np.divide(doubted, total + floor, out=state.doubt)
-        self._mix(state)
-
-    @staticmethod
-    def _mix(state: PlumeMapState) -> None:
-        g = state.doubt
-        np.multiply(1.0 - g, state.model_map, out=state.mean)
-        state.mean += g * state.paper.mean
-
-    def _std(self, state: PlumeMapState, ctx: MappingContext) -> FloatArray:
-        """σ of ``mean``: parameter covariance on the grid, discrepancy, blend disagreement."""
-        # Model discrepancy: relative where the map is high, growing relatively into the
-        # tails (where the continuous model's tails and the discrete truth's part).
-        level = np.abs(state.model_map)
-        peak = float(level.max())
-        var = (self.discrepancy * peak ** (1.0 - self.discrepancy_power)
-               * level ** self.discrepancy_power) ** 2 if peak > 0.0 else np.zeros_like(level)
-        model, fit = state.model, state.fit
-        h = ctx.dt / state.stepper.substeps
-        quad = state.quad
-        if model.count:
-            # What the walls did to the map (the free-space model minus the map): uncertain
-            # in part, as a source's wall history before it was found is not in the map.
-            free = np.zeros(ctx.grid.shape)
-            geom = self._geom(ctx, model, h)
-            geom[3:5] = 0.0
-            field_kernel(model.src, model.kinds, model.glob(), state.t, geom, quad[0],
-                         quad[1], np.ones(model.count, dtype=bool), 1.0, free)
-            var += (self.wall_discrepancy * (free - state.model_map)) ** 2
-        if fit.free.size and model.count:
-            cov = self._covariance(state)
-            if np.all(np.isfinite(cov)):
-                # σ² = Σ_c (J L_c)², L Lᵀ = cov: one directional difference per column.
-                evals, evecs = np.linalg.eigh(0.5 * (cov + cov.T))
-                lower = evecs * np.sqrt(np.maximum(evals, 0.0))[None, :]
-                base_vec = model.vector()
-                geom = self._geom(ctx, model, h)
-                use = np.ones(model.count, dtype=bool)
-                diff = np.empty(ctx.grid.shape)
-                shifted = model.copy()
-                for c in range(lower.shape[1]):
-                    vec = base_vec.copy()
-                    vec[fit.free] += FD_STEP * lower[:, c]
-                    shifted.set_vector(vec)
-                    diff[:] = 0.0
-                    field_kernel(shifted.src, shifted.kinds, shifted.glob(), state.t, geom,
-                                 quad[0], quad[1], use, 1.0 / FD_STEP, diff)
-                    field_kernel(model.src, model.kinds, model.glob(), state.t, geom,
-                                 quad[0], quad[1], use, -1.0 / FD_STEP, diff)
-                    var += diff * diff
-        var = (1.0 - state.doubt) ** 2 * var + (state.doubt * (
-            state.model_map - state.paper.mean)) ** 2
-        return np.asarray(np.sqrt(var))
-
 
 def _restepper(ctx: MappingContext, theta: float, v: FloatArray,
                like: FieldStepper) -> FieldStepper:

@@ -1,0 +1,278 @@
+"""Structural search of the ``plume`` mapper: one move per ``search_every`` steps.
+
+A move proposes a changed model, which gets ``search_iterations`` Levenberg–Marquardt
+iterations on every reading; it is kept when its BIC is lower by ``bic_margin`` (a simpler
+model: when it is lower at all). The moves:
+
+``add``
+    A new plume at a source the planner declared that the model lacks, else at the reading
+    the model explains worst (offered only when that residual exceeds ``add_threshold`` σ).
+``emit``
+    A plume becomes an emitter (half its peak kept, half turned into a release), or an
+    emitter whose release vanished becomes a plume.
+``drop``
+    The source of the least mass is removed.
+``wind``
+    When v is identified: restart v from the drift of the brightest source's fitted centre
+    (the centre follows the readings whatever v is, so its drift is the wind; v is
+    multimodal when a plume was seen in separate time windows).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from fieldseek.estimation.mapper import MappingContext, Readings
+from fieldseek.estimation.plume_fit import Bounds, Model, lm_fit
+from fieldseek.estimation.plume_model import KIND_EMITTER, KIND_PLUME
+from fieldseek.field.grid import FloatArray
+
+if TYPE_CHECKING:
+    from fieldseek.estimation.plume import PlumeMapper, PlumeMapState
+
+__all__ = ["brightest", "propose_add", "propose_drop", "propose_emit", "propose_wind",
+           "search", "undeclared"]
+
+#: Damping a proposal's fit starts from (its new parameters are far from converged).
+PROPOSAL_DAMPING = 1e-2
+
+
+def brightest(model: Model) -> int:
+    """Index of the source of the largest initial mass (∝ A w²)."""
+    return int(np.argmax(model.src[:, 3] * np.exp(2.0 * model.src[:, 2])))
+
+
+def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: MappingContext,
+           bounds: Bounds, geom: FloatArray, quad: tuple[FloatArray, FloatArray]) -> None:
+    """Try one structural move and keep it when it lowers the BIC enough.
+
+    Parameters
+    ----------
+    cfg : PlumeMapper
+        The hyperparameters.
+    state : PlumeMapState
+        Its model and fit are replaced when the move is kept.
+    readings : Readings
+        This step's readings.
+    ctx : MappingContext
+        Static facts of the episode.
+    bounds : Bounds
+        Box constraints of the fit.
+    geom : ndarray, shape (10,)
+        Grid and wall geometry of the kernels.
+    quad : tuple of ndarray
+        Quadrature of [0, 1] for the emitters.
+    """
+    model, res = state.model, state.fit.residuals
+    misfit = res.size > 0 and float(res.max()) > cfg.add_threshold * state.noise
+    wants_add = model.count < cfg.max_sources and (
+        misfit or undeclared(state, readings) is not None)
+    moves = (["add"] if wants_add else []) + (
+        ["emit", "drop"] + (["wind"] if "advection" in ctx.identify else [])
+        if model.count else [])
+    if not moves:
+        return
+    move = moves[(state.step // cfg.search_every) % len(moves)]
+    trial = PROPOSALS[move](cfg, state, readings, ctx)
+    if trial is None:
+        return
+    fit = lm_fit(trial, state.history, state.noise, ctx.identify, bounds, geom,
+                 quad, cfg.search_iterations)
+    simpler = fit.free.size < state.fit.free.size
+    if fit.bic < state.fit.bic - (0.0 if simpler else cfg.bic_margin):
+        state.model.src, state.model.kinds = trial.src, trial.kinds
+        state.model.theta, state.model.v[:] = trial.theta, trial.v
+        state.model.damping = trial.damping
+        state.fit = fit
+
+
+def undeclared(state: PlumeMapState, readings: Readings) -> FloatArray | None:
+    """A source the planner declared that no model source is within a width of.
+
+    Parameters
+    ----------
+    state : PlumeMapState
+        The model (and which declarations were offered already).
+    readings : Readings
+        Carries the declared sources, shape (S, 2), domain units.
+
+    Returns
+    -------
+    ndarray, shape (2,), or None
+        The first such declaration not offered yet, domain units.
+    """
+    model = state.model
+    now = model.src[:, :2] + np.where(model.kinds[:, None] == KIND_PLUME,
+                                      state.t * model.v[None, :], 0.0)
+    widths = np.exp(model.src[:, 2])
+    for i in range(state.declared_tried, readings.declared.shape[0]):
+        p = readings.declared[i]
+        if model.count == 0 or np.min(np.hypot(*(now - p).T) / widths) > 1.0:
+            return np.asarray(p, dtype=np.float64)
+    return None
+
+
+def propose_add(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
+                ctx: MappingContext) -> Model | None:
+    """Add a plume at an undeclared source or at the worst-explained reading.
+
+    Parameters
+    ----------
+    cfg : PlumeMapper
+        The hyperparameters.
+    state : PlumeMapState
+        The current model, fit, history and track (not modified).
+    readings : Readings
+        This step's readings (their declared sources and filter value).
+    ctx : MappingContext
+        Static facts of the episode.
+
+    Returns
+    -------
+    Model or None
+        The proposed model, None when the move does not apply.
+    """
+    model, hist = state.model, state.history
+    if model.count >= cfg.max_sources or hist.n == 0:
+        return None
+    pos, value, t_seen = None, 0.0, state.t
+    declared = undeclared(state, readings)
+    if declared is not None:
+        pos, value = declared, float(readings.filter_mean[0])
+        state.declared_tried = readings.declared.shape[0]  # each declaration tried once
+    else:
+        res = state.fit.residuals
+        worst = int(np.argmax(res))
+        pos = np.array([hist.data[0, worst], hist.data[1, worst]])
+        value, t_seen = float(res[worst]), float(hist.data[2, worst])
+    pos = pos - t_seen * model.v
+    w0 = cfg.initial_width
+    amp = max(value, 0.0) * (w0 * w0 + 2.0 * model.theta * t_seen) / (w0 * w0)
+    trial = model.copy()
+    trial.src = np.vstack([model.src, [pos[0], pos[1], math.log(w0), amp, 0.0]])
+    trial.kinds = np.append(model.kinds, KIND_PLUME)
+    trial.damping = PROPOSAL_DAMPING
+    return trial
+
+
+def propose_emit(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
+                 ctx: MappingContext) -> Model | None:
+    """Turn a plume into an emitter, or an emitter whose release vanished into a plume.
+
+    Parameters
+    ----------
+    cfg : PlumeMapper
+        The hyperparameters.
+    state : PlumeMapState
+        The current model, fit, history and track (not modified).
+    readings : Readings
+        This step's readings (their declared sources and filter value).
+    ctx : MappingContext
+        Static facts of the episode.
+
+    Returns
+    -------
+    Model or None
+        The proposed model, None when the move does not apply.
+    """
+    model = state.model
+    s = (state.step // cfg.search_every) % model.count
+    trial = model.copy()
+    if model.kinds[s] == KIND_EMITTER:
+        trial.kinds[s] = KIND_PLUME
+        trial.src[s, 4] = 0.0
+        return trial
+    trial.kinds[s] = KIND_EMITTER
+    # Start with a release that keeps today's peak: A w²/s² ≈ R ∫ w²/s² dτ.
+    w2 = math.exp(2.0 * model.src[s, 2])
+    span = max(state.t, ctx.dt)
+    trial.src[s, 4] = 0.5 * model.src[s, 3] * w2 / (w2 + 2.0 * model.theta * span) / span
+    trial.src[s, 3] *= 0.5
+    return trial
+
+
+def propose_drop(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
+                 ctx: MappingContext) -> Model | None:
+    """Remove the source of the least mass.
+
+    Parameters
+    ----------
+    cfg : PlumeMapper
+        The hyperparameters.
+    state : PlumeMapState
+        The current model, fit, history and track (not modified).
+    readings : Readings
+        This step's readings (their declared sources and filter value).
+    ctx : MappingContext
+        Static facts of the episode.
+
+    Returns
+    -------
+    Model or None
+        The proposed model, None when the move does not apply.
+    """
+    model = state.model
+    if model.count == 0:
+        return None
+    mass = (model.src[:, 3] + model.src[:, 4] * max(state.t, ctx.dt)) * np.exp(
+        2.0 * model.src[:, 2])
+    s = int(np.argmin(mass))
+    trial = model.copy()
+    keep = np.arange(model.count) != s
+    trial.src, trial.kinds = trial.src[keep], trial.kinds[keep]
+    return trial
+
+
+def propose_wind(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
+                 ctx: MappingContext) -> Model | None:
+    """Restart v from the drift of the brightest source's tracked centre.
+
+    Parameters
+    ----------
+    cfg : PlumeMapper
+        The hyperparameters.
+    state : PlumeMapState
+        The current model, fit, history and track (not modified).
+    readings : Readings
+        This step's readings (their declared sources and filter value).
+    ctx : MappingContext
+        Static facts of the episode.
+
+    Returns
+    -------
+    Model or None
+        The proposed model, None when the move does not apply.
+    """
+    n = state.track_n
+    if n < 3:
+        return None
+    tr = state.track[:n]
+    lag = tr[:, 0] - tr[:, 0].mean()
+    span = float(np.ptp(tr[:, 0]))
+    if span <= 0.0:
+        return None
+    drift = (lag @ (tr[:, 1:] - tr[:, 1:].mean(axis=0))) / float(lag @ lag)
+    model = state.model
+    trial = model.copy()
+    # The fitted centre follows the readings whatever v is: its drift is the wind.
+    trial.v = np.clip(drift, -cfg.max_wind, cfg.max_wind)
+    plume = trial.kinds == KIND_PLUME
+    # Keep each plume where it is now (p + v t unchanged); the tracked one where its
+    # track's line puts it now.
+    trial.src[plume, :2] += state.t * (model.v - trial.v)[None, :]
+    s = brightest(model)
+    if model.kinds[s] == KIND_PLUME:
+        now = tr[:, 1:].mean(axis=0) + drift * (state.t - tr[:, 0].mean())
+        trial.src[s, :2] = now - state.t * trial.v
+    trial.damping = PROPOSAL_DAMPING
+    return trial
+
+
+#: The moves by name.
+PROPOSALS: dict[str, Callable[[PlumeMapper, PlumeMapState, Readings, MappingContext],
+                              Model | None]] = {
+    "add": propose_add, "emit": propose_emit, "drop": propose_drop, "wind": propose_wind}
