@@ -30,6 +30,8 @@ __all__ = ["Bounds", "FitResult", "History", "Model", "lm_fit"]
 LM_DAMPING_MIN, LM_DAMPING_MAX = 1e-6, 1e6
 #: Damping after a failed step grows by this factor, after a good step shrinks by its third.
 LM_DAMPING_GROWTH = 4.0
+#: |log θ| beyond which a trial step is cut before exponentiation (then clipped by Bounds).
+LOG_THETA_LIMIT = 50.0
 #: Regularisation added to the normal matrix's diagonal (relative to its largest entry) so
 #: that an unobserved parameter gives a solvable system.
 NORMAL_RIDGE = 1e-10
@@ -175,7 +177,8 @@ class Model:
         """Set the parameters from a vector ordered as :meth:`vector`."""
         n = PARAMS_PER_SOURCE * self.count
         self.src[:] = vec[:n].reshape(self.count, PARAMS_PER_SOURCE)
-        self.theta = math.exp(vec[n])
+        # (A wild step is clipped by Bounds afterwards; exp must not overflow first.)
+        self.theta = math.exp(min(max(float(vec[n]), -LOG_THETA_LIMIT), LOG_THETA_LIMIT))
         self.v[:] = vec[n + 1 : n + 3]
 
 
