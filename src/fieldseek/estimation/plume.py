@@ -93,6 +93,9 @@ class PlumeMapState:
         Every valid reading.
     trusted : ndarray of bool, shape (S,)
         Sources reported in ``sources`` (doubt below :data:`TRUST_DOUBT`).
+    identify : tuple of str
+        The parameters identified this step: ``ctx.identify`` once a source is trusted (θ
+        and v are not identifiable from readings no source explains yet), else none.
     noise : float
         σ the fit weighs the readings with, concentration units (see :meth:`_noise_scale`).
     declared_tried : int
@@ -130,6 +133,7 @@ class PlumeMapState:
     step: int = 0
     track: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
     track_n: int = 0
+    identify: tuple[str, ...] = ()
     noise: float = 1.0
     declared_tried: int = 0
     source_doubt: FloatArray = field(default_factory=lambda: np.zeros(0))
@@ -336,7 +340,9 @@ class PlumeMapper:
         before = model.copy()
         bounds = self._bounds(ctx)
         state.noise = self._noise_scale(state, readings.noise_std)
-        state.fit = lm_fit(model, state.history, state.noise, ctx.identify, bounds,
+        state.identify = ctx.identify if (state.trusted.any() and state.history.n >= (
+            MIN_READINGS_FOR_SCALE)) else ()
+        state.fit = lm_fit(model, state.history, state.noise, state.identify, bounds,
                            geom, quad, self.iterations)
         if state.step % self.search_every == 0:
             search(self, state, readings, ctx, bounds, geom, quad)

@@ -30,6 +30,9 @@ __all__ = ["Bounds", "FitResult", "History", "Model", "lm_fit"]
 LM_DAMPING_MIN, LM_DAMPING_MAX = 1e-6, 1e6
 #: Damping after a failed step grows by this factor, after a good step shrinks by its third.
 LM_DAMPING_GROWTH = 4.0
+#: Largest change of log θ and of each wind component (domain units per unit time) in one
+#: iteration: early on, with few readings, a Gauss–Newton step can throw them to their bounds.
+MAX_LOG_THETA_STEP, MAX_WIND_STEP = 0.1, 0.01
 #: |log θ| beyond which a trial step is cut before exponentiation (then clipped by Bounds).
 LOG_THETA_LIMIT = 50.0
 #: Regularisation added to the normal matrix's diagonal (relative to its largest entry) so
@@ -306,6 +309,8 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
     resid = np.zeros(hist.n)
     chi2 = math.nan
     fresh = True  # the Jacobian must be (re)computed at the current parameters
+    gcol = PARAMS_PER_SOURCE * model.count
+    cap = np.where(free == gcol, MAX_LOG_THETA_STEP, MAX_WIND_STEP)
     for _ in range(max(iterations, 1)):
         if fresh:
             pred, jac = _predict(model, hist, geom, quad, scratch, True)
@@ -323,6 +328,9 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
             step = np.linalg.solve(normal + np.diag(model.damping * diag + ridge), grad)
         except np.linalg.LinAlgError:
             break
+        # A trust region on θ and v: one iteration moves log θ and v by at most these.
+        glob = free >= PARAMS_PER_SOURCE * model.count
+        np.clip(step, -np.where(glob, cap, np.inf), np.where(glob, cap, np.inf), out=step)
         trial = model.copy()
         vec = trial.vector()
         vec[free] += step

@@ -40,6 +40,9 @@ __all__ = ["blend", "covariance", "mix", "source_doubt", "std_field"]
 #: along each column of the covariance's square root (small enough to be linear, large
 #: enough for double precision: the model is smooth).
 FD_STEP = 1e-3
+#: Largest shift of any parameter in those differences (in its own units: domain units,
+#: log w, concentration, log θ, domain units per unit time).
+FD_MAX_SHIFT = 1e-3
 #: Floor of the blend's denominator, relative to the largest model value (avoids 0/0).
 BLEND_FLOOR = 1e-12
 #: Ridge added to the normal matrix before inversion, relative to its largest diagonal.
@@ -223,14 +226,17 @@ def std_field(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> Fl
             diff = np.empty(ctx.grid.shape)
             shifted = model.copy()
             for c in range(lower.shape[1]):
+                # The step along the column, shortened where the column is long (a poorly
+                # determined parameter): the difference stays a derivative.
+                eps = FD_STEP / max(1.0, float(np.abs(lower[:, c]).max()) / FD_MAX_SHIFT)
                 vec = base_vec.copy()
-                vec[fit.free] += FD_STEP * lower[:, c]
+                vec[fit.free] += eps * lower[:, c]
                 shifted.set_vector(vec)
                 diff[:] = 0.0
                 field_kernel(shifted.src, shifted.kinds, shifted.glob(), state.t, geom,
-                             quad[0], quad[1], use, 1.0 / FD_STEP, diff)
+                             quad[0], quad[1], use, 1.0 / eps, diff)
                 field_kernel(model.src, model.kinds, model.glob(), state.t, geom,
-                             quad[0], quad[1], use, -1.0 / FD_STEP, diff)
+                             quad[0], quad[1], use, -1.0 / eps, diff)
                 var += diff * diff
     var = (1.0 - state.doubt) ** 2 * var + (state.doubt * (
         state.model_map - state.paper.mean)) ** 2

@@ -72,7 +72,7 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     wants_add = model.count < cfg.max_sources and (
         misfit or undeclared(state, readings) is not None)
     moves = (["add"] if wants_add else []) + (
-        ["emit", "drop"] + (["wind"] if "advection" in ctx.identify else [])
+        ["emit", "drop"] + (["wind"] if "advection" in state.identify else [])
         if model.count else [])
     if not moves:
         return
@@ -80,7 +80,7 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     trial = PROPOSALS[move](cfg, state, readings, ctx)
     if trial is None:
         return
-    fit = lm_fit(trial, state.history, state.noise, ctx.identify, bounds, geom,
+    fit = lm_fit(trial, state.history, state.noise, state.identify, bounds, geom,
                  quad, cfg.search_iterations)
     simpler = fit.free.size < state.fit.free.size
     if fit.bic < state.fit.bic - (0.0 if simpler else cfg.bic_margin):
