@@ -218,7 +218,7 @@ def test_the_wind_restart_finds_the_drift_the_local_fit_misses():
         state.track[state.track_n] = (k, 20.0 + 0.15 * k, 25.0 + 0.1 * k)
         state.track_n += 1
     state.t = 59.0
-    trial = propose_wind(mapper, state, None, None)
+    trial = propose_wind(mapper, state, None, _ctx(grid))
     fit = lm_fit(trial, hist, 0.05, ("advection",), _bounds(grid), geom, QUAD, 40)
     assert fit.chi2 / fit.n < 1.5
     np.testing.assert_allclose(trial.v, [0.15, 0.1], atol=0.01)

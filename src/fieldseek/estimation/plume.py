@@ -94,8 +94,9 @@ class PlumeMapState:
     trusted : ndarray of bool, shape (S,)
         Sources reported in ``sources`` (doubt below :data:`TRUST_DOUBT`).
     identify : tuple of str
-        The parameters identified this step: ``ctx.identify`` once a source is trusted (θ
-        and v are not identifiable from readings no source explains yet), else none.
+        The parameters identified this step: ``ctx.identify`` once a source is trusted and
+        while the model explains every reading (θ and v must not bend to readings of a
+        source the model lacks yet), else none.
     noise : float
         σ the fit weighs the readings with, concentration units (see :meth:`_noise_scale`).
     declared_tried : int
@@ -340,17 +341,19 @@ class PlumeMapper:
         before = model.copy()
         bounds = self._bounds(ctx)
         state.noise = self._noise_scale(state, readings.noise_std)
-        state.identify = ctx.identify if (state.trusted.any() and state.history.n >= (
-            MIN_READINGS_FOR_SCALE)) else ()
+        res = state.fit.residuals
+        explained = res.size == 0 or float(res.max()) <= self.add_threshold * state.noise
+        state.identify = ctx.identify if (explained and state.trusted.any() and (
+            state.history.n >= MIN_READINGS_FOR_SCALE)) else ()
         state.fit = lm_fit(model, state.history, state.noise, state.identify, bounds,
                            geom, quad, self.iterations)
         if state.step % self.search_every == 0:
             search(self, state, readings, ctx, bounds, geom, quad)
-        self._track(state)
         self._inject(state, before, ctx, quad, h)
         self._refresh_stepper(state, ctx)
         state.source_doubt = source_doubt(self, state, ctx)
         state.trusted = state.source_doubt < TRUST_DOUBT
+        self._track(state)
         blend(self, state, ctx, quad, h)
         state.step += 1
         return state
@@ -484,6 +487,8 @@ class PlumeMapper:
         if m.count == 0:
             return
         s = brightest(m)
+        if not state.trusted[s]:
+            return  # an undetermined centre wanders: it would show a drift that is not there
         centre = m.src[s, :2] + (state.t * m.v if m.kinds[s] == KIND_PLUME else 0.0)
         n = state.track_n
         if n and np.hypot(*(state.track[n - 1, 1:] - centre)) > math.exp(m.src[s, 2]):

@@ -37,6 +37,9 @@ if TYPE_CHECKING:
 __all__ = ["brightest", "propose_add", "propose_drop", "propose_emit", "propose_wind",
            "search", "undeclared"]
 
+#: A wind restart needs this many track points spanning this many steps (a drift over a
+#: few steps is the fit settling, not the wind).
+MIN_TRACK_POINTS, MIN_TRACK_STEPS = 10, 20
 #: Damping a proposal's fit starts from (its new parameters are far from converged).
 PROPOSAL_DAMPING = 1e-2
 
@@ -71,12 +74,15 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     misfit = res.size > 0 and float(res.max()) > cfg.add_threshold * state.noise
     wants_add = model.count < cfg.max_sources and (
         misfit or undeclared(state, readings) is not None)
-    moves = (["add"] if wants_add else []) + (
-        ["emit", "drop"] + (["wind"] if "advection" in state.identify else [])
-        if model.count else [])
-    if not moves:
+    others = (["emit", "drop"] + (["wind"] if "advection" in state.identify else [])
+              if model.count else [])
+    turn = state.step // cfg.search_every
+    if wants_add and (turn % 2 == 0 or not others):
+        move = "add"  # every other search while the readings show something unexplained
+    elif others:
+        move = others[(turn // 2 if wants_add else turn) % len(others)]
+    else:
         return
-    move = moves[(state.step // cfg.search_every) % len(moves)]
     trial = PROPOSALS[move](cfg, state, readings, ctx)
     if trial is None:
         return
@@ -248,12 +254,11 @@ def propose_wind(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
         The proposed model, None when the move does not apply.
     """
     n = state.track_n
-    if n < 3:
+    if n < MIN_TRACK_POINTS:
         return None
     tr = state.track[:n]
     lag = tr[:, 0] - tr[:, 0].mean()
-    span = float(np.ptp(tr[:, 0]))
-    if span <= 0.0:
+    if float(np.ptp(tr[:, 0])) < MIN_TRACK_STEPS * ctx.dt:
         return None
     drift = (lag @ (tr[:, 1:] - tr[:, 1:].mean(axis=0))) / float(lag @ lag)
     model = state.model
