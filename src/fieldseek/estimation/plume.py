@@ -172,47 +172,62 @@ class PlumeMapState:
 class PlumeMapper:
     """Source-term estimation: fit a few plumes and emitters to every reading so far.
 
+    Defaults in brackets, with why.
+
     Parameters
     ----------
     fill : str
-        Fill of the paper's reconstruction run inside (``estimation.fill``).
+        Fill of the paper's reconstruction run inside (``estimation.fill``) ["local-model"].
     max_sources : int
-        Upper bound on the number of sources K (the BIC chooses below it).
+        Upper bound on the number of sources K; the BIC chooses below it [4: one more than
+        the built-ins hold, and the cost of a step grows with K].
     initial_width : float
-        Width of a new source, domain units (the fit moves it).
+        Width of a new source, domain units; the fit moves it [5: between the built-ins'
+        widths 6-8 and the test scenario's 5].
     width_bounds : tuple of float
-        Bounds of a source's width, in grid spacings.
+        Bounds of a source's width, in grid spacings [(0.5, 30): below half a spacing the
+        nodes cannot see a plume, beyond 30 it is no longer a source in a 100² domain].
     quadrature_order : int
-        Gauss–Legendre nodes over an emitter's puff ages (12 keeps the emitter within 0.1 %
-        of the stepper, tested).
+        Gauss–Legendre nodes over an emitter's puff ages [12: the emitter within 0.1 % of the
+        stepper without wind, tested].
     iterations : int
-        Levenberg–Marquardt iterations per step (warm-started).
+        Levenberg–Marquardt iterations per step, warm-started [1: more did not change the
+        final maps (measured with 4), each costs two passes over the history].
     search_every : int
-        Steps between structural moves.
+        Steps between structural moves [5: the moves cost ~3 LM iterations; this keeps a
+        step under 2 ms amortised].
     search_iterations : int
-        Iterations given to a structural candidate before its BIC is compared.
+        Iterations given to a structural candidate before its BIC is compared [3].
     bic_margin : float
-        BIC decrease (χ² units) a structural move must achieve.
+        BIC decrease (χ² units) a move adding parameters must achieve [10: about 2 ln N of
+        evidence beyond the BIC's own penalty, against chance improvements of a move].
     add_threshold : float
-        Worst standardised residual that triggers an *add* move.
+        Worst standardised residual that triggers an *add* move [6: Gaussian noise exceeds
+        6 σ once in ~10⁹ readings, a missing source does at once].
     gate_low, gate_high : float
-        Uncertainty ``sd(log mass) + sd(position)/width`` of a source below which it is
-        trusted fully and above which the paper's map replaces it (see :meth:`_gate`).
+        Uncertainty ``sd(log mass) + sd(position)/width`` of a source (its field's relative
+        L1 change under one standard deviation) below which it is trusted fully and above
+        which the paper's map replaces it [0.3, 1.0: at 1 the model's error in the region
+        is as large as the paper's zero there].
     gate_seen : float
-        A trusted source had a reading within this many widths of its centre.
+        A trusted source had a reading within this many widths of its centre [2: a plume
+        seen only beyond that is a tail].
     discrepancy : float
         Relative model discrepancy at the map's peak: the std term
-        ``discrepancy · M_max^(1-p) |M|^p``.
+        ``discrepancy · M_max^(1-p) |M|^p`` [0.002: the measured relative error at the
+        peaks of the built-ins, 0.15-0.3 %].
+    discrepancy_power : float
+        The exponent p < 1 of that term [0.8: the relative error grows into the tails,
+        measured ~1-4 % four decades below the peak].
     wall_discrepancy : float
         Fraction of the walls' effect on the map (map minus free-space model) taken as
-        uncertain.
-    discrepancy_power : float
-        The exponent p < 1 of that term (the relative discrepancy grows into the tails:
-        measured on the built-ins, ~0.3 % at the peak and ~1-4 % four decades below).
+        uncertain [0.075: chosen for 20-seed mean calibration in [0.85, 0.99] on the
+        built-ins].
     max_wind : float
-        Bound of each identified wind component, domain units per unit time.
+        Bound of each identified wind component, domain units per unit time [1: the robots'
+        speed; a faster plume could not be followed].
     name : str
-        Method name.
+        Method name ["plume"].
     """
 
     fill: str = "local-model"
@@ -529,7 +544,9 @@ def plume_factory(options: Mapping[str, Any]) -> PlumeMapper:
     ----------
     options : mapping
         Reads ``fill`` and, where present, ``plume_max_sources``, ``plume_search_every``,
-        ``plume_iterations`` and ``plume_discrepancy``; ignores the other keys.
+        ``plume_iterations``, ``plume_discrepancy``, ``plume_discrepancy_power`` and
+        ``plume_wall_discrepancy``; ignores the other keys (θ, v and their priors come
+        through the :class:`MappingContext`).
 
     Returns
     -------
@@ -544,4 +561,6 @@ def plume_factory(options: Mapping[str, Any]) -> PlumeMapper:
         iterations=int(options.get("plume_iterations", defaults.iterations)),
         discrepancy=float(options.get("plume_discrepancy", defaults.discrepancy)),
         discrepancy_power=float(options.get("plume_discrepancy_power",
-                                            defaults.discrepancy_power)))
+                                            defaults.discrepancy_power)),
+        wall_discrepancy=float(options.get("plume_wall_discrepancy",
+                                           defaults.wall_discrepancy)))
