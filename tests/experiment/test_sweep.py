@@ -64,7 +64,8 @@ def fake_sweep(seeds: object = 3, counts: tuple[int, ...] = (3, 4),
 
 
 def run_files(out: Path) -> list[Path]:
-    return sorted((out / RUNS).glob("*.json"))
+    """The run records (a killed writer's hidden temporary is not one; resume removes it)."""
+    return sorted(p for p in (out / RUNS).glob("*.json") if not p.name.startswith("."))
 
 
 def without_timing(record: dict) -> dict:
@@ -459,7 +460,8 @@ def test_sigkill_mid_sweep_then_rerun_leaves_every_run_once(tmp_path):
     assert outcome.skipped == len(done_before)
     assert outcome.completed == len(expected) - len(done_before)
     assert {p.stem for p in run_files(out)} == expected
-    assert [p.name for p in (out / RUNS).iterdir() if not p.name.endswith(".json")] == []
+    assert [p.name for p in (out / RUNS).iterdir()
+            if not p.name.endswith(".json") or p.name.startswith(".")] == []
     for spec in sw.specs():
         record = read_record(out / RUNS / f"{spec.key}.json", spec.key)
         assert record is not None and record["status"] == "ok" and record["seed"] == spec.seed
