@@ -267,3 +267,12 @@ def test_a_methods_own_keys_reach_its_factory_and_are_checked(small_scenario):
         small_scenario.with_overrides({"estimation.parameter_weight": 2.0})
     with pytest.raises(fs.ScenarioError, match="estimation.ensemble"):
         small_scenario.with_overrides({"estimation.ensemble": 10**6})
+
+
+def test_the_plume_keys_reach_its_factory_and_are_checked(small_scenario):
+    sc = small_scenario.with_overrides({"estimation.plume_max_sources": 2,
+                                        "estimation.plume_discrepancy_power": 0.5})
+    mapper = build_mapper("plume", sc.estimation.options())
+    assert mapper.max_sources == 2 and mapper.discrepancy_power == 0.5
+    with pytest.raises(fs.ScenarioError, match="estimation.plume_discrepancy_power"):
+        small_scenario.with_overrides({"estimation.plume_discrepancy_power": 0.0})
