@@ -23,19 +23,8 @@ __all__ = ["STATE_DIM", "CooperativeKF", "KFState", "builtin_mappers", "init", "
 
 def builtin_mappers() -> dict[str, MapperFactory]:
     """The built-in reconstruction methods by name (``estimation.method``)."""
+    from fieldseek.estimation.enkf import enkf_factory
     from fieldseek.estimation.paper import paper_factory
+    from fieldseek.estimation.plume import plume_factory
 
-    found: dict[str, MapperFactory] = {"paper": paper_factory}
-    try:
-        from fieldseek.estimation.plume import plume_factory
-    except ImportError:  # pragma: no cover - while the method is being built
-        pass
-    else:
-        found["plume"] = plume_factory
-    try:
-        from fieldseek.estimation.enkf import enkf_factory
-    except ImportError:  # pragma: no cover
-        pass
-    else:
-        found["enkf"] = enkf_factory
-    return found
+    return {"paper": paper_factory, "plume": plume_factory, "enkf": enkf_factory}
