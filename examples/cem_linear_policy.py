@@ -26,8 +26,8 @@ import numpy as np
 
 import fieldseek as fs
 from fieldseek.envs import FieldSeekVectorEnv
-from fieldseek.planning.policy import PolicyPlanner, register_policy
-from fieldseek.planning.policy_features import AgentSpec
+from fieldseek.learning.features import AgentSpec
+from fieldseek.learning.policy import PolicyPlanner, register_policy
 
 #: Inputs of the policy: the six filter features, the two position features and a bias.
 INPUTS = 9

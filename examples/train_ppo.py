@@ -19,7 +19,7 @@ import numpy as np
 import fieldseek as fs
 from fieldseek.envs import FieldSeekVectorEnv
 from fieldseek.experiment.compare import compare_strategies
-from fieldseek.planning.policy import register_policy
+from fieldseek.learning.policy import register_policy
 
 
 def sb3_vec_env(vec: FieldSeekVectorEnv) -> Any:

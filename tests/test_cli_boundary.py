@@ -56,14 +56,14 @@ def unwritable(tmp_path):
 def test_unwritable_out_is_refused_before_any_work(command, tmp_path, capsys, monkeypatch):
     import fieldseek.experiment.compare
     import fieldseek.experiment.runner
-    import fieldseek.field.simulation
-    from fieldseek.experiment import sweep_cli
+    import fieldseek.truth
+    from fieldseek import cli_sweep as sweep_cli
 
     def no_work(*args, **kwargs):
         raise AssertionError("work started before the output folder was checked")
 
     monkeypatch.setattr(fieldseek.experiment.runner, "run_episode", no_work)
-    monkeypatch.setattr(fieldseek.field.simulation, "simulate_field", no_work)
+    monkeypatch.setattr(fieldseek.truth, "simulate_field", no_work)
     monkeypatch.setattr(fieldseek.experiment.compare, "compare_strategies", no_work)
     monkeypatch.setattr(sweep_cli, "make_backend", no_work)
     study = tmp_path / "study.toml"
@@ -222,7 +222,7 @@ def test_a_failing_comparison_episode_is_one_line_and_exit_1(tmp_path, capsys, m
 
 
 def test_a_lost_sweep_backend_is_one_line_and_exit_1(tmp_path, capsys, monkeypatch):
-    from fieldseek.experiment import sweep_cli
+    from fieldseek import cli_sweep as sweep_cli
     from fieldseek.experiment.backends import BackendError, InProcessBackend
 
     class Lost(InProcessBackend):

@@ -142,7 +142,7 @@ def test_outflow_boundary_is_a_scenario_choice(tmp_path):
     sc = fs.load_scenario("advection").with_overrides(
         {"domain.boundary": "outflow", "field.initial": str(tmp_path / "z.npy")})
     assert sc.domain.boundary == "outflow"
-    from fieldseek.field.simulation import make_truth_stepper
+    from fieldseek.truth import make_truth_stepper
 
     assert make_truth_stepper(sc).boundary == "outflow"
     np.testing.assert_array_equal(fs.simulate_field(sc, steps=0), z)  # walls kept, not zeroed

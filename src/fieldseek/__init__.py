@@ -14,9 +14,9 @@ from fieldseek.errors import EpisodeError
 from fieldseek.estimation.mapper import available_mappers, build_mapper, register_mapper
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.experiment.runner import run_episode
-from fieldseek.field.simulation import simulate_field
 from fieldseek.planning.registry import available_strategies, build_planner, register_strategy
 from fieldseek.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
+from fieldseek.truth import simulate_field
 
 __all__ = [
     "EpisodeError", "EpisodeResult", "Scenario", "ScenarioError", "__version__",

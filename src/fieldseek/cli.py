@@ -60,8 +60,8 @@ def simulate(scenario: str, steps: int | None, record_every: int | None,
     """Simulate the true field of SCENARIO (no robots); write netCDF snapshots and a PNG strip."""
     from fieldseek.experiment.limits import check_memory, simulation_bytes
     from fieldseek.experiment.netcdf import save_dataset, snapshots_dataset
-    from fieldseek.field.simulation import make_truth_stepper, simulate_field, snapshot_steps
     from fieldseek.plotting import save_snapshot_strip
+    from fieldseek.truth import make_truth_stepper, simulate_field, snapshot_steps
 
     sc = _scenario(scenario)
     steps = sc.run.steps if steps is None else steps
@@ -322,7 +322,7 @@ def _step(k: float | None) -> str:
 
 
 def _register_study_commands() -> None:
-    from fieldseek.experiment.sweep_cli import report, sweep
+    from fieldseek.cli_sweep import report, sweep
 
     cli.add_command(sweep)
     cli.add_command(report)

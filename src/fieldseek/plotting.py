@@ -22,6 +22,7 @@ from fieldseek.field.grid import FloatArray, Grid  # noqa: E402
 
 if TYPE_CHECKING:
     from fieldseek.experiment.result import EpisodeResult
+    from fieldseek.experiment.sweep import Sweep
 
 #: Resolution of saved figures, dots per inch.
 FIGURE_DPI = 110
@@ -457,6 +458,54 @@ def plot_paired_differences(differences: dict[str, FloatArray], path: str | Path
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def draw_sweep_figures(out_dir: str | Path, sweep: Sweep | None = None) -> list[Path]:
+    """One PNG per axis of a sweep: mean final e_M with 95 % error bars against its values.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The sweep's output folder; figures go to ``DIR/figures/<axis>.png``, atomically.
+    sweep : Sweep, optional
+        The sweep (default: read from ``DIR/sweep.json``).
+
+    Returns
+    -------
+    list of Path
+        The written figures (none when the sweep has no axis).
+    """
+    from fieldseek.experiment.report import axis_series
+    from fieldseek.experiment.sweep_runs import read_manifest
+
+    sweep = read_manifest(out_dir) if sweep is None else sweep
+    paths = []
+    for series in axis_series(out_dir, sweep):
+        fig, ax = plt.subplots(figsize=(6.0, 4.0))
+        lines = list(series.lines)
+        for n_line, (line, stats) in enumerate(series.lines.items()):
+            means = [s.mean for s in stats]
+            lo = [s.mean - s.ci95[0] for s in stats]
+            hi = [s.ci95[1] - s.mean for s in stats]
+            # categorical x: offset the lines a little so their error bars do not overlap
+            shift = 0.0 if series.numeric else 0.06 * (n_line - (len(lines) - 1) / 2)
+            ax.errorbar([x + shift for x in series.xs], means, yerr=[lo, hi], marker="o",
+                        capsize=4, label=line or None,
+                        linestyle="-" if series.numeric else "none",
+                        color=strategy_colour(line, lines) if line else None)
+        if not series.numeric or len(series.xs) <= 12:
+            ax.set_xticks(series.xs, series.labels)
+        ax.set_xlabel(series.axis)
+        ax.set_ylabel("final mapping error $e_M$ (mean, 95% CI)")
+        ax.set_title(f"{sweep.name}: {len(sweep.seeds)} seeds per cell"
+                     + (f", pooled over {', '.join(series.pooled)}" if series.pooled else ""),
+                     fontsize=10)
+        if lines != [""]:
+            ax.legend(title="planner.strategy")
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        paths.append(save_figure(fig, Path(out_dir) / "figures" / f"{series.axis}.png"))
+    return paths
 
 
 def save_run_figures(result: EpisodeResult, folder: str | Path,

@@ -25,6 +25,13 @@ from typing import Any
 import numpy as np
 
 from fieldseek.field.grid import FloatArray, Grid
+from fieldseek.field.pde import FieldStepper
+from fieldseek.field.simulation import (
+    InitialFieldError,
+    initial_field_from,
+    load_initial_array,
+    truth_stepper_from,
+)
 
 #: The filter needs this many robots reporting: ``robots.failure_step`` stops one robot only
 #: while more than this many are active, so it needs ``robots.count`` above it.
@@ -205,6 +212,56 @@ class Scenario:
     def source_positions(self) -> FloatArray:
         """Source centres, shape (S, 2), domain units."""
         return np.array([s.position for s in self.field.sources], dtype=np.float64).reshape(-1, 2)
+
+    def initial_field(self) -> FloatArray:
+        """The true field at step 0: the plumes, or ``field.initial``'s array.
+
+        Returns
+        -------
+        ndarray, shape (nx, ny)
+            The field, zero on Dirichlet walls.
+
+        Raises
+        ------
+        ScenarioError
+            Naming ``field.initial`` when its file cannot be used.
+        """
+        srcs, spec = self.field.sources, self.field.initial
+        array = None
+        if spec != "sources":
+            path = Path(spec)
+            if not path.is_absolute() and self.base_dir is not None:
+                path = self.base_dir / path
+            try:
+                array = load_initial_array(path, self.grid.shape)
+            except InitialFieldError as err:
+                raise ScenarioError(f"field.initial = {spec!r}: {err}") from None
+        return initial_field_from(self.grid, self.domain.boundary, self.source_positions(),
+                                  np.array([s.amplitude for s in srcs]),
+                                  np.array([s.width for s in srcs]), array)
+
+    def truth_stepper(self) -> FieldStepper:
+        """The stepper of the true field (diffusion, wind, walls, the sources' release).
+
+        Returns
+        -------
+        FieldStepper
+            Substepping where ``field.dt`` exceeds the stability limit.
+
+        Raises
+        ------
+        ScenarioError
+            Naming ``field.scheme`` and ``field.dt`` when no stable step exists.
+        """
+        f, srcs = self.field, self.field.sources
+        try:
+            return truth_stepper_from(self.grid, f.diffusion, f.advection, f.dt,
+                                      self.domain.boundary, f.scheme, self.source_positions(),
+                                      np.array([s.emission for s in srcs]),
+                                      np.array([s.width for s in srcs]))
+        except ValueError as err:
+            raise ScenarioError(f"field.scheme = {f.scheme!r}, field.dt = {f.dt:g}: "
+                                f"{err}") from None
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """A new scenario with some keys replaced, validated like a file.
@@ -600,13 +657,11 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
     _check_footprint(sc)
     _check_geometry(sc)
     _check_sensors(sc)
-    from fieldseek.field.simulation import initial_field, make_truth_stepper
-
-    make_truth_stepper(sc)  # raises ScenarioError when no stable step exists
+    sc.truth_stepper()  # raises ScenarioError when no stable step exists
     _check_planner(sc)
     _check_mapper(sc)
     if sc.field.initial != "sources":
-        initial_field(sc)  # raises ScenarioError naming field.initial when the array is bad
+        sc.initial_field()  # raises ScenarioError naming field.initial when the array is bad
     return sc
 
 

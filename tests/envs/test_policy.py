@@ -7,7 +7,7 @@ import pytest
 import fieldseek as fs
 from fieldseek.envs import FieldSeekEnv
 from fieldseek.experiment.compare import compare_strategies
-from fieldseek.planning.policy import PolicyPlanner, register_policy
+from fieldseek.learning.policy import PolicyPlanner, register_policy
 
 from .conftest import small_overrides
 

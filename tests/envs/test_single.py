@@ -10,8 +10,8 @@ import fieldseek as fs
 import fieldseek.envs  # noqa: F401  (registers the id)
 from fieldseek.envs import ENV_ID, FieldSeekEnv
 from fieldseek.experiment.metrics import classify_sources
+from fieldseek.learning.features import COMPASS, AgentSpec, SourceTracker
 from fieldseek.planning.base import PlanningContext, clamp_velocity
-from fieldseek.planning.policy_features import COMPASS, AgentSpec, SourceTracker
 
 from .conftest import small_overrides
 

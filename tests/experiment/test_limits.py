@@ -132,7 +132,7 @@ def test_sweep_refuses_cells_that_do_not_fit_on_the_workers(tmp_path, capsys, ei
 
 
 def test_sweep_workers_are_capped_at_the_runs_with_one_note(tmp_path, capsys, monkeypatch):
-    from fieldseek.experiment import sweep_cli
+    from fieldseek import cli_sweep as sweep_cli
     from fieldseek.experiment.backends import InProcessBackend
 
     asked = {}

@@ -16,13 +16,13 @@ from fieldseek.experiment.metrics import mapping_errors
 from fieldseek.experiment.runner import MIN_FILTER_NOISE_STD
 from fieldseek.field.grid import polygon_mask, sample_bilinear
 from fieldseek.field.pde import make_stepper
-from fieldseek.field.simulation import initial_field, make_truth_stepper
 from fieldseek.planning.base import Observation, PlanningContext
 from fieldseek.planning.registry import build_planner
 from fieldseek.planning.visited import VisitedMap
 from fieldseek.robots.dynamics import FirstOrderDynamics
 from fieldseek.robots.formation import FormationController, formation_offsets, reform_offsets
 from fieldseek.robots.sensors import SensorFaults, SensorModel, camera_patch
+from fieldseek.truth import initial_field, make_truth_stepper
 
 
 def _context(sc: fs.Scenario) -> PlanningContext:

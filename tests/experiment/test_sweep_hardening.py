@@ -105,7 +105,7 @@ def test_leftover_temporaries_are_removed_on_resume(tmp_path):
 
 
 def test_a_busy_folder_is_refused_before_any_worker_starts(tmp_path, capsys, monkeypatch):
-    from fieldseek.experiment import sweep_cli
+    from fieldseek import cli_sweep as sweep_cli
 
     def no_backend(**kwargs):
         raise AssertionError("the back-end started before the lock was taken")

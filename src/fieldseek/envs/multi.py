@@ -35,7 +35,7 @@ from fieldseek.envs._common import FrameDrawer, make_scenario
 from fieldseek.envs.single import step_reward
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession
-from fieldseek.planning.policy_features import AgentSpec, SourceTracker
+from fieldseek.learning.features import AgentSpec, SourceTracker
 from fieldseek.scenario import Scenario
 
 __all__ = ["FieldSeekParallelEnv", "parallel_env"]

@@ -49,7 +49,7 @@ from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession, TruthTrajectory
 from fieldseek.field.grid import BoolArray, FloatArray
 from fieldseek.field.pde import _substep_kernel
-from fieldseek.planning.policy_features import (
+from fieldseek.learning.features import (
     COMPASS,
     ActionKind,
     AgentSpec,

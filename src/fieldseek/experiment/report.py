@@ -1,4 +1,7 @@
-"""Sweep statistics: one table row per parameter cell, and one figure per axis.
+"""Sweep statistics: one table row per parameter cell, and the series of one figure per axis.
+
+The figures themselves are drawn above this package, by
+:func:`fieldseek.plotting.draw_sweep_figures` from :func:`axis_series`.
 
 The table is computed by reading the run records back from ``DIR/runs`` one at a time, in grid
 order (so it is the same, bit for bit, whichever back-end ran the sweep and in whatever order the
@@ -42,9 +45,10 @@ from fieldseek.experiment.sweep_runs import iter_records, read_manifest
 
 __all__ = [
     "COLUMNS",
+    "AxisSeries",
     "SweepTable",
+    "axis_series",
     "build_table",
-    "draw_figures",
     "render_markdown",
     "write_report",
     "write_tables",
@@ -218,11 +222,40 @@ def _is_numeric(values: Sequence[Any]) -> bool:
     return all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
 
 
-def draw_figures(out_dir: str | Path, sweep: Sweep | None = None) -> list[Path]:
-    """One PNG per axis: mean final mapping error with 95 % error bars vs the axis values.
+@dataclass(frozen=True)
+class AxisSeries:
+    """The statistics behind one axis' figure: the final e_M per value, one line per strategy.
 
-    With ``planner.strategy`` among the axes, each other axis' figure has one line per strategy.
-    Runs are pooled over the other axes. Figures go to ``DIR/figures/<axis>.png``, atomically.
+    Attributes
+    ----------
+    axis : str
+        The axis' dotted key.
+    labels : list of str
+        Its values as labels.
+    xs : list of float
+        Where they go on the x axis (the values when numeric, else 0, 1, ...).
+    numeric : bool
+        The values are numbers.
+    lines : dict of str to list of Summary
+        One entry per strategy ("" when the strategy is not an axis, or is this one): the
+        summary of the final mapping errors at each value, pooled over the other axes.
+    pooled : list of str
+        The other axes pooled over.
+    """
+
+    axis: str
+    labels: list[str]
+    xs: list[float]
+    numeric: bool
+    lines: dict[str, list[Any]]
+    pooled: list[str]
+
+
+def axis_series(out_dir: str | Path, sweep: Sweep | None = None) -> list[AxisSeries]:
+    """Per axis, the mean final mapping error with its 95 % interval at each value.
+
+    With ``planner.strategy`` among the axes, each other axis has one line per strategy.
+    Runs are pooled over the other axes; failed and missing runs are left out.
 
     Parameters
     ----------
@@ -233,11 +266,9 @@ def draw_figures(out_dir: str | Path, sweep: Sweep | None = None) -> list[Path]:
 
     Returns
     -------
-    list of Path
-        The written figures (none when the sweep has no axis).
+    list of AxisSeries
+        One per axis, in the sweep's order (none when the sweep has no axis).
     """
-    from fieldseek.plotting import plt, save_figure, strategy_colour
-
     sweep = read_manifest(out_dir) if sweep is None else sweep
     if not sweep.axes:
         return []
@@ -254,56 +285,31 @@ def draw_figures(out_dir: str | Path, sweep: Sweep | None = None) -> list[Path]:
             groups[name][(line if name != _STRATEGY else "", value_label(spec.cell[name]))
                          ].append(error)
     strategies = [value_label(v) for v in dict(sweep.axes)[_STRATEGY]] if by_strategy else []
-    paths = []
+    series = []
     for name, values in sweep.axes:
         labels = [value_label(v) for v in values]
         numeric = _is_numeric(values)
-        xs = [float(v) for v in values] if numeric else list(range(len(values)))
+        xs = [float(v) for v in values] if numeric else [float(i) for i in range(len(values))]
         lines = strategies if by_strategy and name != _STRATEGY else [""]
         pooled = [a for a in sweep.axis_names if a != name and not (a == _STRATEGY and lines[0])]
-        fig, ax = plt.subplots(figsize=(6.0, 4.0))
-        for n_line, line in enumerate(lines):
-            stats = [summarize(groups[name].get((line, label), [])) for label in labels]
-            means = [s.mean for s in stats]
-            lo = [s.mean - s.ci95[0] for s in stats]
-            hi = [s.ci95[1] - s.mean for s in stats]
-            # categorical x: offset the lines a little so their error bars do not overlap
-            shift = 0.0 if numeric else 0.06 * (n_line - (len(lines) - 1) / 2)
-            ax.errorbar([x + shift for x in xs], means, yerr=[lo, hi], marker="o", capsize=4,
-                        label=line or None, linestyle="-" if numeric else "none",
-                        color=strategy_colour(line, lines) if line else None)
-        if not numeric or len(xs) <= 12:
-            ax.set_xticks(xs, labels)
-        ax.set_xlabel(name)
-        ax.set_ylabel("final mapping error $e_M$ (mean, 95% CI)")
-        ax.set_title(f"{sweep.name}: {len(sweep.seeds)} seeds per cell"
-                     + (f", pooled over {', '.join(pooled)}" if pooled else ""), fontsize=10)
-        if by_strategy and name != _STRATEGY:
-            ax.legend(title=_STRATEGY)
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        paths.append(save_figure(fig, Path(out_dir) / "figures" / f"{name}.png"))
-    return paths
+        series.append(AxisSeries(name, labels, xs, numeric,
+                                 {line: [summarize(groups[name].get((line, label), []))
+                                         for label in labels] for line in lines}, pooled))
+    return series
 
 
-def write_report(out_dir: str | Path, *, figures: bool = True) -> tuple[SweepTable, list[Path]]:
-    """Write ``table.csv``, ``table.md`` and (optionally) the figures of a sweep folder.
+def write_report(out_dir: str | Path) -> tuple[SweepTable, list[Path]]:
+    """Write ``table.csv`` and ``table.md`` of a sweep folder (figures: see ``plotting``).
 
     Parameters
     ----------
     out_dir : str or Path
         The sweep's output folder (with ``sweep.json``).
-    figures : bool, optional
-        Also draw ``DIR/figures/<axis>.png``.
 
     Returns
     -------
     tuple of (SweepTable, list of Path)
         The table, and every file written.
     """
-    sweep = read_manifest(out_dir)
-    table = build_table(out_dir, sweep)
-    written = list(write_tables(out_dir, table))
-    if figures:
-        written += draw_figures(out_dir, sweep)
-    return table, written
+    table = build_table(out_dir, read_manifest(out_dir))
+    return table, list(write_tables(out_dir, table))

@@ -38,13 +38,13 @@ from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.limits import check_episode
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.field.grid import FloatArray
-from fieldseek.field.simulation import initial_field, make_truth_stepper, snapshot_steps
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
 from fieldseek.planning.registry import build_planner
 from fieldseek.planning.visited import VisitedMap
 from fieldseek.robots.formation import formation_offsets, reform_offsets
 from fieldseek.robots.sensors import SensingMode, SensorFaults, SensorModel, camera_patch_side
 from fieldseek.scenario import Scenario, load_scenario
+from fieldseek.truth import initial_field, make_truth_stepper, snapshot_steps
 
 #: Smallest measurement standard deviation given to the filter (a noiseless scenario would
 #: otherwise make its innovation covariance singular), concentration units.

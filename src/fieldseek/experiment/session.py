@@ -31,11 +31,11 @@ from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.experiment.runner import _EpisodeLoop, load_step_kernels
 from fieldseek.field.grid import BoolArray, FloatArray
-from fieldseek.field.simulation import initial_field, make_truth_stepper
 from fieldseek.planning.base import Command, Observation, PlanningContext
 from fieldseek.robots.dynamics import euler_kernel
 from fieldseek.robots.formation import control_kernel
 from fieldseek.scenario import Scenario
+from fieldseek.truth import initial_field, make_truth_stepper
 
 __all__ = ["TRUTH_CACHE_BYTES", "EpisodeSession", "TruthTrajectory", "robots_move_kernel"]
 

@@ -1,4 +1,9 @@
-"""The truth field of a scenario: its initial state, its stepper, and whole simulations."""
+"""The true field from plain parameters: its initial state, its stepper, whole simulations.
+
+Nothing here knows a scenario: :mod:`fieldseek.truth` composes these functions from a
+:class:`~fieldseek.scenario.Scenario` (and the scenario's validation calls them the same way),
+so the dependencies run one way: ``field`` ← ``scenario`` ← ``truth`` ← ``experiment``.
+"""
 
 from __future__ import annotations
 
@@ -6,130 +11,170 @@ from pathlib import Path
 
 import numpy as np
 
-from fieldseek.field.grid import FloatArray
+from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.field.pde import FieldStepper, make_stepper
 from fieldseek.field.sources import emission_field, gaussian_sources
-from fieldseek.scenario import Scenario, ScenarioError
+
+__all__ = ["InitialFieldError", "initial_field_from", "load_initial_array", "simulate",
+           "snapshot_steps", "truth_stepper_from"]
+
+#: Longest reason quoted from a file reader's error.
+_REASON_CHARS = 160
 
 
-def _load_array(path: Path, spec: str) -> FloatArray:
-    """The array in ``path``; ScenarioError naming ``field.initial`` when it cannot be read."""
-    if path.suffix not in (".npy", ".nc"):
-        raise ScenarioError(f"field.initial = {spec!r}: expected a .npy or .nc file")
-    try:
-        return _read_array(path)
-    except ScenarioError:
-        raise
-    except (OSError, ValueError, TypeError, KeyError, IndexError, EOFError) as err:
-        kind = "a NumPy .npy array" if path.suffix == ".npy" else "a netCDF file"
-        reason = " ".join(str(err).split()) or type(err).__name__
-        if len(reason) > 160:
-            reason = reason[:157] + "..."
-        raise ScenarioError(f"field.initial = {spec!r}: cannot be read as {kind} of numbers "
-                            f"({reason})") from None
+class InitialFieldError(ValueError):
+    """An initial-field file cannot be used; the message says why (without naming a key)."""
 
 
 def _read_array(path: Path) -> FloatArray:
     if path.suffix == ".npy":
         return np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
-    if path.suffix == ".nc":
-        import xarray as xr
+    import xarray as xr
 
-        with xr.open_dataset(path) as ds:
-            every = [str(n) for n in ds.data_vars]
-            names = [n for n in ("concentration", "z") if n in every] or every
-            if not names:
-                raise ScenarioError(f"field.initial = {str(path)!r}: the file has no variable")
-            data = ds[names[0]]
-            if "time" in data.dims:
-                data = data.isel(time=0)
-            return np.asarray(data.values, dtype=np.float64)
-    raise ScenarioError(f"field.initial = {str(path)!r}: expected a .npy or .nc file")
+    with xr.open_dataset(path) as ds:
+        every = [str(n) for n in ds.data_vars]
+        names = [n for n in ("concentration", "z") if n in every] or every
+        if not names:
+            raise InitialFieldError("the file has no variable")
+        data = ds[names[0]]
+        if "time" in data.dims:
+            data = data.isel(time=0)
+        return np.asarray(data.values, dtype=np.float64)
 
 
-def initial_field(scenario: Scenario) -> FloatArray:
-    """The field at step 0: the sum of the source plumes, or an array loaded from a file.
+def load_initial_array(path: Path, shape: tuple[int, int]) -> FloatArray:
+    """Read an initial field from a ``.npy`` or ``.nc`` file and check it.
 
     Parameters
     ----------
-    scenario : Scenario
-        The scenario; ``field.initial`` is ``"sources"`` or a path (relative to the scenario
-        file's folder) to a ``.npy`` or ``.nc`` array of shape (nx, ny).
+    path : Path
+        The file (a NumPy array without pickles, or a netCDF file whose variable
+        ``concentration``, ``z`` or else the first is used, at its first ``time``).
+    shape : tuple of int
+        The grid's ``(nx, ny)``.
 
     Returns
     -------
     ndarray, shape (nx, ny)
-        The initial field; zero on the boundary for Dirichlet.
+        The array, C-contiguous float64.
 
     Raises
     ------
-    ScenarioError
-        When the file is missing, of the wrong shape, or holds NaN or inf.
+    InitialFieldError
+        When the file is missing, unreadable, of another shape, or holds NaN or inf.
     """
-    grid = scenario.grid
-    spec = scenario.field.initial
-    if spec == "sources":
-        srcs = scenario.field.sources
-        z = gaussian_sources(grid, scenario.source_positions(),
-                             np.array([s.amplitude for s in srcs]),
-                             np.array([s.width for s in srcs]))
+    if path.suffix not in (".npy", ".nc"):
+        raise InitialFieldError("expected a .npy or .nc file")
+    if not path.is_file():
+        raise InitialFieldError("no such file")
+    try:
+        z = _read_array(path)
+    except InitialFieldError:
+        raise
+    except (OSError, ValueError, TypeError, KeyError, IndexError, EOFError) as err:
+        kind = "a NumPy .npy array" if path.suffix == ".npy" else "a netCDF file"
+        reason = " ".join(str(err).split()) or type(err).__name__
+        if len(reason) > _REASON_CHARS:
+            reason = reason[: _REASON_CHARS - 3] + "..."
+        raise InitialFieldError(f"cannot be read as {kind} of numbers ({reason})") from None
+    if z.ndim != 2 or z.shape != tuple(shape):
+        raise InitialFieldError(f"array of shape {z.shape}, expected domain.size {tuple(shape)}")
+    if not np.all(np.isfinite(z)):
+        raise InitialFieldError("the array holds NaN or inf")
+    return np.ascontiguousarray(z)
+
+
+def initial_field_from(grid: Grid, boundary: str, positions: FloatArray,
+                       amplitudes: FloatArray, widths: FloatArray,
+                       array: FloatArray | None = None) -> FloatArray:
+    """The field at step 0: a given array, or the sum of Gaussian plumes.
+
+    Parameters
+    ----------
+    grid : Grid
+        The node grid.
+    boundary : str
+        The walls; ``"dirichlet"`` zeroes the boundary nodes.
+    positions : ndarray, shape (S, 2)
+        Plume centres, domain units (used without ``array``).
+    amplitudes, widths : ndarray, shape (S,)
+        Their peaks (concentration units) and standard deviations (domain units).
+    array : ndarray, shape (nx, ny), optional
+        The initial field itself (e.g. from :func:`load_initial_array`); copied.
+
+    Returns
+    -------
+    ndarray, shape (nx, ny)
+        The initial field.
+    """
+    if array is None:
+        z = gaussian_sources(grid, positions, amplitudes, widths)
     else:
-        path = Path(spec)
-        if not path.is_absolute() and scenario.base_dir is not None:
-            path = scenario.base_dir / path
-        if not path.is_file():
-            raise ScenarioError(f"field.initial = {spec!r}: no such file")
-        z = _load_array(path, spec)
-        if z.ndim != 2 or z.shape != grid.shape:
-            raise ScenarioError(f"field.initial = {spec!r}: array of shape {z.shape}, "
-                                f"expected domain.size {grid.shape}")
-        if not np.all(np.isfinite(z)):
-            raise ScenarioError(f"field.initial = {spec!r}: the array holds NaN or inf")
-        z = np.ascontiguousarray(z)
-    if scenario.domain.boundary == "dirichlet":
+        z = np.array(array, dtype=np.float64, order="C")
+    if boundary == "dirichlet":
         z[0, :] = z[-1, :] = 0.0
         z[:, 0] = z[:, -1] = 0.0
     return z
 
 
-def make_truth_stepper(scenario: Scenario) -> FieldStepper:
-    """The stepper of the scenario's true field (diffusion, wind, boundary, emission)."""
-    grid = scenario.grid
-    srcs = scenario.field.sources
-    source = emission_field(grid, scenario.source_positions(),
-                            np.array([s.emission for s in srcs]),
-                            np.array([s.width for s in srcs])) if srcs else None
-    f = scenario.field
-    try:
-        return make_stepper(grid, f.diffusion, f.advection, f.dt, scenario.domain.boundary,
-                            f.scheme, source)
-    except ValueError as err:
-        raise ScenarioError(f"field.scheme = {f.scheme!r}, field.dt = {f.dt:g}: {err}") from None
-
-
-def simulate_field(scenario: Scenario, steps: int | None = None,
-                   record_every: int | None = None) -> FloatArray:
-    """Simulate the true field with no robots.
+def truth_stepper_from(grid: Grid, diffusion: float, advection: FloatArray | tuple[float, float],
+                       dt: float, boundary: str, scheme: str, positions: FloatArray,
+                       emissions: FloatArray, widths: FloatArray) -> FieldStepper:
+    """The stepper of a true field: diffusion, wind, walls and the sources' release.
 
     Parameters
     ----------
-    scenario : Scenario
-        The scenario.
-    steps : int, optional
-        Number of steps of ``field.dt`` (default: ``run.steps``).
+    grid : Grid
+        The node grid.
+    diffusion : float
+        θ, domain units² per unit time.
+    advection : array_like, shape (2,)
+        Wind v, domain units per unit time.
+    dt : float
+        Step length, time units.
+    boundary, scheme : str
+        Walls and advection scheme (see :func:`~fieldseek.field.pde.make_stepper`).
+    positions : ndarray, shape (S, 2)
+        Source centres, domain units.
+    emissions, widths : ndarray, shape (S,)
+        Peak release rates (concentration per unit time; 0: none) and widths.
+
+    Returns
+    -------
+    FieldStepper
+        The stepper, with the release as its source term.
+
+    Raises
+    ------
+    ValueError
+        When no stable step exists for the scheme (from ``make_stepper``).
+    """
+    source = emission_field(grid, positions, emissions, widths) if len(emissions) else None
+    return make_stepper(grid, diffusion, advection, dt, boundary, scheme, source)
+
+
+def simulate(stepper: FieldStepper, z: FloatArray, steps: int,
+             record_every: int | None = None) -> FloatArray:
+    """Advance a field by ``steps`` steps, or keep snapshots on the way.
+
+    Parameters
+    ----------
+    stepper : FieldStepper
+        The field's stepper.
+    z : ndarray, shape (nx, ny)
+        The initial field; advanced in place.
+    steps : int
+        Steps of ``dt`` (>= 0).
     record_every : int, optional
-        When given, return snapshots every ``record_every`` steps instead of the last field.
+        Return snapshots every ``record_every`` steps (and at the last) instead of the end.
 
     Returns
     -------
     ndarray, shape (nx, ny), or (T, nx, ny) with ``record_every``
-        The field after ``steps`` steps; or the snapshots at steps 0, r, 2r, ... (and the last).
+        The field after ``steps`` steps, or the snapshots at 0, r, 2r, ... and ``steps``.
     """
-    steps = scenario.run.steps if steps is None else int(steps)
     if steps < 0:
         raise ValueError(f"steps = {steps}: must be >= 0")
-    z = initial_field(scenario)
-    stepper = make_truth_stepper(scenario)
     if record_every is None:
         return stepper.advance(z, steps)
     marks = snapshot_steps(steps, record_every)

@@ -21,7 +21,7 @@ from fieldseek.cli_common import (
     prepare_output,
 )
 from fieldseek.experiment.backends import BackendError, make_backend
-from fieldseek.experiment.report import build_table, draw_figures, render_markdown, write_tables
+from fieldseek.experiment.report import build_table, render_markdown, write_tables
 from fieldseek.experiment.sweep import SweepError, load_sweep
 from fieldseek.experiment.sweep_runs import folder_lock, read_manifest, run_sweep
 
@@ -111,10 +111,12 @@ def sweep(sweep_file: Path, out: Path | None, workers: int | None, dask_local: i
 @click.option("--no-figures", is_flag=True, help="Skip the figures.")
 def report(directory: Path, no_figures: bool) -> None:
     """Print the statistics table of the sweep in DIR; write table.csv, table.md, figures/*.png."""
+    from fieldseek.plotting import draw_sweep_figures
+
     spec = read_manifest(directory)  # not a sweep folder: ScenarioError, one line
     table = build_table(directory, spec)
     write_tables(directory, table)
-    figures = [] if no_figures else draw_figures(directory, spec)
+    figures = [] if no_figures else draw_sweep_figures(directory, spec)
     click.echo(render_markdown(table), nl=False)
     if figures:
         n = len(figures)

@@ -1,7 +1,7 @@
 """The agent's interface: observation features, action → velocity, and the planner-level ends.
 
 One implementation serves the Gymnasium environments (:mod:`fieldseek.envs`) and the
-:class:`~fieldseek.planning.policy.PolicyPlanner` that brings a trained policy back into
+:class:`~fieldseek.learning.policy.PolicyPlanner` that brings a trained policy back into
 ``run_episode``, ``fieldseek compare`` and sweeps, so a policy sees in a study exactly what it
 saw in training. Nothing here imports Gymnasium.
 
@@ -41,7 +41,7 @@ import numba
 import numpy as np
 
 from fieldseek.field.grid import BoolArray, FloatArray, Grid
-from fieldseek.field.simulation import initial_field
+from fieldseek.truth import initial_field
 
 if TYPE_CHECKING:
     from fieldseek.planning.base import Observation

@@ -1,7 +1,7 @@
 """A policy as a planner: any ``policy(observation) -> action`` back into studies.
 
 :class:`PolicyPlanner` builds the observation a Gymnasium environment of ``fieldseek.envs``
-would hand its agent (the same builder, :class:`~fieldseek.planning.policy_features.
+would hand its agent (the same builder, :class:`~fieldseek.learning.features.
 AgentSpec`), asks the policy for an action and turns it into the centre velocity exactly as
 the environment does. So ``run_episode(scenario, planner=PolicyPlanner(policy, spec),
 seed=s)`` is the episode ``FieldSeek-v0`` runs with ``reset(seed=s)`` and the same policy
@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from fieldseek.learning.features import AgentSpec
 from fieldseek.planning.base import Command, Observation, PlanningContext
-from fieldseek.planning.policy_features import AgentSpec
 from fieldseek.planning.registry import register_strategy
 from fieldseek.scenario import Scenario
 
