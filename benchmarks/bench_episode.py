@@ -150,7 +150,7 @@ def main() -> None:
     parser.add_argument("--camera", action="store_true",
                         help="only the camera against point sensing (interleaved)")
     args = parser.parse_args()
-    sc = fs.load_scenario("paper")
+    sc = fs.load_scenario("paper").with_overrides({"estimation.method": "paper"})
     if args.camera:
         times = camera_step_seconds(sc)
         point = float(np.min(times["point"]))

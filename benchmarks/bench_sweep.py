@@ -47,7 +47,8 @@ def warm() -> None:
     from fieldseek.experiment.runner import run_episode
     from fieldseek.scenario import load_scenario
 
-    run_episode(load_scenario("paper").with_overrides({"run.steps": 5}))
+    run_episode(load_scenario("paper").with_overrides({"run.steps": 5,
+                                                       "estimation.method": "paper"}))
 
 
 def trivial_run(scenario: Scenario, strategy: str, seed: int) -> dict[str, Any]:
@@ -58,9 +59,13 @@ def trivial_run(scenario: Scenario, strategy: str, seed: int) -> dict[str, Any]:
             "steps_per_second": 0.0, "path_length": 0.0}
 
 
+#: The paper's compiled reconstruction: the overhead is measured against its episodes.
+PAPER_MAPPER = {"estimation.method": "paper"}
+
+
 def paper_sweep(n: int, first_seed: int = 0) -> Any:
-    return sweep_from_dict({"scenario": "paper", "seeds": list(range(first_seed,
-                                                                       first_seed + n))})
+    return sweep_from_dict({"scenario": "paper", "overrides": PAPER_MAPPER,
+                            "seeds": list(range(first_seed, first_seed + n))})
 
 
 def timed_sweep(backend: Backend, n: int, run_fn: Any = None) -> tuple[float, list[float]]:
@@ -82,7 +87,7 @@ def timed_sweep(backend: Backend, n: int, run_fn: Any = None) -> tuple[float, li
 def warmed(backend: Backend, runs: int) -> Backend:
     """Push a few short runs through ``backend`` so every worker has imported and warmed."""
     sweep = sweep_from_dict({"scenario": "paper", "seeds": runs,
-                             "overrides": {"run.steps": 5}})
+                             "overrides": {**PAPER_MAPPER, "run.steps": 5}})
     with tempfile.TemporaryDirectory() as out:
         run_sweep(sweep, out, backend, progress=False)
     return backend
@@ -95,7 +100,7 @@ def peak_driver_memory(n: int, backend: Backend) -> tuple[float, float]:
     """
     from fieldseek.experiment.report import build_table
 
-    sweep = sweep_from_dict({"scenario": "paper", "seeds": n // 10,
+    sweep = sweep_from_dict({"scenario": "paper", "overrides": PAPER_MAPPER, "seeds": n // 10,
                              "axes": {"robots.count": list(range(3, 13))}})
     with tempfile.TemporaryDirectory() as out:
         tracemalloc.start()

@@ -48,7 +48,7 @@ _CHECKED = ("mapping_error", "center", "robots", "value_estimate", "gradient_est
 
 def one_run(case: str, seed: int) -> dict[str, Any]:
     """Run one episode of a case and reduce it to the benchmark's figures."""
-    sc = fs.load_scenario("paper")
+    sc = fs.load_scenario("paper").with_overrides({"estimation.method": "paper"})
     overrides = CASES[case]
     if overrides:
         sc = sc.with_overrides(overrides)

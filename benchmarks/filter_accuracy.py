@@ -24,7 +24,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
     args = parser.parse_args()
-    sc = fs.load_scenario("paper")
+    sc = fs.load_scenario("paper").with_overrides({"estimation.method": "paper"})
     angles, errors = [], []
     for seed in range(args.seeds):
         res = fs.run_episode(sc, seed=seed)

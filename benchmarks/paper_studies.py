@@ -120,7 +120,7 @@ def lawnmower(sc: fs.Scenario, seeds: Sequence[int], workers: int) -> None:
 
 
 def scheme(sc: fs.Scenario, seeds: Sequence[int], workers: int) -> None:
-    adv = fs.load_scenario("advection")
+    adv = fs.load_scenario("advection").with_overrides({"estimation.method": "paper"})
     v = np.array(adv.field.advection)
     print(f"\n### Advection schemes at the `advection` settings (θ = {adv.field.diffusion}, "
           f"v = {v.tolist()}, dt = {adv.field.dt}), Gaussian of width 6, 200 steps\n")
@@ -149,7 +149,8 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    sc = fs.load_scenario("paper")
+    # The paper's reconstruction: these studies reproduce and probe the paper's own method.
+    sc = fs.load_scenario("paper").with_overrides({"estimation.method": "paper"})
     seeds = list(range(args.seeds))
     for name in args.studies or STUDIES:
         STUDIES[name](sc, seeds, args.workers)

@@ -14,6 +14,9 @@ def small_tree_overrides() -> dict:
         "planner.destination_distance": 15.0,
         "run.steps": 80,
         "run.record_every": 20,
+        # The paper's reconstruction (the compiled one): the fixture's tests are about the
+        # loop; the other mappers' tests ask for theirs.
+        "estimation.method": "paper",
     }
 
 

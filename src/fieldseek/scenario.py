@@ -144,7 +144,7 @@ class EstimationConfig:
     priors; the others are taken from ``[field]``, as the paper does.
     """
 
-    method: str = "paper"
+    method: str = "plume"
     fill: str = "local-model"
     identify: tuple[str, ...] = ()
     prior_diffusion: float = 0.05

@@ -204,10 +204,13 @@ from fieldseek.experiment.runner import load_step_kernels
 def loaded():
     return {o.py_func.__qualname__: len(o.signatures) for o in gc.get_objects()
             if isinstance(o, numba.core.registry.CPUDispatcher)}
-load_step_kernels()
+for method in ("paper", "plume", "enkf"):
+    load_step_kernels(method)
 before = loaded()
-for strategy in ("proposed", "gradient", "lawnmower", "random"):
-    fs.run_episode(fs.load_scenario("paper"), strategy=strategy, seed=0, steps=120)
+for method in ("paper", "plume", "enkf"):
+    for strategy in ("proposed", "gradient", "lawnmower", "random"):
+        fs.run_episode(fs.load_scenario("paper"), strategy=strategy, seed=0, steps=60,
+                       method=method)
 print(sorted(k for k, n in loaded().items() if n != before.get(k)))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

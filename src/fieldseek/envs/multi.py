@@ -58,8 +58,9 @@ class FieldSeekParallelEnv(ParallelEnv):
         Reward per true source found (default 0).
     value_scale : float, optional
         Concentration scale (default: the initial field's peak).
-    method : str, optional
-        Reconstruction method.
+    method : str or None, optional
+        Reconstruction method (default ``"paper"``: the compiled one, ~40 µs a step, which
+        learning needs; None: the scenario's ``estimation.method``).
     render_mode : {"rgb_array"}, optional
         ``render()`` returns truth | map with the robots.
     """
@@ -70,7 +71,7 @@ class FieldSeekParallelEnv(ParallelEnv):
     def __init__(self, scenario: str | Scenario = "paper", *,
                  overrides: Mapping[str, Any] | None = None, steps: int | None = None,
                  formation: bool = False, source_bonus: float = 0.0,
-                 value_scale: float | None = None, method: str | None = None,
+                 value_scale: float | None = None, method: str | None = "paper",
                  render_mode: str | None = None) -> None:
         self.scenario = make_scenario(scenario, overrides, steps)
         sc = self.scenario

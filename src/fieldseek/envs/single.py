@@ -85,8 +85,9 @@ class FieldSeekEnv(gym.Env[Any, Any]):
         Reward per true source found (default 0).
     value_scale : float, optional
         Concentration scale of the observation (default: the initial field's peak).
-    method : str, optional
-        Reconstruction method (default: ``estimation.method``).
+    method : str or None, optional
+        Reconstruction method (default ``"paper"``: the compiled one, ~40 µs a step, which
+        learning needs; None: the scenario's ``estimation.method``).
     render_mode : {"rgb_array"}, optional
         ``render()`` returns an RGB frame of truth | map with the robots.
     record_every : int, optional
@@ -100,7 +101,7 @@ class FieldSeekEnv(gym.Env[Any, Any]):
                  overrides: Mapping[str, Any] | None = None, steps: int | None = None,
                  crop: int = 15, action: ActionKind = "continuous",
                  observation: Layout = "dict", source_bonus: float = 0.0,
-                 value_scale: float | None = None, method: str | None = None,
+                 value_scale: float | None = None, method: str | None = "paper",
                  render_mode: str | None = None, record_every: int | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")

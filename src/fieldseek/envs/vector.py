@@ -301,8 +301,9 @@ class FieldSeekVectorEnv(VectorEnv):
         Reward per true source found.
     value_scale : float, optional
         Concentration scale of the observation.
-    method : str, optional
-        Reconstruction method.
+    method : str or None, optional
+        Reconstruction method (default ``"paper"``: the compiled one, ~40 µs a step, which
+        learning needs; None: the scenario's ``estimation.method``).
     render_mode : {"rgb_array"}, optional
         ``render()`` returns one frame per episode.
     autoreset_mode : {"next_step", "same_step", "disabled"} or AutoresetMode, optional
@@ -317,7 +318,7 @@ class FieldSeekVectorEnv(VectorEnv):
                  overrides: Mapping[str, Any] | None = None, steps: int | None = None,
                  crop: int = 15, action: ActionKind = "continuous",
                  observation: Layout = "dict", source_bonus: float = 0.0,
-                 value_scale: float | None = None, method: str | None = None,
+                 value_scale: float | None = None, method: str | None = "paper",
                  render_mode: str | None = None,
                  autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
                  threads: int = 1) -> None:

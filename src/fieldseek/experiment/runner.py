@@ -28,10 +28,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from fieldseek.errors import EpisodeError
+from fieldseek.estimation.enkf import EnKFMapper
 from fieldseek.estimation.kalman import CAMERA_MODEL_ERROR, CooperativeKF
 from fieldseek.estimation.kalman import init as kf_init
 from fieldseek.estimation.mapper import Mapper, MappingContext, Readings, build_mapper
 from fieldseek.estimation.paper import PaperMapper
+from fieldseek.estimation.plume import PlumeMapper
 from fieldseek.estimation.reconstruction import NO_FILL
 from fieldseek.estimation.sensor_health import FROZEN_RATIO, MIN_TRUSTED, SensorHealth
 from fieldseek.experiment import step_kernels as sk
@@ -120,15 +122,25 @@ _WARM_UP_OVERRIDES = {
 }
 
 
+#: The built-in mappers' classes, whose kernels :func:`load_step_kernels` can warm up.
+_BUILTIN_MAPPER_TYPES = (PaperMapper, PlumeMapper, EnKFMapper)
+
+
 @functools.cache
-def load_step_kernels() -> float:
-    """Load the compiled step kernels now, so that no episode's clock includes it.
+def load_step_kernels(method: str = "paper") -> float:
+    """Load the compiled step kernels (and a built-in mapper's) now, outside any episode clock.
 
     numba loads a kernel from its on-disk cache (or compiles it, the first time after an
     install) at its first call in a process: ~0.4 s for the step kernels, ~17 s to compile
-    them. :func:`run_episode` calls this first, once per process, so that ``wall_seconds``
-    and ``steps_per_second`` measure the episode and not the loading. It runs a 32-step
-    ``proposed`` episode on a 16² copy of the ``paper`` scenario (~3 ms once loaded).
+    them. :func:`run_episode` calls this first, once per process and method, so that
+    ``wall_seconds`` and ``steps_per_second`` measure the episode and not the loading. It
+    runs a 32-step ``proposed`` episode on a 16² copy of the ``paper`` scenario with the
+    method's mapper (a few ms once loaded).
+
+    Parameters
+    ----------
+    method : str, optional
+        A built-in reconstruction method (``paper``, ``plume``, ``enkf``).
 
     Returns
     -------
@@ -138,7 +150,8 @@ def load_step_kernels() -> float:
     start = time.perf_counter()
     tiny = load_scenario("paper").with_overrides(_WARM_UP_OVERRIDES)
     planner = build_planner("proposed", tiny.planner.options())
-    _EpisodeLoop(tiny, planner, PaperMapper(), 0, tiny.run.steps).run(None)
+    mapper = build_mapper(method, tiny.estimation.options())
+    _EpisodeLoop(tiny, planner, mapper, 0, tiny.run.steps).run(None)
     return time.perf_counter() - start
 
 
@@ -195,6 +208,8 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
         mapper = build_mapper(est.method if method is None else method, est.options())
     check_episode(scenario, budget)  # refuses, in one line, what would not fit in memory
     load_step_kernels()
+    if type(mapper) in _BUILTIN_MAPPER_TYPES:
+        load_step_kernels(mapper.name)
     loop = _EpisodeLoop(scenario, planner, mapper, seed, budget)
     start = time.perf_counter()
     last = loop.run(progress)
