@@ -128,3 +128,30 @@ def test_median_interval_is_distribution_free_and_knows_never():
     never = median_with_interval([5.0, np.inf, np.inf])
     assert never.median == np.inf and never.reached == 1
     assert never.as_dict()["median"] is None
+
+
+def test_where_the_mapper_is_silent_unvisited_ground_counts_as_uncertain(small_scenario):
+    from fieldseek.planning.base import Observation
+    from fieldseek.planning.visited import VisitedMap
+
+    grid = small_scenario.grid
+    ctx = _ctx(grid)
+    visited = VisitedMap(grid)
+    west = np.zeros(grid.shape, dtype=bool)
+    west[:25, :] = True  # x < 25 visited
+    visited.mark_mask(0, 0, west)
+    # A source model sure of itself everywhere, with more σ in the visited west than in the
+    # unvisited east: it says nothing of plumes it has not met.
+    std = np.full(grid.shape, 1e-4)
+    std[:25, :] = 1e-3
+    mean = np.zeros(grid.shape)
+    mean[10:14, 20:24] = 4.0
+    state = _State(mean, std, 0.1, np.zeros(2), np.zeros((0, 2)))
+    centre = np.array([25.0, 25.0])
+    obs = Observation(0, centre, 0.0, np.zeros(2), np.eye(2), visited, map=state)
+    rng = np.random.default_rng(0)
+    east = InformativePlanner().choose_destination(obs, ctx, rng)
+    assert east is not None and east[0] > centre[0] + 5  # toward the unvisited half
+    blind = InformativePlanner(informative=InformativeParams(unseen=0.0))
+    west_choice = blind.choose_destination(obs, ctx, rng)
+    assert west_choice is not None and west_choice[0] < centre[0] - 5  # σ alone: the west

@@ -7,8 +7,10 @@ is scored by the *rate* at which travelling there sweeps posterior uncertainty,
 
     score(c) = Σ_{r on the swept strip r_c → c} σ(r) Δ² / (steps to reach c),
 
-where σ is the mapper's per-node standard deviation (``Observation.map.std``) and the strip is
-as wide as the view-scope. For a Gaussian error the expected |z − ẑ| of a node is
+where σ is the mapper's per-node standard deviation (``Observation.map.std``), raised on nodes
+never inside Γ to at least ``unseen`` × the map's peak |ẑ| (a plume not found yet: a mapper's σ
+only speaks of what it models, and a source model is silent about sources it has not met),
+and the strip is as wide as the view-scope. For a Gaussian error the expected |z − ẑ| of a node is
 √(2/π) σ, so the numerator is proportional to the mapping error the strip is expected to
 remove once observed; dividing by the travel time makes a short leg into an uncertain region
 beat a long one through a known one. The best candidate is taken (the draw is deterministic;
@@ -50,11 +52,14 @@ class InformativeParams:
         Candidates per ring (evenly spaced angles).
     temperature : float
         0: take the best-scoring candidate; > 0: draw from softmax(score / max score / T).
+    unseen : float
+        σ assumed at least on never-visited nodes, as a fraction of the map's peak |ẑ|.
     """
 
     radii: tuple[float, ...] = (0.5, 1.0, 1.5)
     candidates: int = 36
     temperature: float = 0.0
+    unseen: float = 0.1
 
     def __post_init__(self) -> None:
         if not self.radii or min(self.radii) <= 0.0:
@@ -142,6 +147,9 @@ class InformativePlanner(ProposedPlanner):
         cands = self._ring(obs.centre, ctx)
         if len(cands) == 0:
             return super().choose_destination(obs, ctx, rng)
+        floor = self.informative.unseen * float(np.abs(obs.map.mean).max())
+        if floor > 0.0:
+            std = np.where(obs.visited.mask, std, np.maximum(std, floor))
         score = strip_scores(std, ctx, obs.centre, cands)
         if not np.any(score > 0.0):
             return super().choose_destination(obs, ctx, rng)

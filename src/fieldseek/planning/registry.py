@@ -28,9 +28,10 @@ lawnmower_repeat           bool     false       retrace the sweep instead of end
 informative_radii          list     [.5,1,1.5]  > 0; candidate rings, fractions of d
 informative_candidates     int      36          >= 1; candidates per ring
 informative_temperature    float    0.0         >= 0; 0 takes the best candidate
+informative_unseen         float    0.1         >= 0; σ floor off Γ's trail, × peak |ẑ|
 =========================  =======  ==========  ===========================================
 
-``proposed`` uses the Algorithm 1 and seeking keys, ``informative`` those and its three
+``proposed`` uses the Algorithm 1 and seeking keys, ``informative`` those and its four
 ``informative_*`` keys, ``gradient`` the seeking keys except ``stop_at_declared`` /
 ``revisit_*``, ``lawnmower`` its two keys, ``random`` none.
 """
@@ -126,6 +127,8 @@ def _informative(options: Mapping[str, Any]) -> Planner:
     if "informative_temperature" in options:
         kw["temperature"] = _convert("informative_temperature",
                                      options["informative_temperature"], float)
+    if "informative_unseen" in options:
+        kw["unseen"] = _convert("informative_unseen", options["informative_unseen"], float)
     return InformativePlanner(seek=seek_params(options), destination=destination_params(options),
                               informative=InformativeParams(**kw))
 
