@@ -106,18 +106,24 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--compare", action="store_true", help="also run fieldseek compare")
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
-    scenario = fs.load_scenario(args.scenario).with_overrides({"run.steps": args.steps})
+    # The paper's (compiled) reconstruction, as the environments use by default: the policy is
+    # judged with the map it was trained on.
+    scenario = fs.load_scenario(args.scenario).with_overrides({"run.steps": args.steps,
+                                                              "estimation.method": "paper"})
     start = time.perf_counter()
     policy, history = train(scenario, iterations=args.iterations, population=args.population,
                             seeds=args.seeds, verbose=not args.quiet)
     held_out = list(range(10_000, 10_000 + args.held_out))
     initial = judge(scenario, LinearPolicy(np.zeros((2, INPUTS))), held_out)
     trained = judge(scenario, policy, held_out)
-    out = {"initial_error": initial, "trained_error": trained, "history": history,
-           "seconds": time.perf_counter() - start, "weights": policy.weights.tolist()}
+    proposed = float(np.mean([fs.run_episode(scenario, strategy="proposed", seed=s)
+                              .normalized_error[-1] for s in held_out]))
+    out = {"initial_error": initial, "trained_error": trained, "proposed_error": proposed,
+           "history": history, "seconds": time.perf_counter() - start,
+           "weights": policy.weights.tolist()}
     if not args.quiet:
-        print(f"held-out final normalised e_M: initial {initial:.4f}, trained {trained:.4f} "
-              f"({out['seconds']:.1f} s)")
+        print(f"held-out final normalised e_M: initial {initial:.4f}, trained {trained:.4f}, "
+              f"proposed {proposed:.4f} ({out['seconds']:.1f} s)")
     if args.compare:
         from fieldseek.experiment.compare import compare_strategies
 
