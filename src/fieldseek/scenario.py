@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from fieldseek.field.grid import FloatArray, Grid
-from fieldseek.field.pde import FieldStepper
+from fieldseek.field.pde import FieldStepper, make_stepper
 from fieldseek.field.simulation import (
     InitialFieldError,
     initial_field_from,
@@ -605,11 +605,27 @@ def _check_planner(sc: Scenario) -> None:
 def _check_mapper(sc: Scenario) -> None:
     from fieldseek.estimation.mapper import build_mapper
 
+    est = sc.estimation
     try:
-        build_mapper(sc.estimation.method, sc.estimation.options())
+        build_mapper(est.method, est.options())
     except ValueError as err:
         key = "estimation.method" if "method" in str(err) else "estimation"
         raise ScenarioError(f"{key}: {err}") from None
+    if est.identify and est.method == "paper":
+        raise ScenarioError(f"estimation.identify = {list(est.identify)}: the paper mapper "
+                            "propagates with the scenario's θ and v; learning them needs "
+                            "estimation.method = 'plume' or 'enkf'")
+    if not est.identify:
+        return
+    f = sc.field
+    theta = est.prior_diffusion if "diffusion" in est.identify else f.diffusion
+    wind = est.prior_advection if "advection" in est.identify else f.advection
+    try:  # the map starts from the priors: they need a stable step too
+        make_stepper(sc.grid, theta, wind, f.dt, sc.domain.boundary, f.scheme)
+    except ValueError as err:
+        keys = " and ".join(f"estimation.prior_{'diffusion' if p == 'diffusion' else 'advection'}"
+                            for p in est.identify)
+        raise ScenarioError(f"{keys}: {err}") from None
 
 
 def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None) -> Scenario:

@@ -276,3 +276,16 @@ def test_the_plume_keys_reach_its_factory_and_are_checked(small_scenario):
     assert mapper.max_sources == 2 and mapper.discrepancy_power == 0.5
     with pytest.raises(fs.ScenarioError, match="estimation.plume_discrepancy_power"):
         small_scenario.with_overrides({"estimation.plume_discrepancy_power": 0.0})
+
+
+def test_identification_needs_a_learning_mapper_and_stable_priors(small_scenario):
+    with pytest.raises(fs.ScenarioError, match="estimation.identify .* the paper mapper"):
+        small_scenario.with_overrides({"estimation.identify": ["diffusion"]})  # paper fixture
+    with pytest.raises(fs.ScenarioError, match="estimation.prior_diffusion: dt = 1 needs"):
+        small_scenario.with_overrides({"estimation.method": "plume",
+                                       "estimation.identify": ["diffusion"],
+                                       "estimation.prior_diffusion": 1e5})
+    ok = small_scenario.with_overrides({"estimation.method": "enkf",
+                                        "estimation.identify": ["diffusion", "advection"],
+                                        "estimation.prior_diffusion": 0.05})
+    assert ok.estimation.identify == ("diffusion", "advection")
