@@ -264,7 +264,10 @@ def plot_mapping_error(curves: dict[str, FloatArray], path: str | Path, dt: floa
         ax.plot(steps, curve, label=name, c=colour, ls=style, lw=1.4)
         if bands and name in bands:
             lo, hi = bands[name]
-            ax.fill_between(steps, lo, hi, color=colour, alpha=0.2, lw=0)
+            # e_M >= 0: a t-band of few seeds may reach below; it is drawn from zero up
+            ax.fill_between(steps, np.maximum(lo, 0.0), hi, color=colour, alpha=0.2, lw=0)
+    top = max((float(np.nanmax(c)) for c in curves.values() if len(c)), default=1.0)
+    ax.set_ylim(0.0, 1.15 * top if top > 0 else 1.0)  # the means in view, not a wide band
     ax.set_xlabel("step k")
     ax.set_ylabel("e_M = Σ |z − ẑ|")
     ax.set_title(title)
