@@ -442,7 +442,7 @@ def test_sigkill_mid_sweep_then_rerun_leaves_every_run_once(tmp_path):
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
-        while len(list((out / RUNS).glob("*.json"))) < 5:
+        while len(run_files(out)) < 5:
             assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
             assert time.monotonic() < deadline, "the sweep wrote no runs"
             time.sleep(0.02)
