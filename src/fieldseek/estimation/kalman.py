@@ -353,20 +353,35 @@ def _prior_failures(m: FloatArray, p: FloatArray, positions: FloatArray, cx: flo
                     model_var: float, h: FloatArray) -> int:
     """How many valid readings fail the gate against the prior alone."""
     fails = 0
+    ph = np.empty(STATE_DIM)
     for i in range(readings.shape[0]):
         if np.isnan(readings[i]):
             continue
-        s = _observation_row(positions, i, cx, cy, fvar, r2, model_var, h)
-        innov = readings[i]
-        for a in range(STATE_DIM):
-            acc = 0.0
-            for b in range(STATE_DIM):
-                acc += p[a, b] * h[b]
-            s += h[a] * acc
-            innov -= h[a] * m[a]
+        s, innov = _innovation(m, p, positions, i, cx, cy, readings[i], r2, fvar, model_var,
+                               h, ph)
         if innov * innov > gate2 * s:
             fails += 1
     return fails
+
+
+@numba.njit(cache=True)
+def _innovation(m: FloatArray, p: FloatArray, positions: FloatArray, i: int, cx: float,
+                cy: float, reading: float, r2: float, fvar: float, model_var: float,
+                h: FloatArray, ph: FloatArray) -> tuple[float, float]:
+    """Reading ``i``'s innovation variance S = hᵀPh + R and innovation z − hᵀm.
+
+    ``h`` receives the observation row and ``ph`` the product P h.
+    """
+    s = _observation_row(positions, i, cx, cy, fvar, r2, model_var, h)
+    innov = reading
+    for a in range(STATE_DIM):
+        acc = 0.0
+        for b in range(STATE_DIM):
+            acc += p[a, b] * h[b]
+        ph[a] = acc
+        s += h[a] * acc
+        innov -= h[a] * m[a]
+    return s, innov
 
 
 @numba.njit(cache=True)
@@ -398,15 +413,8 @@ def _update_kernel(
     for i in range(readings.shape[0]):
         if np.isnan(readings[i]):
             continue
-        s = _observation_row(positions, i, cx, cy, fvar, r2, model_var, h)
-        innov = readings[i]
-        for a in range(STATE_DIM):
-            acc = 0.0
-            for b in range(STATE_DIM):
-                acc += p[a, b] * h[b]
-            ph[a] = acc
-            s += h[a] * acc
-            innov -= h[a] * m[a]
+        s, innov = _innovation(m, p, positions, i, cx, cy, readings[i], r2, fvar, model_var,
+                               h, ph)
         if gated and innov * innov > gate2 * s:
             rejected += 1
             readings[i] = np.nan
