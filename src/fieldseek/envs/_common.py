@@ -12,7 +12,7 @@ from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.learning.features import COMPASS, AgentSpec
 from fieldseek.scenario import Scenario, load_scenario
 
-__all__ = ["FrameDrawer", "action_space", "make_scenario", "observation_space"]
+__all__ = ["FrameDrawer", "action_space", "make_scenario", "observation_space", "session_frame"]
 
 
 def make_scenario(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None,
@@ -138,3 +138,39 @@ class FrameDrawer:
         import matplotlib.pyplot as plt
 
         plt.close(self.fig)
+
+
+def session_frame(drawer: FrameDrawer | None, session: Any, scenario: Scenario,
+                  with_error: bool = False) -> tuple[FrameDrawer, np.ndarray]:
+    """An RGB frame of a session's truth | map, robots and path (the drawer made once).
+
+    Parameters
+    ----------
+    drawer : FrameDrawer or None
+        The env's drawer, None on the first frame.
+    session : EpisodeSession
+        The running episode.
+    scenario : Scenario
+        Its scenario (grid and name).
+    with_error : bool, optional
+        Put the step's e_M in the title.
+
+    Returns
+    -------
+    drawer : FrameDrawer
+        The drawer to keep for the next frame.
+    frame : ndarray of uint8, shape (H, W, 3)
+        The frame.
+    """
+    from fieldseek.experiment import step_kernels as sk
+
+    loop = session.loop
+    if drawer is None:
+        vmax = float(np.abs(session.initial_field).max()) or 1.0
+        drawer = FrameDrawer(scenario.grid, scenario.name, vmax, session.mapper.name)
+    k = session.k
+    path = loop.rec.table[: k + 1, sk.CENTRE_X : sk.CENTRE_Y + 1]
+    label = f"k = {k}"
+    if with_error:
+        label += f", e_M = {float(loop.rec.table[k, sk.MAPPING_ERROR]):.0f}"
+    return drawer, drawer.draw(loop.truth, loop.map_state.mean, loop.positions, path, label)

@@ -31,7 +31,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from fieldseek.envs._common import FrameDrawer, make_scenario
+from fieldseek.envs._common import FrameDrawer, make_scenario, session_frame
 from fieldseek.envs.single import step_reward
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession
@@ -230,15 +230,9 @@ class FieldSeekParallelEnv(ParallelEnv):
         """
         if self.render_mode != "rgb_array":
             return None
-        loop = self.session.loop
-        if self._drawer is None:
-            vmax = float(np.abs(self.session.initial_field).max()) or 1.0
-            self._drawer = FrameDrawer(self.scenario.grid, self.scenario.name, vmax,
-                                       self.session.mapper.name)
-        k = self.session.k
-        path = loop.rec.table[: k + 1, sk.CENTRE_X : sk.CENTRE_Y + 1]
-        return self._drawer.draw(loop.truth, loop.map_state.mean, loop.positions, path,
-                                 f"k = {k}")
+        self._drawer, frame = session_frame(self._drawer, self.session, self.scenario,
+                                            with_error=False)
+        return frame
 
     def close(self) -> None:
         """Release the render figure."""

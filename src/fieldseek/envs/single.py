@@ -32,7 +32,13 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from fieldseek.envs._common import FrameDrawer, action_space, make_scenario, observation_space
+from fieldseek.envs._common import (
+    FrameDrawer,
+    action_space,
+    make_scenario,
+    observation_space,
+    session_frame,
+)
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession
 from fieldseek.learning.features import ActionKind, AgentSpec, Layout, SourceTracker
@@ -214,16 +220,9 @@ class FieldSeekEnv(gym.Env[Any, Any]):
         """
         if self.render_mode != "rgb_array":
             return None
-        loop = self.session.loop
-        if self._drawer is None:
-            vmax = float(np.abs(self.session.initial_field).max()) or 1.0
-            self._drawer = FrameDrawer(self.scenario.grid, self.scenario.name, vmax,
-                                       self.session.mapper.name)
-        k = self.session.k
-        path = loop.rec.table[: k + 1, sk.CENTRE_X : sk.CENTRE_Y + 1]
-        e = float(loop.rec.table[k, sk.MAPPING_ERROR])
-        return self._drawer.draw(loop.truth, loop.map_state.mean, loop.positions, path,
-                                 f"k = {k}, e_M = {e:.0f}")
+        self._drawer, frame = session_frame(self._drawer, self.session, self.scenario,
+                                            with_error=True)
+        return frame
 
     def close(self) -> None:
         """Release the render figure."""
