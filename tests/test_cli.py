@@ -46,6 +46,35 @@ def test_compare_writes_comparison_and_figure(tmp_path, capsys):
     assert (out / "figures" / "mapping_error.png").stat().st_size > 1000
 
 
+def test_set_overrides_scenario_keys_and_is_recorded(tmp_path, capsys):
+    out = tmp_path / "r"
+    code, stdout, _ = run_cli(["run", "paper", "--set", "run.steps=12", "--set",
+                               "robots.count=6", "--set", 'estimation.method="paper"',
+                               "--set", "planner.strategy=random", "--no-animation",
+                               "--out", str(out)], capsys)
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["steps"] == 12 and summary["strategy"] == "random"
+    assert summary["estimation_method"] == "paper"
+    assert summary["overrides"] == ["run.steps=12", "robots.count=6",
+                                    'estimation.method="paper"', "planner.strategy=random"]
+    assert "paper / random / paper / seed 0: 12 steps" in stdout
+
+
+@pytest.mark.parametrize(("text", "key", "value"), [
+    ("run.steps=12", "run.steps", 12),
+    ("field.advection=[0.1, -0.05]", "field.advection", [0.1, -0.05]),
+    ('estimation.method="enkf"', "estimation.method", "enkf"),
+    ("estimation.method=enkf", "estimation.method", "enkf"),
+    ("planner.confidence = 0.02", "planner.confidence", 0.02),
+    ("robots.sensing=true", "robots.sensing", True),
+])
+def test_parse_override_reads_toml_values(text, key, value):
+    from fieldseek.cli_common import parse_override
+
+    assert parse_override(text) == (key, value)
+
+
 def test_simulate_writes_netcdf_and_strip(tmp_path, capsys):
     out = tmp_path / "s"
     code, _, _ = run_cli(["simulate", "advection", "--steps", "30", "--every", "10",
@@ -71,6 +100,12 @@ def test_simulate_writes_netcdf_and_strip(tmp_path, capsys):
         (["simulate", "--steps", "-3"], "--steps"),
         (["frobnicate"], "frobnicate"),
         (["run", "--bogus"], "--bogus"),
+        (["run", "--set", "robots.count"], "--set"),
+        (["run", "--set", "=3"], "--set"),
+        (["run", "--set", "robots..count=3"], "--set"),
+        (["run", "--set", "robots.cont=6"], "robots.cont"),
+        (["compare", "--set", "robots.count=2"], "robots.count = 2"),
+        (["simulate", "--set", "field.diffusion=-1"], "field.diffusion"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args, named, capsys, tmp_path):

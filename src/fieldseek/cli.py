@@ -22,8 +22,10 @@ from fieldseek.cli_common import (
     load_cli_plugins,
     note,
     one_line,
+    override_option,
     plugin_option,
     prepare_output,
+    with_cli_overrides,
 )
 from fieldseek.experiment.limits import MAX_COMPARE_SEEDS, MAX_SEED
 from fieldseek.experiment.metrics import ERROR_TARGETS
@@ -55,15 +57,16 @@ def cli() -> None:
               help="Snapshot interval in steps (default: the scenario's run.record_every).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<scenario>-simulate).")
+@override_option
 def simulate(scenario: str, steps: int | None, record_every: int | None,
-             out: Path | None) -> None:
+             out: Path | None, overrides: tuple[str, ...]) -> None:
     """Simulate the true field of SCENARIO (no robots); write netCDF snapshots and a PNG strip."""
     from fieldseek.experiment.limits import check_memory, simulation_bytes
     from fieldseek.experiment.netcdf import save_dataset, snapshots_dataset
     from fieldseek.plotting import save_snapshot_strip
     from fieldseek.truth import make_truth_stepper, simulate_field, snapshot_steps
 
-    sc = _scenario(scenario)
+    sc = with_cli_overrides(_scenario(scenario), overrides)
     steps = sc.run.steps if steps is None else steps
     every = sc.run.record_every if record_every is None else record_every
     check_memory(simulation_bytes(sc, steps, every),
@@ -170,10 +173,11 @@ def _strategy_name(text: str) -> str:
               help="Reconstruction method (mapper), e.g. paper, plume, enkf "
                    "(default: the scenario's estimation.method).")
 @click.option("--no-animation", is_flag=True, help="Skip the GIF (it takes a few seconds).")
+@override_option
 @plugin_option
 def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None,
         out: Path | None, method: str | None, no_animation: bool,
-        plugins: tuple[str, ...]) -> None:
+        overrides: tuple[str, ...], plugins: tuple[str, ...]) -> None:
     """Run one episode on SCENARIO; write summary.json, result.nc and figures."""
     from fieldseek.experiment.io import write_json
     from fieldseek.experiment.limits import check_episode
@@ -181,7 +185,7 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
     from fieldseek.plotting import save_run_figures
 
     load_cli_plugins(plugins)
-    sc = _scenario(scenario)
+    sc = with_cli_overrides(_scenario(scenario), overrides)
     strategy = sc.planner.strategy if strategy is None else _strategy_name(strategy)
     if method is not None:
         (method,) = _method_names(method, "--method")
@@ -200,7 +204,7 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
         raise
     except Exception as err:  # noqa: BLE001 - a failing episode is one line, exit 1
         raise failure(f"the episode ({sc.name} / {strategy} / seed {seed})", err) from None
-    summary = {**res.summary(), "scenario_source": scenario}
+    summary = {**res.summary(), "scenario_source": scenario, "overrides": list(overrides)}
     res.save(out / "result.nc")
     figs = save_run_figures(res, out / "figures", animation=not no_animation)
     write_json(out / "summary.json", summary)
@@ -246,10 +250,11 @@ def _echo_run_notes(summary: dict[str, Any]) -> None:
               help="Normalised e_M whose steps-to-reach (median, 95% CI) is printed.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<scenario>-compare).")
+@override_option
 @plugin_option
 def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
             methods: str | None, error_target: str, out: Path | None,
-            plugins: tuple[str, ...]) -> None:
+            overrides: tuple[str, ...], plugins: tuple[str, ...]) -> None:
     """Compare strategies over many seeds on SCENARIO (the paper's Fig. 5 with statistics)."""
     import os
 
@@ -259,7 +264,7 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
     from fieldseek.plotting import plot_mapping_error, plot_paired_differences
 
     load_cli_plugins(plugins)
-    sc = _scenario(scenario)
+    sc = with_cli_overrides(_scenario(scenario), overrides)
     strategy_list = _strategy_names(strategies)
     method_list = None if methods is None else _method_names(methods)
     seed_list = list(range(seeds))
@@ -299,7 +304,7 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
     plot_paired_differences({p: values[p.split(" - ")[0]] - values[p.split(" - ")[1]]
                              for p in pairs}, out / "figures" / "paired_differences.png",
                             title=f"{sc.name}: paired differences over {seeds} seeds")
-    write_json(out / "comparison.json", doc)
+    write_json(out / "comparison.json", {**doc, "overrides": list(overrides)})
     width = max(len(n) for n in names)
     for n in names:
         f = doc["strategies"][n]["final_mapping_error"]

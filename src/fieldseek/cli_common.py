@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 
 import click
 
-from fieldseek.scenario import ScenarioError
+from fieldseek.scenario import Scenario, ScenarioError
 
 __all__ = [
     "EXIT_BAD_INPUT",
@@ -25,8 +25,10 @@ __all__ = [
     "load_cli_plugins",
     "note",
     "one_line",
+    "override_option",
     "plugin_option",
     "prepare_output",
+    "with_cli_overrides",
 ]
 
 #: Exit status for bad input (as argparse and click use).
@@ -163,3 +165,73 @@ def load_cli_plugins(plugins: tuple[str, ...]) -> tuple[str, ...]:
         raise click.BadParameter(str(err).removeprefix("--plugin "),
                                  param_hint="--plugin") from None
     return tuple(plugins)
+
+
+def override_option(fn: F) -> F:
+    """The ``--set KEY=VALUE`` option (repeatable), as a decorator."""
+    return click.option(
+        "--set", "overrides", multiple=True, metavar="KEY=VALUE",
+        help="Override a scenario key (repeatable), e.g. --set run.steps=100 --set "
+             "'estimation.identify=[\"diffusion\"]'; VALUE is read as TOML, else as a "
+             "string.")(fn)
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` as ``(key, value)``, the value read as a TOML value.
+
+    Parameters
+    ----------
+    text : str
+        One ``--set`` argument, e.g. ``"robots.count=6"`` or ``'estimation.method="enkf"'``.
+
+    Returns
+    -------
+    tuple of (str, object)
+        The dotted key and its value: a TOML number, boolean, array, inline table or quoted
+        string, and otherwise the bare text as a string (``--set planner.strategy=random``).
+
+    Raises
+    ------
+    click.BadParameter
+        When there is no ``=`` or the key is empty (naming ``--set`` and the argument).
+    """
+    import tomllib
+
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key or any(not part for part in key.split(".")):
+        raise click.BadParameter(f"expected KEY=VALUE with a dotted key, got {text!r}",
+                                 param_hint="--set")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"value = {raw}")["value"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def with_cli_overrides(sc: Scenario, overrides: tuple[str, ...]) -> Scenario:
+    """``sc`` with the ``--set`` overrides applied and validated like a file.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The loaded scenario.
+    overrides : tuple of str
+        The ``--set`` arguments, applied in order (a later one wins).
+
+    Returns
+    -------
+    Scenario
+        ``sc`` itself without overrides, else a new scenario.
+
+    Raises
+    ------
+    click.BadParameter
+        A malformed argument.
+    ScenarioError
+        A key the scenario does not have or a value it refuses (naming the key).
+    """
+    if not overrides:
+        return sc
+    return sc.with_overrides(dict(parse_override(text) for text in overrides))
