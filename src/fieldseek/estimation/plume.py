@@ -38,7 +38,15 @@ import numpy as np
 
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.paper import PaperMapper, PaperMapState
-from fieldseek.estimation.plume_fit import Bounds, FitResult, History, Model, lm_fit
+from fieldseek.estimation.plume_fit import (
+    OFFSET_ROWS,
+    Bounds,
+    FitResult,
+    History,
+    Model,
+    image_config,
+    lm_fit,
+)
 from fieldseek.estimation.plume_gate import blend, mix, source_doubt, std_field
 from fieldseek.estimation.plume_model import (
     KIND_EMITTER,
@@ -292,8 +300,9 @@ class PlumeMapper:
         ctx : MappingContext
             Grid and walls.
         model : Model
-            Its wind decides the image axes (images only on a windless axis, and never
-            while the wind is identified).
+            Its wind decides the image axes: images only on a windless axis, and, while the
+            wind is identified, only on an axis whose component is held at zero
+            (``model.wind_free``).
         h : float
             The emission substep, time units.
 
@@ -304,14 +313,14 @@ class PlumeMapper:
         """
         g = ctx.grid
         sign = -1.0 if ctx.boundary == "dirichlet" else 1.0
-        images = [sign if model.v[a] == 0.0 and not self._wind_free(ctx) else 0.0
-                  for a in range(2)]
+        fitted = model.wind_free if self._wind_identified(ctx) else np.zeros(2, dtype=bool)
+        images = [sign if model.v[a] == 0.0 and not fitted[a] else 0.0 for a in range(2)]
         return np.array([g.spacing, g.nx, g.ny, images[0], images[1],
                          *mirrors(g.extent, g.spacing, ctx.boundary), h])
 
     @staticmethod
-    def _wind_free(ctx: MappingContext) -> bool:
-        # Images are exact only without wind; an identified wind is never exactly zero.
+    def _wind_identified(ctx: MappingContext) -> bool:
+        # Images are exact only without wind; a fitted wind component is never exactly zero.
         return "advection" in ctx.identify
 
     def _bounds(self, ctx: MappingContext) -> Bounds:
@@ -422,16 +431,31 @@ class PlumeMapper:
 
     def _offsets(self, state: PlumeMapState, xy: FloatArray, geom: FloatArray,
                  quad: tuple[FloatArray, FloatArray], ctx: MappingContext) -> FloatArray:
-        """Map minus free-space model at the new readings (what the walls did)."""
+        """Map minus model at the new readings (what the walls did), per wall treatment.
+
+        With the wind identified the search may hold a component at zero (images on its
+        axis) or free it (none), so the offset is kept for every treatment; otherwise the
+        treatment never changes and its one offset is stored for all.
+        """
         m = xy.shape[0]
         on_map = np.empty(m)
         bilinear_kernel(state.model_map, xy, ctx.grid.spacing, on_map)
-        free = np.empty(m)
         model = state.model
-        predict_kernel(model.src, model.kinds, model.glob(), xy[:, 0].copy(), xy[:, 1].copy(),
-                       np.full(m, state.t), geom, quad[0], quad[1], free, np.empty((0, 0)),
-                       False)
-        return np.asarray(on_map - free)
+        xs, ys, ts = xy[:, 0].copy(), xy[:, 1].copy(), np.full(m, state.t)
+        configs = range(OFFSET_ROWS) if self._wind_identified(ctx) else (image_config(geom),)
+        sign = -1.0 if ctx.boundary == "dirichlet" else 1.0
+        out = np.empty((OFFSET_ROWS, m))
+        free = np.empty(m)
+        for c in configs:
+            g = geom.copy()
+            if self._wind_identified(ctx):
+                g[3], g[4] = sign * (c & 1), sign * (c >> 1)
+            predict_kernel(model.src, model.kinds, model.glob(), xs, ys, ts, g, quad[0],
+                           quad[1], free, np.empty((0, 0)), False)
+            out[c] = on_map - free
+        if len(configs) == 1:
+            out[:] = out[configs[0]]
+        return out
 
     def model_field(self, model: Model, ctx: MappingContext, t: float,
                     quad: tuple[FloatArray, FloatArray], h: float,
@@ -471,8 +495,12 @@ class PlumeMapper:
         if (after.count == before.count and np.array_equal(after.src, before.src)
                 and after.theta == before.theta and np.array_equal(after.v, before.v)):
             return
+        # Both fields with one wall treatment (images only on an axis both have them on):
+        # the map already holds the walls, only the parameters' change is added.
+        geom = self.geometry(ctx, after, h)
+        geom[3:5] = np.where(self.geometry(ctx, before, h)[3:5] == 0.0, 0.0, geom[3:5])
         for m, sign in ((after, 1.0), (before, -1.0)):
-            field_kernel(m.src, m.kinds, m.glob(), state.t, self.geometry(ctx, m, h), quad[0],
+            field_kernel(m.src, m.kinds, m.glob(), state.t, geom, quad[0],
                          quad[1], np.ones(m.count, dtype=bool), sign, state.model_map)
         if ctx.boundary == "dirichlet":
             _zero_walls(state.model_map)

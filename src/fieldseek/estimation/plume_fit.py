@@ -23,7 +23,7 @@ from fieldseek.estimation.plume_model import (
 )
 from fieldseek.field.grid import FloatArray
 
-__all__ = ["Bounds", "FitResult", "History", "Model", "lm_fit"]
+__all__ = ["OFFSET_ROWS", "Bounds", "FitResult", "History", "Model", "image_config", "lm_fit"]
 
 #: Damping bounds of Levenberg–Marquardt: below the floor it is Gauss–Newton, above the
 #: ceiling a step is hopeless and the iteration stops.
@@ -38,6 +38,29 @@ LOG_THETA_LIMIT = 50.0
 #: Regularisation added to the normal matrix's diagonal (relative to its largest entry) so
 #: that an unobserved parameter gives a solvable system.
 NORMAL_RIDGE = 1e-10
+#: Wall treatments of the free-space model: images on neither axis, on x, on y, on both
+#: (index ``image_x + 2 image_y``). A reading keeps the map's offset from each of them, so
+#: that the fit may switch an axis's images on or off (a wind component held at zero or
+#: freed) without double-counting the walls.
+OFFSET_ROWS = 4
+#: Rows of :attr:`History.data` before the offsets: x, y, t, value.
+_FIRST_OFFSET = 4
+
+
+def image_config(geom: FloatArray) -> int:
+    """The wall treatment of a geometry vector, an index into the offset rows.
+
+    Parameters
+    ----------
+    geom : ndarray, shape (10,)
+        The kernels' geometry (image signs at 3 and 4; see ``predict_kernel``).
+
+    Returns
+    -------
+    int
+        ``image_x + 2 image_y`` in ``range(OFFSET_ROWS)``.
+    """
+    return int(geom[3] != 0.0) + 2 * int(geom[4] != 0.0)
 
 
 @dataclass
@@ -46,9 +69,10 @@ class History:
 
     Attributes
     ----------
-    data : ndarray, shape (5, capacity)
-        Rows x, y (domain units), t (time units), value and offset (concentration units):
-        the offset is what the map's walls add to the free-space model at the reading.
+    data : ndarray, shape (4 + OFFSET_ROWS, capacity)
+        Rows x, y (domain units), t (time units), value and the offsets (concentration
+        units): offset ``c`` is what the map's walls add, at the reading, to the model with
+        the wall treatment ``c`` (see :func:`image_config`).
     n : int
         Readings held.
     """
@@ -70,7 +94,7 @@ class History:
         History
             With ``n == 0``.
         """
-        return cls(np.zeros((5, max(int(capacity), 1))))
+        return cls(np.zeros((_FIRST_OFFSET + OFFSET_ROWS, max(int(capacity), 1))))
 
     def append(self, xy: FloatArray, t: float, values: FloatArray, offsets: FloatArray) -> None:
         """Append readings (already stripped of NaN).
@@ -81,12 +105,15 @@ class History:
             Positions, domain units.
         t : float
             Their time, time units.
-        values, offsets : ndarray, shape (M,)
-            Readings and wall offsets, concentration units.
+        values : ndarray, shape (M,)
+            Readings, concentration units.
+        offsets : ndarray, shape (OFFSET_ROWS, M) or (M,)
+            Wall offsets per wall treatment (one row: the same for all), concentration
+            units.
         """
         m = values.shape[0]
         if self.n + m > self.data.shape[1]:
-            grown = np.zeros((5, max(2 * self.data.shape[1], self.n + m)))
+            grown = np.zeros((self.data.shape[0], max(2 * self.data.shape[1], self.n + m)))
             grown[:, : self.n] = self.data[:, : self.n]
             self.data = grown
         sl = slice(self.n, self.n + m)
@@ -94,12 +121,27 @@ class History:
         self.data[1, sl] = xy[:, 1]
         self.data[2, sl] = t
         self.data[3, sl] = values
-        self.data[4, sl] = offsets
+        self.data[_FIRST_OFFSET:, sl] = offsets
         self.n += m
 
     def column(self, row: int) -> FloatArray:
         """Row ``row`` of the held readings (a view), shape (n,)."""
         return self.data[row, : self.n]
+
+    def offsets(self, geom: FloatArray) -> FloatArray:
+        """The offsets for the wall treatment of ``geom`` (a view), shape (n,).
+
+        Parameters
+        ----------
+        geom : ndarray, shape (10,)
+            The kernels' geometry vector.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            Concentration units.
+        """
+        return self.column(_FIRST_OFFSET + image_config(geom))
 
 
 @dataclass
@@ -118,6 +160,10 @@ class Model:
         Wind, domain units per unit time.
     damping : float
         The Levenberg–Marquardt damping to start the next iterations from.
+    wind_free : ndarray of bool, shape (2,)
+        The wind components fitted when the wind is identified; a component that is not is
+        held at exactly zero (the structural search's "calm" hypothesis for that axis, under
+        which the walls on it are images).
     """
 
     src: FloatArray
@@ -125,6 +171,7 @@ class Model:
     theta: float
     v: FloatArray
     damping: float = 1e-3
+    wind_free: np.ndarray = field(default_factory=lambda: np.ones(2, dtype=bool))
 
     def copy(self) -> Model:
         """A deep copy.
@@ -135,7 +182,7 @@ class Model:
             Owning its arrays.
         """
         return Model(self.src.copy(), self.kinds.copy(), self.theta, self.v.copy(),
-                     self.damping)
+                     self.damping, self.wind_free.copy())
 
     @property
     def count(self) -> int:
@@ -157,7 +204,8 @@ class Model:
         Returns
         -------
         ndarray of int64, shape (P,)
-            Positions, log-width and A of every source, R of emitters, then log θ and v.
+            Positions, log-width and A of every source, R of emitters, then log θ and the
+            free components of v.
         """
         cols: list[int] = []
         for s in range(self.count):
@@ -169,7 +217,7 @@ class Model:
         if "diffusion" in identify:
             cols.append(g)
         if "advection" in identify:
-            cols.extend((g + 1, g + 2))
+            cols.extend(g + 1 + a for a in range(2) if self.wind_free[a])
         return np.array(cols, dtype=np.int64)
 
     def vector(self) -> FloatArray:
@@ -304,7 +352,7 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
     free = model.free_columns(identify) if free is None else free
     inv = 1.0 / noise_std
     scratch = _Scratch(np.empty(0), np.empty((0, 0)))
-    target = hist.column(3) - hist.column(4)
+    target = hist.column(3) - hist.offsets(geom)
     normal = np.zeros((free.size, free.size))
     resid = np.zeros(hist.n)
     chi2 = math.nan

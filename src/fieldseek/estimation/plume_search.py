@@ -13,9 +13,15 @@ model: when it is lower at all). The moves:
 ``drop``
     The source of the least mass is removed.
 ``wind``
-    When v is identified: restart v from the drift of the brightest source's fitted centre
-    (the centre follows the readings whatever v is, so its drift is the wind; v is
-    multimodal when a plume was seen in separate time windows).
+    When v is identified: restart the fitted components of v from the drift of the
+    brightest source's fitted centre (the centre follows the readings whatever v is, so its
+    drift is the wind; v is multimodal when a plume was seen in separate time windows).
+``calm``
+    When v is identified, the test of "no wind" on one axis against "wind" (the axes take
+    turns): a fitted component is held at exactly zero, or a held one is freed (from the
+    track's drift). Like K, the number of wind parameters is chosen by the BIC: a component
+    the data do not need costs its noise in the map (a fitted v is never exactly zero, and
+    while it is fitted the walls on its axis cannot be images).
 """
 
 from __future__ import annotations
@@ -34,8 +40,8 @@ from fieldseek.field.grid import FloatArray
 if TYPE_CHECKING:
     from fieldseek.estimation.plume import PlumeMapper, PlumeMapState
 
-__all__ = ["brightest", "propose_add", "propose_drop", "propose_emit", "propose_wind",
-           "search", "undeclared"]
+__all__ = ["brightest", "propose_add", "propose_calm", "propose_drop", "propose_emit",
+           "propose_wind", "search", "track_drift", "undeclared"]
 
 #: A wind restart needs this many track points spanning this many steps (a drift over a
 #: few steps is the fit settling, not the wind).
@@ -74,16 +80,20 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     misfit = res.size > 0 and float(res.max()) > cfg.add_threshold * state.noise
     wants_add = model.count < cfg.max_sources and (
         misfit or undeclared(state, readings) is not None)
-    others = (["emit", "drop"] + (["wind"] if "advection" in state.identify else [])
+    others = (["emit", "drop"] + (["wind", "calm"] if "advection" in state.identify else [])
               if model.count else [])
     turn = state.step // cfg.search_every
     if wants_add and (turn % 2 == 0 or not others):
         move = "add"  # every other search while the readings show something unexplained
     elif others:
-        move = others[(turn // 2 if wants_add else turn) % len(others)]
+        pick = turn // 2 if wants_add else turn
+        move = others[pick % len(others)]
     else:
         return
-    trial = PROPOSALS[move](cfg, state, readings, ctx)
+    if move == "calm":
+        trial = propose_calm(state, ctx, (pick // len(others)) % 2, cfg.max_wind)
+    else:
+        trial = PROPOSALS[move](cfg, state, readings, ctx)
     if trial is None:
         return
     fit = lm_fit(trial, state.history, state.noise, state.identify, bounds, geom,
@@ -92,7 +102,7 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     if fit.bic < state.fit.bic - (0.0 if simpler else cfg.bic_margin):
         state.model.src, state.model.kinds = trial.src, trial.kinds
         state.model.theta, state.model.v[:] = trial.theta, trial.v
-        state.model.damping = trial.damping
+        state.model.damping, state.model.wind_free = trial.damping, trial.wind_free
         state.fit = fit
 
 
@@ -253,26 +263,87 @@ def propose_wind(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
     Model or None
         The proposed model, None when the move does not apply.
     """
-    n = state.track_n
-    if n < MIN_TRACK_POINTS:
-        return None
-    tr = state.track[:n]
-    lag = tr[:, 0] - tr[:, 0].mean()
-    if float(np.ptp(tr[:, 0])) < MIN_TRACK_STEPS * ctx.dt:
-        return None
-    drift = (lag @ (tr[:, 1:] - tr[:, 1:].mean(axis=0))) / float(lag @ lag)
     model = state.model
+    drift = track_drift(state, ctx)
+    if drift is None or not model.wind_free.any():
+        return None
     trial = model.copy()
-    # The fitted centre follows the readings whatever v is: its drift is the wind.
-    trial.v = np.clip(drift, -cfg.max_wind, cfg.max_wind)
+    # The fitted centre follows the readings whatever v is: its drift is the wind (on the
+    # axes whose wind is fitted; a held component stays zero).
+    trial.v = np.where(model.wind_free, np.clip(drift, -cfg.max_wind, cfg.max_wind), 0.0)
     plume = trial.kinds == KIND_PLUME
     # Keep each plume where it is now (p + v t unchanged); the tracked one where its
     # track's line puts it now.
     trial.src[plume, :2] += state.t * (model.v - trial.v)[None, :]
     s = brightest(model)
     if model.kinds[s] == KIND_PLUME:
+        tr = state.track[: state.track_n]
         now = tr[:, 1:].mean(axis=0) + drift * (state.t - tr[:, 0].mean())
-        trial.src[s, :2] = now - state.t * trial.v
+        trial.src[s, :2] = np.where(model.wind_free, now - state.t * trial.v,
+                                    trial.src[s, :2])
+    trial.damping = PROPOSAL_DAMPING
+    return trial
+
+
+def track_drift(state: PlumeMapState, ctx: MappingContext) -> FloatArray | None:
+    """Least-squares velocity of the brightest source's tracked centre.
+
+    Parameters
+    ----------
+    state : PlumeMapState
+        Its track ``[t, x, y]`` rows.
+    ctx : MappingContext
+        Supplies dt.
+
+    Returns
+    -------
+    ndarray, shape (2,), or None
+        Domain units per unit time; None while the track is too short.
+    """
+    n = state.track_n
+    if n < MIN_TRACK_POINTS:
+        return None
+    tr = state.track[:n]
+    if float(np.ptp(tr[:, 0])) < MIN_TRACK_STEPS * ctx.dt:
+        return None
+    lag = tr[:, 0] - tr[:, 0].mean()
+    return np.asarray((lag @ (tr[:, 1:] - tr[:, 1:].mean(axis=0))) / float(lag @ lag))
+
+
+def propose_calm(state: PlumeMapState, ctx: MappingContext, axis: int,
+                 max_wind: float) -> Model | None:
+    """Hold the wind on ``axis`` at zero, or free a held one (from the track's drift).
+
+    The plumes are kept where they are now (``p + v t`` unchanged), so the proposal changes
+    only the hypothesis about the wind, not today's field.
+
+    Parameters
+    ----------
+    state : PlumeMapState
+        The current model and track (not modified).
+    ctx : MappingContext
+        Supplies dt.
+    axis : int
+        0 for v_x, 1 for v_y.
+    max_wind : float
+        Bound of a wind component, domain units per unit time.
+
+    Returns
+    -------
+    Model
+        The proposed model.
+    """
+    model = state.model
+    trial = model.copy()
+    if model.wind_free[axis]:
+        trial.v[axis] = 0.0
+    else:
+        drift = track_drift(state, ctx)
+        trial.v[axis] = 0.0 if drift is None else float(np.clip(drift[axis], -max_wind,
+                                                                   max_wind))
+    trial.wind_free[axis] = not model.wind_free[axis]
+    plume = trial.kinds == KIND_PLUME
+    trial.src[plume, axis] += state.t * (model.v[axis] - trial.v[axis])
     trial.damping = PROPOSAL_DAMPING
     return trial
 
