@@ -80,8 +80,9 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     misfit = res.size > 0 and float(res.max()) > cfg.add_threshold * state.noise
     wants_add = model.count < cfg.max_sources and (
         misfit or undeclared(state, readings) is not None)
-    others = (["emit", "drop"] + (["wind", "calm"] if "advection" in state.identify else [])
-              if model.count else [])
+    wind = "advection" in state.identify
+    others = (["emit", "drop"] + (["wind"] if wind and model.wind_free.any() else [])
+              + (["calm"] if wind else []) if model.count else [])
     turn = state.step // cfg.search_every
     if wants_add and (turn % 2 == 0 or not others):
         move = "add"  # every other search while the readings show something unexplained
