@@ -366,3 +366,23 @@ def test_the_scenario_key_selects_the_mapper_and_options_are_read(small_scenario
     sc = small_scenario.with_overrides({"estimation.method": "plume"})
     res = fs.run_episode(sc, seed=0, steps=5)
     assert res.estimation_method == "plume"
+
+
+@pytest.mark.parametrize(("wind", "fitted"), [
+    ((0.0, 0.0), (False, False)),    # calm: the identified wind is exactly zero, walls images
+    ((0.1, 0.0), (True, False)),     # wind along x only: v_y is held at zero
+    ((-0.05, 0.04), (True, True)),   # both components needed
+])
+def test_the_search_chooses_which_wind_components_the_data_need(small_scenario, wind, fitted):
+    sc = small_scenario.with_overrides({
+        "estimation.method": "plume", "field.advection": list(wind),
+        "estimation.identify": ["diffusion", "advection"],
+        "estimation.prior_diffusion": 0.05, "estimation.prior_advection": [0.0, 0.0]})
+    box: list = []
+    fs.run_episode(sc, strategy="proposed", seed=0, mapper=_Keep(box=box))
+    model = box[0].model
+    assert tuple(model.wind_free) == fitted
+    # A held component is exactly zero; a fitted one is within the 0.02.
+    np.testing.assert_array_equal(model.v[~model.wind_free], 0.0)
+    np.testing.assert_allclose(model.v, wind, atol=0.02)
+    assert abs(model.theta / 0.1 - 1.0) < 0.1
