@@ -23,7 +23,8 @@ from fieldseek.estimation.plume_model import (
 )
 from fieldseek.field.grid import FloatArray
 
-__all__ = ["OFFSET_ROWS", "Bounds", "FitResult", "History", "Model", "image_config", "lm_fit"]
+__all__ = ["OFFSET_ROWS", "Bounds", "FitResult", "History", "Model", "image_config", "lm_fit",
+           "wind_tests"]
 
 #: Damping bounds of Levenberg–Marquardt: below the floor it is Gauss–Newton, above the
 #: ceiling a step is hopeless and the iteration stops.
@@ -283,6 +284,11 @@ class FitResult:
         JᵀJ / σ² at the last linearisation (the inverse parameter covariance).
     residuals : ndarray, shape (n,)
         Value − offset − prediction at the final parameters, concentration units.
+    wind_test : ndarray, shape (2,)
+        Per wind component, the linearised χ² change of toggling it (NaN when the wind
+        is not identified): for a fitted component the Wald statistic ``v_a² / var(v_a)``
+        (the χ² cost of holding it at zero), for a held one Rao's score statistic (the χ²
+        gain of freeing it, the other parameters profiled). See :func:`wind_tests`.
     """
 
     chi2: float
@@ -290,6 +296,7 @@ class FitResult:
     free: np.ndarray
     normal: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
     residuals: FloatArray = field(default_factory=lambda: np.zeros(0))
+    wind_test: FloatArray = field(default_factory=lambda: np.full(2, np.nan))
 
     @property
     def bic(self) -> float:
@@ -356,6 +363,7 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
     normal = np.zeros((free.size, free.size))
     resid = np.zeros(hist.n)
     chi2 = math.nan
+    lin_resid = resid
     fresh = True  # the Jacobian must be (re)computed at the current parameters
     gcol = PARAMS_PER_SOURCE * model.count
     cap = np.where(free == gcol, MAX_LOG_THETA_STEP, MAX_WIND_STEP)
@@ -369,7 +377,7 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
             jf = jac[:, free] * inv
             normal = jf.T @ jf
             grad = jf.T @ resid
-            fresh = False
+            lin_resid, fresh = resid, False
         diag = np.diag(normal)
         ridge = NORMAL_RIDGE * max(float(diag.max()), 1.0)
         try:
@@ -395,4 +403,54 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
             model.damping = min(model.damping * LM_DAMPING_GROWTH, LM_DAMPING_MAX)
             if model.damping >= LM_DAMPING_MAX:
                 break
-    return FitResult(chi2, hist.n, free, normal, resid * noise_std)
+    tests = np.full(2, np.nan)
+    if "advection" in identify and hist.n and free.size and scratch.jac.shape[0] == hist.n:
+        tests = wind_tests(model, free, scratch.jac * inv, lin_resid, normal)
+    return FitResult(chi2, hist.n, free, normal, resid * noise_std, tests)
+
+
+def wind_tests(model: Model, free: np.ndarray, jac: FloatArray, resid: FloatArray,
+               normal: FloatArray) -> FloatArray:
+    """Linearised χ² change of toggling each wind component (fitted ↔ held at zero).
+
+    Parameters
+    ----------
+    model : Model
+        The fitted model (its v and ``wind_free``).
+    free : ndarray of int64, shape (P,)
+        The fitted columns.
+    jac : ndarray, shape (n, 5 S + 3)
+        The whitened Jacobian (divided by σ) at the last linearisation, every column.
+    resid : ndarray, shape (n,)
+        Whitened residuals at that linearisation.
+    normal : ndarray, shape (P, P)
+        ``J_fᵀ J_f`` of the fitted columns there.
+
+    Returns
+    -------
+    ndarray, shape (2,)
+        For a fitted component the Wald statistic ``v_a² / [normal⁻¹]_aa``, the χ² a fit
+        holding it at zero loses; for a held one the score statistic
+        ``(j_aᵀ r)² / (j_aᵀ j_a − cᵀ normal⁻¹ c)``, ``c = J_fᵀ j_a``, the χ² freeing it gains
+        (both to first order; dimensionless).
+    """
+    out = np.zeros(2)
+    gcol = PARAMS_PER_SOURCE * model.count
+    ridge = np.diag(np.full(free.size, NORMAL_RIDGE * max(float(np.diag(normal).max()), 1.0)))
+    for a in range(2):
+        col = gcol + 1 + a
+        at = np.flatnonzero(free == col)
+        try:
+            if at.size:
+                unit = np.zeros(free.size)
+                unit[at[0]] = 1.0
+                var = float(np.linalg.solve(normal + ridge, unit)[at[0]])
+                out[a] = model.v[a] ** 2 / var if var > 0.0 else 0.0
+            else:
+                j = jac[:, col]
+                c = jac[:, free].T @ j
+                info = float(j @ j - c @ np.linalg.solve(normal + ridge, c))
+                out[a] = float(j @ resid) ** 2 / info if info > 0.0 else 0.0
+        except np.linalg.LinAlgError:
+            out[a] = math.nan
+    return out

@@ -40,8 +40,8 @@ from fieldseek.field.grid import FloatArray
 if TYPE_CHECKING:
     from fieldseek.estimation.plume import PlumeMapper, PlumeMapState
 
-__all__ = ["brightest", "propose_add", "propose_calm", "propose_drop", "propose_emit",
-           "propose_wind", "search", "track_drift", "undeclared"]
+__all__ = ["brightest", "calm_candidates", "propose_add", "propose_calm", "propose_drop",
+           "propose_emit", "propose_wind", "search", "track_drift", "undeclared"]
 
 #: A wind restart needs this many track points spanning this many steps (a drift over a
 #: few steps is the fit settling, not the wind).
@@ -81,8 +81,9 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     wants_add = model.count < cfg.max_sources and (
         misfit or undeclared(state, readings) is not None)
     wind = "advection" in state.identify
+    toggle = calm_candidates(state, cfg.bic_margin) if wind else []
     others = (["emit", "drop"] + (["wind"] if wind and model.wind_free.any() else [])
-              + (["calm"] if wind else []) if model.count else [])
+              + (["calm"] if toggle else []) if model.count else [])
     turn = state.step // cfg.search_every
     if wants_add and (turn % 2 == 0 or not others):
         move = "add"  # every other search while the readings show something unexplained
@@ -92,7 +93,8 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     else:
         return
     if move == "calm":
-        trial = propose_calm(state, ctx, (pick // len(others)) % 2, cfg.max_wind)
+        axis = toggle[(pick // len(others)) % len(toggle)]
+        trial = propose_calm(state, ctx, axis, cfg.max_wind)
     else:
         trial = PROPOSALS[move](cfg, state, readings, ctx)
     if trial is None:
@@ -309,6 +311,34 @@ def track_drift(state: PlumeMapState, ctx: MappingContext) -> FloatArray | None:
         return None
     lag = tr[:, 0] - tr[:, 0].mean()
     return np.asarray((lag @ (tr[:, 1:] - tr[:, 1:].mean(axis=0))) / float(lag @ lag))
+
+
+def calm_candidates(state: PlumeMapState, bic_margin: float) -> list[int]:
+    """The wind axes whose toggle (held at zero ↔ fitted) the BIC could accept.
+
+    The fit's linearised test statistics (:attr:`FitResult.wind_test`) screen the calm move
+    so that it does not take the search's turns where its answer is known: holding a
+    fitted component is offered while its Wald statistic is below ``ln N`` (the χ² the
+    BIC forgives one parameter: a wind the data need is never offered for calm), freeing a
+    held one once its score statistic exceeds ``ln N + bic_margin`` (what a move adding a
+    parameter must gain).
+
+    Parameters
+    ----------
+    state : PlumeMapState
+        The model and its last fit.
+    bic_margin : float
+        The search's margin for a move adding parameters, χ² units.
+
+    Returns
+    -------
+    list of int
+        Axes (0 for x, 1 for y) to offer.
+    """
+    tests, free = state.fit.wind_test, state.model.wind_free
+    penalty = math.log(max(state.fit.n, 2))
+    return [a for a in range(2) if (free[a] and tests[a] < penalty)
+            or (not free[a] and tests[a] > penalty + bic_margin)]
 
 
 def propose_calm(state: PlumeMapState, ctx: MappingContext, axis: int,
