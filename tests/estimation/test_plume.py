@@ -386,3 +386,31 @@ def test_the_search_chooses_which_wind_components_the_data_need(small_scenario, 
     np.testing.assert_array_equal(model.v[~model.wind_free], 0.0)
     np.testing.assert_allclose(model.v, wind, atol=0.02)
     assert abs(model.theta / 0.1 - 1.0) < 0.1
+
+
+def test_the_wind_statistics_say_which_components_the_readings_need():
+    # One plume drifting along x only, circled by the robots: the Wald statistic of v_x is
+    # huge, that of v_y is of the order of one (a χ²₁ draw); held at zero (the other
+    # component fitted), v_x's score statistic is huge and v_y's again of the order of one.
+    grid = Grid(80, 80, 1.0)
+    truth = Model(np.array([[25.0, 30.0, np.log(6.0), 8.0, 0.0]]), np.array([KIND_PLUME]),
+                  0.1, np.array([0.1, 0.0]))
+    rng = np.random.default_rng(5)
+    hist, geom = _synthetic(truth, grid, 150, rng,
+                            path=lambda k: np.array([25.0 + 0.1 * k, 30.0])
+                            + _circle([0.0, 0.0], 5.0, 40)(k))
+    penalty = np.log(hist.n)
+    fitted = truth.copy()
+    fit = lm_fit(fitted, hist, 0.05, ("diffusion", "advection"), _bounds(grid), geom, QUAD, 20)
+    assert fit.wind_test[0] > 100.0 * penalty and fit.wind_test[1] < penalty
+    for axis, big in ((0, True), (1, False)):
+        held = truth.copy()
+        held.v[axis] = 0.0
+        held.wind_free[axis] = False
+        fit = lm_fit(held, hist, 0.05, ("diffusion", "advection"), _bounds(grid), geom,
+                     QUAD, 20)
+        assert held.v[axis] == 0.0  # a held component is not fitted
+        assert (fit.wind_test[axis] > 100.0 * penalty) if big else (
+            fit.wind_test[axis] < penalty)
+    assert np.isnan(lm_fit(truth.copy(), hist, 0.05, ("diffusion",), _bounds(grid), geom,
+                           QUAD, 1).wind_test).all()
