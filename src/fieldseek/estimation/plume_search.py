@@ -18,10 +18,11 @@ model: when it is lower at all). The moves:
     drift is the wind; v is multimodal when a plume was seen in separate time windows).
 ``calm``
     When v is identified, the test of "no wind" on one axis against "wind" (the axes take
-    turns): a fitted component is held at exactly zero, or a held one is freed (from the
-    track's drift). Like K, the number of wind parameters is chosen by the BIC: a component
-    the data do not need costs its noise in the map (a fitted v is never exactly zero, and
-    while it is fitted the walls on its axis cannot be images).
+    turns): a fitted component is held at exactly zero, or a held one is freed (from zero).
+    Like K, the number of wind parameters is chosen by the BIC: a component the data do not
+    need costs its noise in the map (a fitted v is never exactly zero, and while it is
+    fitted the walls on its axis cannot be images). The fit's Wald and score statistics
+    (:func:`calm_candidates`) offer the move only where the BIC could accept it.
 """
 
 from __future__ import annotations
@@ -92,9 +93,9 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
         move = others[pick % len(others)]
     else:
         return
+    trial: Model | None
     if move == "calm":
-        axis = toggle[(pick // len(others)) % len(toggle)]
-        trial = propose_calm(state, ctx, axis, cfg.max_wind)
+        trial = propose_calm(state, toggle[(pick // len(others)) % len(toggle)])
     else:
         trial = PROPOSALS[move](cfg, state, readings, ctx)
     if trial is None:
@@ -341,23 +342,21 @@ def calm_candidates(state: PlumeMapState, bic_margin: float) -> list[int]:
             or (not free[a] and tests[a] > penalty + bic_margin)]
 
 
-def propose_calm(state: PlumeMapState, ctx: MappingContext, axis: int,
-                 max_wind: float) -> Model | None:
-    """Hold the wind on ``axis`` at zero, or free a held one (from the track's drift).
+def propose_calm(state: PlumeMapState, axis: int) -> Model:
+    """Hold the wind on ``axis`` at zero, or free a held one.
 
     The plumes are kept where they are now (``p + v t`` unchanged), so the proposal changes
-    only the hypothesis about the wind, not today's field.
+    only the hypothesis about the wind, not today's field. A freed component starts at
+    zero, where the score test that offered it was taken; the fit moves it (the tracked
+    centre's drift is no guide on a held axis: with the wind held there, the fitted centre
+    moves only as the plume's fitted start does).
 
     Parameters
     ----------
     state : PlumeMapState
-        The current model and track (not modified).
-    ctx : MappingContext
-        Supplies dt.
+        The current model (not modified).
     axis : int
         0 for v_x, 1 for v_y.
-    max_wind : float
-        Bound of a wind component, domain units per unit time.
 
     Returns
     -------
@@ -366,15 +365,10 @@ def propose_calm(state: PlumeMapState, ctx: MappingContext, axis: int,
     """
     model = state.model
     trial = model.copy()
-    if model.wind_free[axis]:
-        trial.v[axis] = 0.0
-    else:
-        drift = track_drift(state, ctx)
-        trial.v[axis] = 0.0 if drift is None else float(np.clip(drift[axis], -max_wind,
-                                                                   max_wind))
+    trial.v[axis] = 0.0
     trial.wind_free[axis] = not model.wind_free[axis]
     plume = trial.kinds == KIND_PLUME
-    trial.src[plume, axis] += state.t * (model.v[axis] - trial.v[axis])
+    trial.src[plume, axis] += state.t * model.v[axis]
     trial.damping = PROPOSAL_DAMPING
     return trial
 
