@@ -289,6 +289,9 @@ class FitResult:
         is not identified): for a fitted component the Wald statistic ``v_a² / var(v_a)``
         (the χ² cost of holding it at zero), for a held one Rao's score statistic (the χ²
         gain of freeing it, the other parameters profiled). See :func:`wind_tests`.
+    wind_std : ndarray, shape (2,)
+        Standard deviation of each fitted wind component (NaN where held or not
+        identified), domain units per unit time.
     """
 
     chi2: float
@@ -297,6 +300,7 @@ class FitResult:
     normal: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
     residuals: FloatArray = field(default_factory=lambda: np.zeros(0))
     wind_test: FloatArray = field(default_factory=lambda: np.full(2, np.nan))
+    wind_std: FloatArray = field(default_factory=lambda: np.full(2, np.nan))
 
     @property
     def bic(self) -> float:
@@ -403,14 +407,14 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
             model.damping = min(model.damping * LM_DAMPING_GROWTH, LM_DAMPING_MAX)
             if model.damping >= LM_DAMPING_MAX:
                 break
-    tests = np.full(2, np.nan)
+    tests, std = np.full(2, np.nan), np.full(2, np.nan)
     if "advection" in identify and hist.n and free.size and scratch.jac.shape[0] == hist.n:
-        tests = wind_tests(model, free, scratch.jac * inv, lin_resid, normal)
-    return FitResult(chi2, hist.n, free, normal, resid * noise_std, tests)
+        tests, std = wind_tests(model, free, scratch.jac * inv, lin_resid, normal)
+    return FitResult(chi2, hist.n, free, normal, resid * noise_std, tests, std)
 
 
 def wind_tests(model: Model, free: np.ndarray, jac: FloatArray, resid: FloatArray,
-               normal: FloatArray) -> FloatArray:
+               normal: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Linearised χ² change of toggling each wind component (fitted ↔ held at zero).
 
     Parameters
@@ -428,13 +432,16 @@ def wind_tests(model: Model, free: np.ndarray, jac: FloatArray, resid: FloatArra
 
     Returns
     -------
-    ndarray, shape (2,)
+    stats : ndarray, shape (2,)
         For a fitted component the Wald statistic ``v_a² / [normal⁻¹]_aa``, the χ² a fit
         holding it at zero loses; for a held one the score statistic
         ``(j_aᵀ r)² / (j_aᵀ j_a − cᵀ normal⁻¹ c)``, ``c = J_fᵀ j_a``, the χ² freeing it gains
         (both to first order; dimensionless).
+    std : ndarray, shape (2,)
+        ``√[normal⁻¹]_aa`` of a fitted component, NaN for a held one; domain units per unit
+        time.
     """
-    out = np.zeros(2)
+    out, std = np.zeros(2), np.full(2, np.nan)
     gcol = PARAMS_PER_SOURCE * model.count
     ridge = np.diag(np.full(free.size, NORMAL_RIDGE * max(float(np.diag(normal).max()), 1.0)))
     for a in range(2):
@@ -446,6 +453,7 @@ def wind_tests(model: Model, free: np.ndarray, jac: FloatArray, resid: FloatArra
                 unit[at[0]] = 1.0
                 var = float(np.linalg.solve(normal + ridge, unit)[at[0]])
                 out[a] = model.v[a] ** 2 / var if var > 0.0 else 0.0
+                std[a] = math.sqrt(max(var, 0.0))
             else:
                 j = jac[:, col]
                 c = jac[:, free].T @ j
@@ -453,4 +461,4 @@ def wind_tests(model: Model, free: np.ndarray, jac: FloatArray, resid: FloatArra
                 out[a] = float(j @ resid) ** 2 / info if info > 0.0 else 0.0
         except np.linalg.LinAlgError:
             out[a] = math.nan
-    return out
+    return out, std

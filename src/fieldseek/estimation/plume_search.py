@@ -82,7 +82,7 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     wants_add = model.count < cfg.max_sources and (
         misfit or undeclared(state, readings) is not None)
     wind = "advection" in state.identify
-    toggle = calm_candidates(state, cfg.bic_margin) if wind else []
+    toggle = calm_candidates(state, ctx, cfg.bic_margin) if wind else []
     others = (["emit", "drop"] + (["wind"] if wind and model.wind_free.any() else [])
               + (["calm"] if toggle else []) if model.count else [])
     turn = state.step // cfg.search_every
@@ -314,7 +314,8 @@ def track_drift(state: PlumeMapState, ctx: MappingContext) -> FloatArray | None:
     return np.asarray((lag @ (tr[:, 1:] - tr[:, 1:].mean(axis=0))) / float(lag @ lag))
 
 
-def calm_candidates(state: PlumeMapState, bic_margin: float) -> list[int]:
+def calm_candidates(state: PlumeMapState, ctx: MappingContext,
+                    bic_margin: float) -> list[int]:
     """The wind axes whose toggle (held at zero ↔ fitted) the BIC could accept.
 
     The fit's linearised test statistics (:attr:`FitResult.wind_test`) screen the calm move
@@ -328,6 +329,8 @@ def calm_candidates(state: PlumeMapState, bic_margin: float) -> list[int]:
     ----------
     state : PlumeMapState
         The model and its last fit.
+    ctx : MappingContext
+        The step budget, dt and grid spacing.
     bic_margin : float
         The search's margin for a move adding parameters, χ² units.
 
@@ -336,10 +339,14 @@ def calm_candidates(state: PlumeMapState, bic_margin: float) -> list[int]:
     list of int
         Axes (0 for x, 1 for y) to offer.
     """
-    tests, free = state.fit.wind_test, state.model.wind_free
-    penalty = math.log(max(state.fit.n, 2))
-    return [a for a in range(2) if (free[a] and tests[a] < penalty)
-            or (not free[a] and tests[a] > penalty + bic_margin)]
+    fit, free = state.fit, state.model.wind_free
+    penalty = math.log(max(fit.n, 2))
+    # Calm is judged once the readings resolve the wind to what matters for the map: one
+    # standard deviation would move a plume by less than a grid spacing over the episode.
+    # Before that a small fitted v says only that the wind is not found yet.
+    resolved = fit.wind_std * (ctx.steps * ctx.dt) < ctx.grid.spacing
+    return [a for a in range(2) if (free[a] and resolved[a] and fit.wind_test[a] < penalty)
+            or (not free[a] and fit.wind_test[a] > penalty + bic_margin)]
 
 
 def propose_calm(state: PlumeMapState, axis: int) -> Model:
