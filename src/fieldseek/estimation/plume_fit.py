@@ -23,7 +23,8 @@ from fieldseek.estimation.plume_model import (
 )
 from fieldseek.field.grid import FloatArray
 
-__all__ = ["Bounds", "FitResult", "History", "Model", "lm_fit"]
+__all__ = ["OFFSET_ROWS", "Bounds", "FitResult", "History", "Model", "image_config", "lm_fit",
+           "wind_tests"]
 
 #: Damping bounds of Levenberg–Marquardt: below the floor it is Gauss–Newton, above the
 #: ceiling a step is hopeless and the iteration stops.
@@ -38,6 +39,29 @@ LOG_THETA_LIMIT = 50.0
 #: Regularisation added to the normal matrix's diagonal (relative to its largest entry) so
 #: that an unobserved parameter gives a solvable system.
 NORMAL_RIDGE = 1e-10
+#: Wall treatments of the free-space model: images on neither axis, on x, on y, on both
+#: (index ``image_x + 2 image_y``). A reading keeps the map's offset from each of them, so
+#: that the fit may switch an axis's images on or off (a wind component held at zero or
+#: freed) without double-counting the walls.
+OFFSET_ROWS = 4
+#: Rows of :attr:`History.data` before the offsets: x, y, t, value.
+_FIRST_OFFSET = 4
+
+
+def image_config(geom: FloatArray) -> int:
+    """The wall treatment of a geometry vector, an index into the offset rows.
+
+    Parameters
+    ----------
+    geom : ndarray, shape (10,)
+        The kernels' geometry (image signs at 3 and 4; see ``predict_kernel``).
+
+    Returns
+    -------
+    int
+        ``image_x + 2 image_y`` in ``range(OFFSET_ROWS)``.
+    """
+    return int(geom[3] != 0.0) + 2 * int(geom[4] != 0.0)
 
 
 @dataclass
@@ -46,9 +70,10 @@ class History:
 
     Attributes
     ----------
-    data : ndarray, shape (5, capacity)
-        Rows x, y (domain units), t (time units), value and offset (concentration units):
-        the offset is what the map's walls add to the free-space model at the reading.
+    data : ndarray, shape (4 + OFFSET_ROWS, capacity)
+        Rows x, y (domain units), t (time units), value and the offsets (concentration
+        units): offset ``c`` is what the map's walls add, at the reading, to the model with
+        the wall treatment ``c`` (see :func:`image_config`).
     n : int
         Readings held.
     """
@@ -70,7 +95,7 @@ class History:
         History
             With ``n == 0``.
         """
-        return cls(np.zeros((5, max(int(capacity), 1))))
+        return cls(np.zeros((_FIRST_OFFSET + OFFSET_ROWS, max(int(capacity), 1))))
 
     def append(self, xy: FloatArray, t: float, values: FloatArray, offsets: FloatArray) -> None:
         """Append readings (already stripped of NaN).
@@ -81,12 +106,15 @@ class History:
             Positions, domain units.
         t : float
             Their time, time units.
-        values, offsets : ndarray, shape (M,)
-            Readings and wall offsets, concentration units.
+        values : ndarray, shape (M,)
+            Readings, concentration units.
+        offsets : ndarray, shape (OFFSET_ROWS, M) or (M,)
+            Wall offsets per wall treatment (one row: the same for all), concentration
+            units.
         """
         m = values.shape[0]
         if self.n + m > self.data.shape[1]:
-            grown = np.zeros((5, max(2 * self.data.shape[1], self.n + m)))
+            grown = np.zeros((self.data.shape[0], max(2 * self.data.shape[1], self.n + m)))
             grown[:, : self.n] = self.data[:, : self.n]
             self.data = grown
         sl = slice(self.n, self.n + m)
@@ -94,12 +122,27 @@ class History:
         self.data[1, sl] = xy[:, 1]
         self.data[2, sl] = t
         self.data[3, sl] = values
-        self.data[4, sl] = offsets
+        self.data[_FIRST_OFFSET:, sl] = offsets
         self.n += m
 
     def column(self, row: int) -> FloatArray:
         """Row ``row`` of the held readings (a view), shape (n,)."""
         return self.data[row, : self.n]
+
+    def offsets(self, geom: FloatArray) -> FloatArray:
+        """The offsets for the wall treatment of ``geom`` (a view), shape (n,).
+
+        Parameters
+        ----------
+        geom : ndarray, shape (10,)
+            The kernels' geometry vector.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            Concentration units.
+        """
+        return self.column(_FIRST_OFFSET + image_config(geom))
 
 
 @dataclass
@@ -118,6 +161,10 @@ class Model:
         Wind, domain units per unit time.
     damping : float
         The Levenberg–Marquardt damping to start the next iterations from.
+    wind_free : ndarray of bool, shape (2,)
+        The wind components fitted when the wind is identified; a component that is not is
+        held at exactly zero (the structural search's "calm" hypothesis for that axis, under
+        which the walls on it are images).
     """
 
     src: FloatArray
@@ -125,6 +172,7 @@ class Model:
     theta: float
     v: FloatArray
     damping: float = 1e-3
+    wind_free: np.ndarray = field(default_factory=lambda: np.ones(2, dtype=bool))
 
     def copy(self) -> Model:
         """A deep copy.
@@ -135,7 +183,7 @@ class Model:
             Owning its arrays.
         """
         return Model(self.src.copy(), self.kinds.copy(), self.theta, self.v.copy(),
-                     self.damping)
+                     self.damping, self.wind_free.copy())
 
     @property
     def count(self) -> int:
@@ -157,7 +205,8 @@ class Model:
         Returns
         -------
         ndarray of int64, shape (P,)
-            Positions, log-width and A of every source, R of emitters, then log θ and v.
+            Positions, log-width and A of every source, R of emitters, then log θ and the
+            free components of v.
         """
         cols: list[int] = []
         for s in range(self.count):
@@ -169,7 +218,7 @@ class Model:
         if "diffusion" in identify:
             cols.append(g)
         if "advection" in identify:
-            cols.extend((g + 1, g + 2))
+            cols.extend(g + 1 + a for a in range(2) if self.wind_free[a])
         return np.array(cols, dtype=np.int64)
 
     def vector(self) -> FloatArray:
@@ -235,6 +284,14 @@ class FitResult:
         JᵀJ / σ² at the last linearisation (the inverse parameter covariance).
     residuals : ndarray, shape (n,)
         Value − offset − prediction at the final parameters, concentration units.
+    wind_test : ndarray, shape (2,)
+        Per wind component, the linearised χ² change of toggling it (NaN when the wind
+        is not identified): for a fitted component the Wald statistic ``v_a² / var(v_a)``
+        (the χ² cost of holding it at zero), for a held one Rao's score statistic (the χ²
+        gain of freeing it, the other parameters profiled). See :func:`wind_tests`.
+    wind_std : ndarray, shape (2,)
+        Standard deviation of each fitted wind component (NaN where held or not
+        identified), domain units per unit time.
     """
 
     chi2: float
@@ -242,6 +299,8 @@ class FitResult:
     free: np.ndarray
     normal: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
     residuals: FloatArray = field(default_factory=lambda: np.zeros(0))
+    wind_test: FloatArray = field(default_factory=lambda: np.full(2, np.nan))
+    wind_std: FloatArray = field(default_factory=lambda: np.full(2, np.nan))
 
     @property
     def bic(self) -> float:
@@ -304,10 +363,11 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
     free = model.free_columns(identify) if free is None else free
     inv = 1.0 / noise_std
     scratch = _Scratch(np.empty(0), np.empty((0, 0)))
-    target = hist.column(3) - hist.column(4)
+    target = hist.column(3) - hist.offsets(geom)
     normal = np.zeros((free.size, free.size))
     resid = np.zeros(hist.n)
     chi2 = math.nan
+    lin_resid = resid
     fresh = True  # the Jacobian must be (re)computed at the current parameters
     gcol = PARAMS_PER_SOURCE * model.count
     cap = np.where(free == gcol, MAX_LOG_THETA_STEP, MAX_WIND_STEP)
@@ -321,7 +381,7 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
             jf = jac[:, free] * inv
             normal = jf.T @ jf
             grad = jf.T @ resid
-            fresh = False
+            lin_resid, fresh = resid, False
         diag = np.diag(normal)
         ridge = NORMAL_RIDGE * max(float(diag.max()), 1.0)
         try:
@@ -347,4 +407,58 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
             model.damping = min(model.damping * LM_DAMPING_GROWTH, LM_DAMPING_MAX)
             if model.damping >= LM_DAMPING_MAX:
                 break
-    return FitResult(chi2, hist.n, free, normal, resid * noise_std)
+    tests, std = np.full(2, np.nan), np.full(2, np.nan)
+    if "advection" in identify and hist.n and free.size and scratch.jac.shape[0] == hist.n:
+        tests, std = wind_tests(model, free, scratch.jac * inv, lin_resid, normal)
+    return FitResult(chi2, hist.n, free, normal, resid * noise_std, tests, std)
+
+
+def wind_tests(model: Model, free: np.ndarray, jac: FloatArray, resid: FloatArray,
+               normal: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Linearised χ² change of toggling each wind component (fitted ↔ held at zero).
+
+    Parameters
+    ----------
+    model : Model
+        The fitted model (its v and ``wind_free``).
+    free : ndarray of int64, shape (P,)
+        The fitted columns.
+    jac : ndarray, shape (n, 5 S + 3)
+        The whitened Jacobian (divided by σ) at the last linearisation, every column.
+    resid : ndarray, shape (n,)
+        Whitened residuals at that linearisation.
+    normal : ndarray, shape (P, P)
+        ``J_fᵀ J_f`` of the fitted columns there.
+
+    Returns
+    -------
+    stats : ndarray, shape (2,)
+        For a fitted component the Wald statistic ``v_a² / [normal⁻¹]_aa``, the χ² a fit
+        holding it at zero loses; for a held one the score statistic
+        ``(j_aᵀ r)² / (j_aᵀ j_a − cᵀ normal⁻¹ c)``, ``c = J_fᵀ j_a``, the χ² freeing it gains
+        (both to first order; dimensionless).
+    std : ndarray, shape (2,)
+        ``√[normal⁻¹]_aa`` of a fitted component, NaN for a held one; domain units per unit
+        time.
+    """
+    out, std = np.zeros(2), np.full(2, np.nan)
+    gcol = PARAMS_PER_SOURCE * model.count
+    ridge = np.diag(np.full(free.size, NORMAL_RIDGE * max(float(np.diag(normal).max()), 1.0)))
+    for a in range(2):
+        col = gcol + 1 + a
+        at = np.flatnonzero(free == col)
+        try:
+            if at.size:
+                unit = np.zeros(free.size)
+                unit[at[0]] = 1.0
+                var = float(np.linalg.solve(normal + ridge, unit)[at[0]])
+                out[a] = model.v[a] ** 2 / var if var > 0.0 else 0.0
+                std[a] = math.sqrt(max(var, 0.0))
+            else:
+                j = jac[:, col]
+                c = jac[:, free].T @ j
+                info = float(j @ j - c @ np.linalg.solve(normal + ridge, c))
+                out[a] = float(j @ resid) ** 2 / info if info > 0.0 else 0.0
+        except np.linalg.LinAlgError:
+            out[a] = math.nan
+    return out, std

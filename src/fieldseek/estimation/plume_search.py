@@ -13,9 +13,16 @@ model: when it is lower at all). The moves:
 ``drop``
     The source of the least mass is removed.
 ``wind``
-    When v is identified: restart v from the drift of the brightest source's fitted centre
-    (the centre follows the readings whatever v is, so its drift is the wind; v is
-    multimodal when a plume was seen in separate time windows).
+    When v is identified: restart the fitted components of v from the drift of the
+    brightest source's fitted centre (the centre follows the readings whatever v is, so its
+    drift is the wind; v is multimodal when a plume was seen in separate time windows).
+``calm``
+    When v is identified, the test of "no wind" on one axis against "wind" (the axes take
+    turns): a fitted component is held at exactly zero, or a held one is freed (from zero).
+    Like K, the number of wind parameters is chosen by the BIC: a component the data do not
+    need costs its noise in the map (a fitted v is never exactly zero, and while it is
+    fitted the walls on its axis cannot be images). The fit's Wald and score statistics
+    (:func:`calm_candidates`) offer the move only where the BIC could accept it.
 """
 
 from __future__ import annotations
@@ -34,8 +41,8 @@ from fieldseek.field.grid import FloatArray
 if TYPE_CHECKING:
     from fieldseek.estimation.plume import PlumeMapper, PlumeMapState
 
-__all__ = ["brightest", "propose_add", "propose_drop", "propose_emit", "propose_wind",
-           "search", "undeclared"]
+__all__ = ["brightest", "calm_candidates", "propose_add", "propose_calm", "propose_drop",
+           "propose_emit", "propose_wind", "search", "track_drift", "undeclared"]
 
 #: A wind restart needs this many track points spanning this many steps (a drift over a
 #: few steps is the fit settling, not the wind).
@@ -74,16 +81,23 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     misfit = res.size > 0 and float(res.max()) > cfg.add_threshold * state.noise
     wants_add = model.count < cfg.max_sources and (
         misfit or undeclared(state, readings) is not None)
-    others = (["emit", "drop"] + (["wind"] if "advection" in state.identify else [])
-              if model.count else [])
+    wind = "advection" in state.identify
+    toggle = calm_candidates(state, ctx, cfg.bic_margin) if wind else []
+    others = (["emit", "drop"] + (["wind"] if wind and model.wind_free.any() else [])
+              + (["calm"] if toggle else []) if model.count else [])
     turn = state.step // cfg.search_every
     if wants_add and (turn % 2 == 0 or not others):
         move = "add"  # every other search while the readings show something unexplained
     elif others:
-        move = others[(turn // 2 if wants_add else turn) % len(others)]
+        pick = turn // 2 if wants_add else turn
+        move = others[pick % len(others)]
     else:
         return
-    trial = PROPOSALS[move](cfg, state, readings, ctx)
+    trial: Model | None
+    if move == "calm":
+        trial = propose_calm(state, toggle[(pick // len(others)) % len(toggle)])
+    else:
+        trial = PROPOSALS[move](cfg, state, readings, ctx)
     if trial is None:
         return
     fit = lm_fit(trial, state.history, state.noise, state.identify, bounds, geom,
@@ -92,7 +106,7 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     if fit.bic < state.fit.bic - (0.0 if simpler else cfg.bic_margin):
         state.model.src, state.model.kinds = trial.src, trial.kinds
         state.model.theta, state.model.v[:] = trial.theta, trial.v
-        state.model.damping = trial.damping
+        state.model.damping, state.model.wind_free = trial.damping, trial.wind_free
         state.fit = fit
 
 
@@ -253,26 +267,115 @@ def propose_wind(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
     Model or None
         The proposed model, None when the move does not apply.
     """
-    n = state.track_n
-    if n < MIN_TRACK_POINTS:
-        return None
-    tr = state.track[:n]
-    lag = tr[:, 0] - tr[:, 0].mean()
-    if float(np.ptp(tr[:, 0])) < MIN_TRACK_STEPS * ctx.dt:
-        return None
-    drift = (lag @ (tr[:, 1:] - tr[:, 1:].mean(axis=0))) / float(lag @ lag)
     model = state.model
+    drift = track_drift(state, ctx)
+    if drift is None or not model.wind_free.any():
+        return None
     trial = model.copy()
-    # The fitted centre follows the readings whatever v is: its drift is the wind.
-    trial.v = np.clip(drift, -cfg.max_wind, cfg.max_wind)
+    # The fitted centre follows the readings whatever v is: its drift is the wind (on the
+    # axes whose wind is fitted; a held component stays zero).
+    trial.v = np.where(model.wind_free, np.clip(drift, -cfg.max_wind, cfg.max_wind), 0.0)
     plume = trial.kinds == KIND_PLUME
     # Keep each plume where it is now (p + v t unchanged); the tracked one where its
     # track's line puts it now.
     trial.src[plume, :2] += state.t * (model.v - trial.v)[None, :]
     s = brightest(model)
     if model.kinds[s] == KIND_PLUME:
+        tr = state.track[: state.track_n]
         now = tr[:, 1:].mean(axis=0) + drift * (state.t - tr[:, 0].mean())
-        trial.src[s, :2] = now - state.t * trial.v
+        trial.src[s, :2] = np.where(model.wind_free, now - state.t * trial.v,
+                                    trial.src[s, :2])
+    trial.damping = PROPOSAL_DAMPING
+    return trial
+
+
+def track_drift(state: PlumeMapState, ctx: MappingContext) -> FloatArray | None:
+    """Least-squares velocity of the brightest source's tracked centre.
+
+    Parameters
+    ----------
+    state : PlumeMapState
+        Its track ``[t, x, y]`` rows.
+    ctx : MappingContext
+        Supplies dt.
+
+    Returns
+    -------
+    ndarray, shape (2,), or None
+        Domain units per unit time; None while the track is too short.
+    """
+    n = state.track_n
+    if n < MIN_TRACK_POINTS:
+        return None
+    tr = state.track[:n]
+    if float(np.ptp(tr[:, 0])) < MIN_TRACK_STEPS * ctx.dt:
+        return None
+    lag = tr[:, 0] - tr[:, 0].mean()
+    return np.asarray((lag @ (tr[:, 1:] - tr[:, 1:].mean(axis=0))) / float(lag @ lag))
+
+
+def calm_candidates(state: PlumeMapState, ctx: MappingContext,
+                    bic_margin: float) -> list[int]:
+    """The wind axes whose toggle (held at zero ↔ fitted) the BIC could accept.
+
+    The fit's linearised test statistics (:attr:`FitResult.wind_test`) screen the calm move
+    so that it does not take the search's turns where its answer is known: holding a
+    fitted component is offered while its Wald statistic is below ``ln N`` (the χ² the
+    BIC forgives one parameter: a wind the data need is never offered for calm), freeing a
+    held one once its score statistic exceeds ``ln N + bic_margin`` (what a move adding a
+    parameter must gain).
+
+    Parameters
+    ----------
+    state : PlumeMapState
+        The model and its last fit.
+    ctx : MappingContext
+        The step budget, dt and grid spacing.
+    bic_margin : float
+        The search's margin for a move adding parameters, χ² units.
+
+    Returns
+    -------
+    list of int
+        Axes (0 for x, 1 for y) to offer.
+    """
+    fit, free = state.fit, state.model.wind_free
+    penalty = math.log(max(fit.n, 2))
+    # Calm is judged once the readings resolve the wind to what matters for the map: one
+    # standard deviation would move a plume by less than a grid spacing over the episode.
+    # Before that a small fitted v says only that the wind is not found yet.
+    resolved = fit.wind_std * (ctx.steps * ctx.dt) < ctx.grid.spacing
+    return [a for a in range(2) if (free[a] and resolved[a] and fit.wind_test[a] < penalty)
+            or (not free[a] and fit.wind_test[a] > penalty + bic_margin)]
+
+
+def propose_calm(state: PlumeMapState, axis: int) -> Model:
+    """Hold the wind on ``axis`` at zero, or free a held one.
+
+    The plumes are kept where they are now (``p + v t`` unchanged), so the proposal changes
+    only the hypothesis about the wind, not today's field. A freed component starts at
+    zero, where the score test that offered it was taken; the fit moves it (the tracked
+    centre's drift is no guide on a held axis: with the wind held there, the fitted centre
+    moves only as the plume's fitted start does).
+
+    Parameters
+    ----------
+    state : PlumeMapState
+        The current model (not modified).
+    axis : int
+        0 for v_x, 1 for v_y.
+
+    Returns
+    -------
+    Model
+        The proposed model.
+    """
+    model = state.model
+    trial = model.copy()
+    trial.v[axis] = 0.0
+    trial.wind_free[axis] = not model.wind_free[axis]
+    plume = trial.kinds == KIND_PLUME
+    trial.src[plume, axis] += state.t * model.v[axis]
     trial.damping = PROPOSAL_DAMPING
     return trial
 
