@@ -9,6 +9,11 @@ with STUDY among
     each mapper's final e_M to the ``paper`` mapper's on the same seed ("never worse": ≤ 1.02);
 ``identify``
     θ and v learned from a prior 50 % off (θ) and zero wind, against the known-parameter run;
+``perseed``
+    per scenario (the built-ins, the non-Gaussian field and the ``examples/misfit-*.toml``
+    fields) × strategy × mapper: the worst per-seed ratio to ``paper`` and how many seeds are
+    over 1.02, the mean normalised e_M, and the per-run calibration (runs within
+    [0.85, 0.99], min, max);
 ``cost``
     milliseconds per step (amortised and the worst single step) on 100², and the 256² / 100²
     ratio for grid mappers;
@@ -37,7 +42,11 @@ from fieldseek.experiment.stats import summarize
 HERE = Path(__file__).resolve().parent
 #: The non-Gaussian example field (an elongated and a flat-topped plume).
 NON_GAUSSIAN = HERE.parent / "examples" / "non-gaussian.toml"
+#: The fields the plume model cannot express, beyond the non-Gaussian one.
+MISFIT = sorted((HERE.parent / "examples").glob("misfit-*.toml"))
 STRATEGIES = ("proposed", "lawnmower", "random", "gradient")
+#: Calibration band of issue 10 (fraction of nodes with |z - ẑ| ≤ 2σ over a run).
+CALIBRATION_BAND = (0.85, 0.99)
 #: "Never worse than the paper": a mapper's final e_M over the paper mapper's, per seed.
 NEVER_WORSE = 1.02
 
@@ -135,6 +144,35 @@ def table(seeds: Sequence[int], workers: int, methods: Sequence[str]) -> None:
                   + ", ".join(ratios) + " |", flush=True)
 
 
+def perseed(seeds: Sequence[int], workers: int, methods: Sequence[str],
+            only: Sequence[str] = ()) -> None:
+    print("\n### Per seed: worst ratio to `paper` (seeds over 1.02), mean normalised e_M, "
+          "calibration per run (in [0.85, 0.99] / runs, min, max)\n")
+    print("| scenario | strategy | mapper | worst ratio (over) | mean e_M | calibration |")
+    print("|---|---|---|---|---|---|")
+    found = scenarios()
+    found.update({p.stem: fs.load_scenario(p) for p in MISFIT})
+    lo, hi = CALIBRATION_BAND
+    for name, sc in found.items():
+        if only and name not in only:
+            continue
+        for strategy in STRATEGIES:
+            jobs = [(sc, strategy, m, seed, False) for m in methods for seed in seeds]
+            out = run_many(jobs, workers)
+            by = {m: out[i * len(seeds):(i + 1) * len(seeds)] for i, m in enumerate(methods)}
+            for m in methods:
+                if m == "paper":
+                    continue
+                ratio = np.array([a["e_M"] / b["e_M"]
+                                  for a, b in zip(by[m], by["paper"], strict=True)])
+                cal = np.array([np.nan if r["cal"] is None else r["cal"] for r in by[m]])
+                inside = int(np.sum((cal >= lo) & (cal <= hi)))
+                err = np.mean([r["err"] for r in by[m]])
+                print(f"| {name} | {strategy} | {m} | {ratio.max():.3f} "
+                      f"({int(np.sum(ratio > NEVER_WORSE))}) | {err:.4f} | {inside}/{len(seeds)}, "
+                      f"{np.nanmin(cal):.3f}, {np.nanmax(cal):.3f} |", flush=True)
+
+
 def identify(seeds: Sequence[int], workers: int, methods: Sequence[str]) -> None:
     print("\n### Identification: θ from a prior of 0.05 (true 0.1), v from zero\n")
     print("| scenario | method | final θ mean [range] | final v mean | |θ-θ*|/θ* ≤ 10% | "
@@ -202,6 +240,8 @@ def main() -> None:
     parser.add_argument("studies", nargs="*", default=["table", "identify", "cost", "curves"])
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--only", default="",
+                        help="perseed: comma-separated scenario names (default: all)")
     parser.add_argument("--methods", default=",".join(fs.available_mappers()))
     args = parser.parse_args()
     seeds = list(range(args.seeds))
@@ -211,6 +251,8 @@ def main() -> None:
     for study in args.studies:
         if study == "table":
             table(seeds, args.workers, methods)
+        elif study == "perseed":
+            perseed(seeds, args.workers, methods, [n for n in args.only.split(",") if n])
         elif study == "identify":
             identify(seeds, args.workers, methods)
         elif study == "cost":

@@ -10,6 +10,7 @@ import fieldseek as fs
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.plume import PlumeMapper, plume_factory
 from fieldseek.estimation.plume_fit import Bounds, History, Model, lm_fit
+from fieldseek.estimation.plume_misfit import GateOptions
 from fieldseek.estimation.plume_model import (
     KIND_EMITTER,
     KIND_PLUME,
@@ -310,7 +311,13 @@ def test_uncertainty_follows_the_error_into_the_far_field(small_scenario):
     sd = res.estimate_std_final
     assert np.mean(err <= 2.0 * sd) >= 0.85
     assert res.summary()["final_calibration"] == pytest.approx(np.mean(err <= 2.0 * sd))
-    # Not a blanket value: in the far field σ is as small as the error there.
+    # Not a blanket value: in the far field the model's own σ (without the σ of a source
+    # not yet found, which covers the corners no reading came near) is as small as the
+    # error there.
+    res = fs.run_episode(small_scenario, strategy="proposed", seed=3, mapper=PlumeMapper(
+        checks=GateOptions(unseen_floor=np.inf)))
+    err = np.abs(res.truth_final - res.estimate_final)
+    sd = res.estimate_std_final
     z = np.abs(res.truth_final)
     far = (z < 1e-4 * z.max()) & (z > 0.0)
     near = z > 0.1 * z.max()

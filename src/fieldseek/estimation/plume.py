@@ -40,6 +40,7 @@ from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.paper import PaperMapper, PaperMapState
 from fieldseek.estimation.plume_fit import Bounds, FitResult, History, Model, lm_fit
 from fieldseek.estimation.plume_gate import blend, mix, source_doubt, std_field
+from fieldseek.estimation.plume_misfit import GateOptions
 from fieldseek.estimation.plume_model import (
     KIND_EMITTER,
     KIND_PLUME,
@@ -117,6 +118,10 @@ class PlumeMapState:
         Rows of ``track`` in use.
     quad : tuple of ndarray
         Gauss–Legendre nodes and weights on [0, 1] for the emitters' puff ages.
+    unseen : ndarray, shape (nx, ny), optional
+        σ of a source not yet found (:mod:`.plume_unseen`), concentration units, and
+        ``unseen_step``, the step it was computed at (it is refreshed every
+        ``search_every`` steps).
     """
 
     mean: FloatArray
@@ -139,6 +144,8 @@ class PlumeMapState:
     declared_tried: int = 0
     source_doubt: FloatArray = field(default_factory=lambda: np.zeros(0))
     quad: tuple[FloatArray, FloatArray] = field(default_factory=lambda: quadrature(1))
+    unseen: FloatArray | None = None
+    unseen_step: int = -1
     _std: FloatArray | None = None
     _std_fn: Any = None
 
@@ -214,18 +221,26 @@ class PlumeMapper:
         seen only beyond that is a tail].
     discrepancy : float
         Relative model discrepancy at the map's peak: the std term
-        ``discrepancy · M_max^(1-p) |M|^p`` [0.002: the measured relative error at the
-        peaks of the built-ins, 0.15-0.3 %].
+        ``discrepancy · M_max^(1-p) |M|^p`` [0.0005: with the σ of sources not yet found
+        covering the far field, 0.002 (the built-ins' relative error at the peaks) left no
+        node outside 2σ in most `proposed` runs; calibration per run in [0.85, 0.99],
+        `proposed`, seeds 0-7, paper / three-sources / advection: 0.002 with walls 0.075:
+        0/4 (seeds 0-3) / 2/4 / 2/4; 0.0005 with walls 0: 6/8 / 3/8 / 4/8; 0 with walls 0:
+        6/8 / 3/8 / 3/8; 0.0005 with walls 0.02: 4/8 / 2/8 / 4/8].
     discrepancy_power : float
         The exponent p < 1 of that term [0.8: the relative error grows into the tails,
         measured ~1-4 % four decades below the peak].
     wall_discrepancy : float
         Fraction of the walls' effect on the map (map minus free-space model) taken as
-        uncertain [0.075: chosen for 20-seed mean calibration in [0.85, 0.99] on the
-        built-ins].
+        uncertain [0: 0.075 was chosen for the 20-seed mean calibration before σ covered
+        sources not yet found; with that term it only piles runs up at 1 (see
+        ``discrepancy``)].
     max_wind : float
         Bound of each identified wind component, domain units per unit time [1: the robots'
         speed; a faster plume could not be followed].
+    checks : GateOptions
+        The misfit tests and the σ of sources not yet found (each default measured, see
+        :class:`~fieldseek.estimation.plume_misfit.GateOptions`).
     name : str
         Method name ["plume"].
     """
@@ -243,10 +258,11 @@ class PlumeMapper:
     gate_low: float = 0.3
     gate_high: float = 1.0
     gate_seen: float = 2.0
-    discrepancy: float = 0.002
+    discrepancy: float = 0.0005
     discrepancy_power: float = 0.8
-    wall_discrepancy: float = 0.075
+    wall_discrepancy: float = 0.0
     max_wind: float = 1.0
+    checks: GateOptions = GateOptions()
     name: str = "plume"
 
     # -- episode setup -----------------------------------------------------------------------

@@ -23,12 +23,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fieldseek.estimation.mapper import MappingContext
+from fieldseek.estimation.plume_misfit import growth_doubt, misfit_doubt
 from fieldseek.estimation.plume_model import (
     KIND_EMITTER,
     KIND_PLUME,
     PARAMS_PER_SOURCE,
     field_kernel,
 )
+from fieldseek.estimation.plume_unseen import unseen_std
 from fieldseek.field.grid import FloatArray
 
 if TYPE_CHECKING:
@@ -136,6 +138,10 @@ def source_doubt(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) ->
         u = math.sqrt(max(var_mass, 0.0)) + math.sqrt(max(pos_var, 0.0)) / s_now
         doubt[s] = min(max((u - cfg.gate_low) / (cfg.gate_high - cfg.gate_low), 0.0),
                        1.0)
+    # The model's own checks: readings that contradict a source's shape, an emitter's
+    # growth that no reading has seen.
+    np.maximum(doubt, misfit_doubt(cfg.checks, state, ctx.noise_std), out=doubt)
+    np.maximum(doubt, growth_doubt(cfg.checks, state), out=doubt)
     return doubt
 
 def blend(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext,
@@ -163,9 +169,16 @@ def blend(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext,
     else:
         total = np.zeros(ctx.grid.shape)
         doubted = np.zeros(ctx.grid.shape)
+        # Shares of the free-space fields: a source the fit pushed onto a Dirichlet wall has
+        # no field with its images, yet the map still holds what it put there before.
+        geom = cfg.geometry(ctx, model, h)
+        geom[3:5] = 0.0
+        one = np.empty(ctx.grid.shape)
         for s in range(model.count):
-            one = np.abs(cfg.model_field(model, ctx, state.t, quad, h,
-                                     np.arange(model.count) == s))
+            one[:] = 0.0
+            field_kernel(model.src, model.kinds, model.glob(), state.t, geom, quad[0],
+                         quad[1], np.arange(model.count) == s, 1.0, one)
+            np.abs(one, out=one)
             total += one
             if doubt[s] > 0.0:
                 doubted += doubt[s] * one
@@ -240,4 +253,7 @@ def std_field(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> Fl
                 var += diff * diff
     var = (1.0 - state.doubt) ** 2 * var + (state.doubt * (
         state.model_map - state.paper.mean)) ** 2
+    if state.unseen is None or state.step - state.unseen_step >= cfg.search_every:
+        state.unseen, state.unseen_step = unseen_std(cfg, state, ctx), state.step
+    var += state.unseen ** 2
     return np.asarray(np.sqrt(var))
