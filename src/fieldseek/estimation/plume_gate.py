@@ -4,15 +4,20 @@ The gate
     Each source's uncertainty ``u = sd(log mass) + sd(position) / width`` (from the fit's
     covariance) sets its doubt, 0 below ``gate_low`` rising to 1 at ``gate_high``; a source
     no reading came within ``gate_seen`` widths of, or one the fit pushed onto Ω's edge, is
-    doubted fully.
+    doubted fully. The model's own checks (:mod:`.plume_misfit`) raise it: readings whose
+    residuals are far beyond their noise about a source (its shape is contradicted), an
+    emitter whose growth since a reading last came near it is large.
 The blend
     The paper's map replaces the model's in proportion to the doubted sources' share of the
-    model field (``g = Σ d_s |F_s| / Σ |F_s|``), and everywhere before any source exists.
+    model field (``g = Σ d_s |F_s| / Σ |F_s|``, ``F_s`` the free-space field of source s:
+    without its images, so that a source the fit pushed onto a wall still claims what it put
+    into the map), and everywhere before any source exists.
 Uncertainty
-    ``std² = (1 − g)² (σ_param² + σ_disc² + σ_wall²) + (g (M − paper))²``: the covariance
-    pushed to the grid by directional differences of the model field, a discrepancy
-    ``discrepancy · M_max^(1-p) |M|^p`` growing relatively into the tails, and a fraction
-    ``wall_discrepancy`` of what the walls did to the map.
+    ``std² = (1 − g)² (σ_param² + σ_disc² + σ_wall²) + (g (M − paper))² + σ_unseen²``: the
+    covariance pushed to the grid by directional differences of the model field, a
+    discrepancy ``discrepancy · M_max^(1-p) |M|^p`` growing relatively into the tails, a
+    fraction ``wall_discrepancy`` of what the walls did to the map, and the σ of a source not
+    yet found where no reading has ruled one out (:mod:`.plume_unseen`).
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ from fieldseek.field.grid import FloatArray
 if TYPE_CHECKING:
     from fieldseek.estimation.plume import PlumeMapper, PlumeMapState
 
-__all__ = ["blend", "covariance", "mix", "source_doubt", "std_field"]
+__all__ = ["blend", "covariance", "mix", "source_doubt", "stale_weight", "std_field"]
 
 #: Finite-difference step of ``std``'s directional derivatives, in standard deviations
 #: along each column of the covariance's square root (small enough to be linear, large
@@ -184,7 +189,50 @@ def blend(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext,
                 doubted += doubt[s] * one
         floor = BLEND_FLOOR * max(float(total.max()), 1e-300)
         np.divide(doubted, total + floor, out=state.doubt)
+    if model.count:
+        np.maximum(state.doubt, stale_weight(cfg, state, ctx, quad, h), out=state.doubt)
     mix(state)
+
+
+def stale_weight(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext,
+                 quad: tuple[FloatArray, FloatArray], h: float) -> FloatArray:
+    """The paper's weight where the map holds mass the current model does not explain.
+
+    The map M is the stepper's evolution of every change of the model; it should equal the
+    analytic model F with images (exact without wind; with wind there are none and the
+    check is skipped, M − F being what the walls did). Where
+    ``|M − F| / max(|M|, |F|)`` exceeds ``checks.stale_low`` the map carries a history the
+    fit no longer stands behind, and the weight rises to 1 at ``checks.stale_high``.
+
+    Parameters
+    ----------
+    cfg : PlumeMapper
+        Evaluates the model field; ``checks`` holds the thresholds.
+    state : PlumeMapState
+        The model and its map.
+    ctx : MappingContext
+        Grid and walls.
+    quad : tuple of ndarray
+        Quadrature of [0, 1] for the emitters.
+    h : float
+        The emission substep, time units.
+
+    Returns
+    -------
+    ndarray, shape (nx, ny)
+        Weight in [0, 1].
+    """
+    opts = cfg.checks
+    geom = cfg.geometry(ctx, state.model, h)
+    if geom[3] == 0.0 or geom[4] == 0.0:
+        # Without images on an axis (wind) M − F is the walls' effect, not a stale history.
+        return np.zeros(ctx.grid.shape)
+    model_field = cfg.model_field(state.model, ctx, state.t, quad, h)
+    level = np.maximum(np.abs(state.model_map), np.abs(model_field))
+    floor = opts.stale_floor * max(float(level.max()), 1e-300)
+    rel = np.abs(state.model_map - model_field) / (level + floor)
+    return np.asarray(np.clip((rel - opts.stale_low) / (opts.stale_high - opts.stale_low),
+                              0.0, 1.0))
 
 def mix(state: PlumeMapState) -> None:
     """``mean = (1 − g) M + g · paper``, in place (g the blend weight field)."""

@@ -70,6 +70,15 @@ class GateOptions:
         largest error the built-ins tolerate at 0.01 normalised e_M over a plume that is a
         tenth of the field's mass; at one half the emitter's invented mass can exceed what
         the paper's map misses].
+    stale_low, stale_high : float
+        Relative difference of the map and the analytic model, ``|M − F| / max(|M|, |F|)``,
+        at which the paper's map starts to replace the model and does fully [0.25, 0.5:
+        with images the two agree within 0.2 % (``tests/estimation/test_plume.py``); a
+        half ring's fit (random path, seed 7) left 3122 of the map's 5010 unexplained, the
+        map 1.26 × worse than the paper's].
+    stale_floor : float
+        Floor of that ratio's denominator, relative to the map's peak [0.01: tails below a
+        hundredth of the peak are not judged].
     unseen_sigmas : float
         A plume is detected by a reading where it exceeds this many noise standard
         deviations [3: the planner's and the fit's detections sit at 3–6 σ; 3 keeps the
@@ -90,6 +99,9 @@ class GateOptions:
     misfit_min_readings: int = 20
     growth_low: float = 0.1
     growth_high: float = 0.5
+    stale_low: float = 0.25
+    stale_high: float = 0.5
+    stale_floor: float = 0.01
     unseen_sigmas: float = 3.0
     unseen_prior: float = 1.0
     unseen_floor: float = 1.0
