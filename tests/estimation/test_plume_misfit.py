@@ -139,3 +139,22 @@ def test_a_path_that_misses_a_plume_gets_an_honest_sigma(small_scenario, strateg
         checks=replace(GateOptions(), unseen_floor=1e9)))
     assert with_prior.calibration[-1] > without.calibration[-1] + 0.1
     assert with_prior.calibration[-1] >= 0.85
+
+
+def test_mass_the_model_does_not_explain_hands_the_map_to_the_paper():
+    from fieldseek.estimation.plume_gate import stale_weight
+
+    grid = Grid(40, 40, 1.0)
+    model = Model(np.array([[20.0, 20.0, np.log(4.0), 5.0, 0.0]]), np.array([KIND_PLUME]),
+                  0.1, np.zeros(2))
+    mapper, state, ctx = _state(grid, model, 10.0)
+    h = ctx.dt / state.stepper.substeps
+    state.model_map[:] = mapper.model_field(model, ctx, state.t, state.quad, h)
+    assert not stale_weight(mapper, state, ctx, state.quad, h).any()  # M = F: trusted
+    state.model_map[30:36, 30:36] += 2.0  # a history the fit no longer stands behind
+    g = stale_weight(mapper, state, ctx, state.quad, h)
+    assert np.all(g[30:36, 30:36] == 1.0) and g[20, 20] == 0.0
+    windy = Model(model.src.copy(), model.kinds.copy(), 0.1, np.array([0.1, 0.0]))
+    _, state_w, ctx_w = _state(grid, windy, 10.0)
+    state_w.model_map[30:36, 30:36] = 2.0  # with wind M − F is the walls' effect: not judged
+    assert not stale_weight(mapper, state_w, ctx_w, state_w.quad, h).any()
