@@ -121,7 +121,11 @@ class PlumeMapState:
     unseen : ndarray, shape (nx, ny), optional
         σ of a source not yet found (:mod:`.plume_unseen`), concentration units, and
         ``unseen_step``, the step it was computed at (it is refreshed every
-        ``search_every`` steps).
+        ``checks.unseen_every`` steps).
+    checked : ndarray, shape (S,)
+        The misfit tests' doubt per source (:mod:`.plume_misfit`), and ``stale`` (nx, ny)
+        the paper's weight where the map holds mass the model does not explain; both are
+        refreshed on the steps of the structural search (the only steps S changes).
     """
 
     mean: FloatArray
@@ -146,6 +150,8 @@ class PlumeMapState:
     quad: tuple[FloatArray, FloatArray] = field(default_factory=lambda: quadrature(1))
     unseen: FloatArray | None = None
     unseen_step: int = -1
+    checked: FloatArray = field(default_factory=lambda: np.zeros(0))
+    stale: FloatArray | None = None
     _std: FloatArray | None = None
     _std_fn: Any = None
 

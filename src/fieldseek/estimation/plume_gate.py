@@ -144,9 +144,11 @@ def source_doubt(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) ->
         doubt[s] = min(max((u - cfg.gate_low) / (cfg.gate_high - cfg.gate_low), 0.0),
                        1.0)
     # The model's own checks: readings that contradict a source's shape, an emitter's
-    # growth that no reading has seen.
-    np.maximum(doubt, misfit_doubt(cfg.checks, state, ctx.noise_std), out=doubt)
-    np.maximum(doubt, growth_doubt(cfg.checks, state), out=doubt)
+    # growth that no reading has seen (refreshed with the structure: they move slowly).
+    if state.checked.shape != doubt.shape or state.step % cfg.search_every == 0:
+        state.checked = np.maximum(misfit_doubt(cfg.checks, state, ctx.noise_std),
+                                   growth_doubt(cfg.checks, state))
+    np.maximum(doubt, state.checked, out=doubt)
     return doubt
 
 def blend(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext,
@@ -190,7 +192,9 @@ def blend(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext,
         floor = BLEND_FLOOR * max(float(total.max()), 1e-300)
         np.divide(doubted, total + floor, out=state.doubt)
     if model.count:
-        np.maximum(state.doubt, stale_weight(cfg, state, ctx, quad, h), out=state.doubt)
+        if state.stale is None or state.step % cfg.search_every == 0:
+            state.stale = stale_weight(cfg, state, ctx, quad, h)
+        np.maximum(state.doubt, state.stale, out=state.doubt)
     mix(state)
 
 
@@ -266,7 +270,7 @@ def std_field(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> Fl
     model, fit = state.model, state.fit
     h = ctx.dt / state.stepper.substeps
     quad = state.quad
-    if model.count:
+    if model.count and cfg.wall_discrepancy:
         # What the walls did to the map (the free-space model minus the map): uncertain
         # in part, as a source's wall history before it was found is not in the map.
         free = np.zeros(ctx.grid.shape)
@@ -301,7 +305,7 @@ def std_field(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> Fl
                 var += diff * diff
     var = (1.0 - state.doubt) ** 2 * var + (state.doubt * (
         state.model_map - state.paper.mean)) ** 2
-    if state.unseen is None or state.step - state.unseen_step >= cfg.search_every:
+    if state.unseen is None or state.step - state.unseen_step >= cfg.checks.unseen_every:
         state.unseen, state.unseen_step = unseen_std(cfg, state, ctx), state.step
     var += state.unseen ** 2
     return np.asarray(np.sqrt(var))

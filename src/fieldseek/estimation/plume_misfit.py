@@ -86,6 +86,10 @@ class GateOptions:
     unseen_prior : float
         Expected number of sources in Ω beyond the trusted ones, a priori, for the density
         of hidden sources [1: "there may be one more"; the density is then (K + 1) / |Ω|].
+    unseen_every : int
+        Steps between refreshes of that σ [10: the recorder's snapshot interval; its two
+        grid passes cost ~0.8 ms, 0.08 ms a step amortised, and in 10 steps the team moves
+        10 cells, under a detection range of a plume of the built-ins' scale (~30)].
     unseen_floor : float
         That σ is dropped where it is below this many noise standard deviations [1: below
         the noise a reading cannot see a hidden tail; with the term kept down to 0.1 noise
@@ -104,6 +108,7 @@ class GateOptions:
     stale_floor: float = 0.01
     unseen_sigmas: float = 3.0
     unseen_prior: float = 1.0
+    unseen_every: int = 10
     unseen_floor: float = 1.0
 
 

@@ -21,7 +21,7 @@ the variance they add at a node x is ``λ ∫_U f(x − c)² dc``:
 is ruled out. It shrinks as the team sweeps Ω. Where it is below ``unseen_floor`` noise
 standard deviations it is dropped: the readings near such a node cannot tell a hidden tail
 that small from their noise, and the map cannot be held to it. A distance transform and a
-Gaussian filter of the grid; the term is recomputed every ``search_every`` steps (the
+Gaussian filter of the grid; the term is recomputed every ``unseen_every`` steps (the
 ruled-out region changes slowly) and kept on the state between.
 """
 
