@@ -150,7 +150,8 @@ def test_where_the_mapper_is_silent_unvisited_ground_counts_as_uncertain(small_s
     centre = np.array([25.0, 25.0])
     obs = Observation(0, centre, 0.0, np.zeros(2), np.eye(2), visited, map=state)
     rng = np.random.default_rng(0)
-    east = InformativePlanner().choose_destination(obs, ctx, rng)
+    floored = InformativePlanner(informative=InformativeParams(unseen=0.1))
+    east = floored.choose_destination(obs, ctx, rng)
     assert east is not None and east[0] > centre[0] + 5  # toward the unvisited half
     blind = InformativePlanner(informative=InformativeParams(unseen=0.0))
     west_choice = blind.choose_destination(obs, ctx, rng)

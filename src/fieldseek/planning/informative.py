@@ -1,23 +1,38 @@
 """The ``informative`` planner: seek as the paper does, explore where the map is uncertain.
 
 Seeking is ``proposed``'s (gradient ascent (5), the local-maximum test, the no-climb-back
-rule). Exploration replaces Algorithm 1's "away from the visited area" by what the mapper
+rule). Exploration replaces Algorithm 1's "away from the visited area" by what the team
 expects to learn on the way: each candidate destination c (rings of several radii around r_c)
-is scored by the *rate* at which travelling there sweeps posterior uncertainty,
+is scored by the *rate* at which travelling there is expected to remove mapping error,
 
-    score(c) = Σ_{r on the swept strip r_c → c} σ(r) Δ² / (steps to reach c),
+    score(c) = [ √(2/π) Σ_{strip r_c → c} σ Δ²  +  λ M̄ G(c) / |Ω| ] / (steps to reach c).
 
-where σ is the mapper's per-node standard deviation (``Observation.map.std``), raised on nodes
-never inside Γ to at least ``unseen`` × the map's peak |ẑ| (a plume not found yet: a mapper's σ
-only speaks of what it models, and a source model is silent about sources it has not met),
-and the strip is as wide as the view-scope. For a Gaussian error the expected |z − ẑ| of a node is
-√(2/π) σ, so the numerator is proportional to the mapping error the strip is expected to
-remove once observed; dividing by the travel time makes a short leg into an uncertain region
-beat a long one through a known one. The best candidate is taken (the draw is deterministic;
-``temperature`` > 0 softens it into a softmax over score / max score).
+The first term is the error the mapper expects to remove where it models the field: σ is its
+per-node standard deviation (``Observation.map.std``), summed over a strip as wide as Γ (for
+a Gaussian error the expected |z − ẑ| of a node is √(2/π) σ). The second is the error of a
+source *not yet found*, of which a source model's σ says nothing: G(c) is the prior area of
+such a source the leg would newly rule in or out at the detection range R
+(:mod:`~fieldseek.planning.search_cover`, its cover carried in the planner's state), λ the
+expected number of sources not yet found in Ω a priori (``prior``) and M̄ the mass a source
+carries, estimated as the map's Σ|ẑ| Δ² per known source (a source missed is an error of its
+mass). Until the mapper reports a source the search term alone decides: σ then speaks only
+of the noise along the path, and there is no mass to weigh a discovery by. Dividing by the
+travel time makes a short leg into an unknown region beat a long one through a known one.
+The best candidate is taken (``temperature`` > 0 softens it into a softmax over score / max
+score).
 
-With a mapper that has no uncertainty model (``paper``: σ is NaN) the planner falls back to
-Algorithm 1, so ``informative`` with ``paper`` is ``proposed``.
+Two rules spend fewer steps on what is known (both on by default, ``adopt`` and ``patience``):
+
+* a source the mapper reports (``Observation.map.sources``: the ``plume`` mapper reports
+  those its gate trusts) and that no declaration is near is declared at the mapper's estimate
+  (one per step). The no-climb-back rule then ends a seek leg aimed at it: the climb would
+  only confirm a source the map already holds.
+* after an EXPLORE leg the paper's seeking holds still until its gradient is significant,
+  ``window`` steps at most (the stall rule). With the mapper's uncertainty to go by,
+  ``informative`` waits ``patience`` steps instead before choosing the next destination.
+
+With a mapper that has no uncertainty model (``paper``: σ is NaN) the planner is Algorithm
+1's, so ``informative`` with ``paper`` is ``proposed``.
 """
 
 from __future__ import annotations
@@ -28,14 +43,34 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fieldseek.field.grid import FloatArray, sample_bilinear
-from fieldseek.planning.base import Observation, PlanningContext
+from fieldseek.planning.base import (
+    Command,
+    DeclaredSource,
+    Observation,
+    PlanningContext,
+    declared_trails,
+)
 from fieldseek.planning.destination import softmax
-from fieldseek.planning.proposed import ProposedPlanner
+from fieldseek.planning.proposed import ProposedPlanner, ProposedState
+from fieldseek.planning.search_cover import cover_shape, initial_cover, leg_gains, mark_cover
+from fieldseek.planning.seeking import near_declared
 
-__all__ = ["InformativeParams", "InformativePlanner", "strip_scores"]
+__all__ = ["CoveredObservation", "InformativeParams", "InformativePlanner", "InformativeState",
+           "strip_scores"]
 
 #: Samples across the swept strip (its width is the view-scope's).
 STRIP_SAMPLES = 5
+#: Largest move per step, in grid spacings, of a reported source that counts as settled.
+SETTLE_SPACINGS = 0.5
+#: An adopted source must lie within this many grid spacings of the map's local maximum
+#: (a node of the maximum is at most √2/2 spacings from it, and a fitted plume's peak may sit
+#: on a neighbouring node).
+PEAK_SPACINGS = 2.0
+#: Largest disagreement of map and filter at r_c, in their joint σ, for adopting a source
+#: (a Gaussian disagreement exceeds 3 σ with probability 0.3 %).
+AGREE_SIGMAS = 3.0
+#: Expected |z − ẑ| of a Gaussian error of standard deviation σ, over σ.
+ABS_PER_SIGMA = math.sqrt(2.0 / math.pi)
 
 
 @dataclass(frozen=True)
@@ -53,13 +88,39 @@ class InformativeParams:
     temperature : float
         0: take the best-scoring candidate; > 0: draw from softmax(score / max score / T).
     unseen : float
-        σ assumed at least on never-visited nodes, as a fraction of the map's peak |ẑ|.
+        σ assumed at least on never-visited nodes, as a fraction of the map's peak |ẑ|
+        (0: off; the detection cover below is the better model of a plume not yet found).
+    detection : float
+        Detection radius R, domain units: a reading notices a source this far away with
+        probability 1/e. Default 20: the built-in plumes (amplitude 3-10, width 6-8) stand
+        6 noise σ (the ``plume`` mapper's add threshold) above noise 0.05 out to 15-23 units.
+    prior : float
+        λ, the expected number of sources not yet found in Ω before any reading
+        (dimensionless, ≥ 0; 0 drops the discovery term). Default 1: "one more may be out
+        there" is what a team that does not know the count should assume.
+    adopt : bool
+        Declare the mapper's reported sources and stop climbing to them.
+    settle : int
+        A reported source is adopted once its estimate has stayed within ``SETTLE_SPACINGS``
+        grid spacings per step for this many consecutive steps (≥ 1; default 5: the
+        ``plume`` gate trusts a source while the fit still moves it by several units a
+        step, and a declaration is final).
+    patience : int
+        Steps to hold for a significant gradient after an EXPLORE leg before choosing the
+        next destination (≥ 0; default 2: the filter needs a couple of readings at a new
+        place, where the paper's stall rule waits ``window`` = 12).
     """
 
     radii: tuple[float, ...] = (0.5, 1.0, 1.5)
     candidates: int = 36
     temperature: float = 0.0
-    unseen: float = 0.1
+    unseen: float = 0.0
+    detection: float = 20.0
+    prior: float = 1.0
+    wall: float = 1.0
+    adopt: bool = True
+    settle: int = 5
+    patience: int = 2
 
     def __post_init__(self) -> None:
         if not self.radii or min(self.radii) <= 0.0:
@@ -68,6 +129,53 @@ class InformativeParams:
             raise ValueError(f"informative_candidates must be >= 1, got {self.candidates}")
         if self.temperature < 0.0:
             raise ValueError(f"informative_temperature must be >= 0, got {self.temperature}")
+        if not self.detection > 0.0:
+            raise ValueError(f"informative_detection must be > 0, got {self.detection}")
+        if self.prior < 0.0:
+            raise ValueError(f"informative_prior must be >= 0, got {self.prior}")
+        if self.settle < 1:
+            raise ValueError(f"informative_settle must be >= 1, got {self.settle}")
+        if self.patience < 0:
+            raise ValueError(f"informative_patience must be >= 0, got {self.patience}")
+
+
+@dataclass(frozen=True)
+class InformativeState:
+    """State of :class:`InformativePlanner`.
+
+    Parameters
+    ----------
+    inner : ProposedState
+        ``proposed``'s state (mode, seek leg, declared sources, destination).
+    cover : ndarray, shape (mx, my)
+        Detection cover c on the planning grid (plume frame), in [0, 1]; a new array each
+        step (never written once in a state).
+    mapped : ndarray, shape (S, 2)
+        The mapper's reported sources at the previous step, domain units.
+    steady : ndarray of int, shape (S,)
+        Consecutive steps each of them has stayed settled.
+    """
+
+    inner: ProposedState
+    cover: FloatArray
+    mapped: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    steady: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+
+@dataclass(frozen=True)
+class CoveredObservation(Observation):
+    """An observation with the planner's detection cover, for :meth:`choose_destination`.
+
+    Parameters
+    ----------
+    cover : ndarray, shape (mx, my), optional
+        Detection cover after this step's readings (None: no discovery term).
+    shift : ndarray, shape (2,), optional
+        Domain point to plume frame: ``−v t``, domain units.
+    """
+
+    cover: FloatArray | None = None
+    shift: FloatArray = field(default_factory=lambda: np.zeros(2))
 
 
 def strip_scores(std: FloatArray, ctx: PlanningContext, centre: FloatArray,
@@ -110,6 +218,44 @@ def strip_scores(std: FloatArray, ctx: PlanningContext, centre: FloatArray,
     return np.where(length > 0.0, gain / steps, 0.0)
 
 
+def _map_peaks_at(mean: FloatArray, ctx: PlanningContext, pos: FloatArray,
+                  radius: float) -> bool:
+    """Whether the map's highest node within ``radius`` of ``pos`` is at ``pos``.
+
+    A source model that describes a plume of another shape by several sources reports
+    components that are not the field's maximum; only one the map peaks at is adopted.
+    """
+    g = ctx.grid
+    i, j = pos / g.spacing
+    r = radius / g.spacing
+    i0, i1 = max(int(math.floor(i - r)), 0), min(int(math.ceil(i + r)), g.nx - 1)
+    j0, j1 = max(int(math.floor(j - r)), 0), min(int(math.ceil(j + r)), g.ny - 1)
+    if i1 < i0 or j1 < j0:
+        return False
+    window = mean[i0:i1 + 1, j0:j1 + 1]
+    a, b = np.unravel_index(int(np.argmax(window)), window.shape)
+    return math.hypot(i0 + a - i, j0 + b - j) <= PEAK_SPACINGS
+
+
+def _map_agrees(obs: Observation, ctx: PlanningContext) -> bool:
+    """Whether the map and the filter agree on ẑ(r_c) within ``AGREE_SIGMAS`` joint σ.
+
+    A source model that cannot describe the plume it fits (another shape) reports sources
+    where the plume is not; where the formation reads, its filter then disagrees with the map.
+    """
+    here = np.asarray(obs.centre, dtype=np.float64)[None, :]
+    z = float(sample_bilinear(obs.map.mean, ctx.grid, here)[0])
+    s = float(sample_bilinear(obs.map.std, ctx.grid, here)[0])
+    sd = math.hypot(s, obs.value_std if math.isfinite(obs.value_std) else 0.0)
+    return abs(z - obs.value) <= AGREE_SIGMAS * sd
+
+
+def _with_sources(s: ProposedState, sources: tuple[DeclaredSource, ...],
+                  done: bool) -> ProposedState:
+    return ProposedState(mode=s.mode, seek=s.seek, sources=sources, destination=s.destination,
+                         explore_left=s.explore_left, done=s.done or done)
+
+
 @dataclass(frozen=True)
 class InformativePlanner(ProposedPlanner):
     """``proposed``'s seeking with destinations chosen where the mapper is uncertain.
@@ -117,20 +263,108 @@ class InformativePlanner(ProposedPlanner):
     Parameters
     ----------
     informative : InformativeParams
-        Candidate rings and the draw.
+        Candidate rings, the discovery model and the draw.
     """
 
     informative: InformativeParams = field(default_factory=InformativeParams)
     name: str = "informative"
 
+    def init(self, ctx: PlanningContext, rng: np.random.Generator) -> InformativeState:  # type: ignore[override]
+        """Return the initial state: ``proposed``'s, and nothing covered; ``rng`` unused."""
+        return InformativeState(ProposedState(), initial_cover(ctx.grid.extent,
+                                                               self.informative.detection,
+                                                               self.informative.wall))
+
+    def step(  # type: ignore[override]
+        self, state: InformativeState, obs: Observation, ctx: PlanningContext,
+        rng: np.random.Generator,
+    ) -> tuple[InformativeState, Command]:
+        """Advance one step: mark the cover, run ``proposed``'s step, adopt mapped sources.
+
+        Parameters
+        ----------
+        state : InformativeState
+            ``proposed``'s state and the detection cover so far.
+        obs : Observation
+            This step's observation (centre, filter estimates, visited map, the mapper's
+            state).
+        ctx : PlanningContext
+            Speed, step, margin, scope width, wind and source limit.
+        rng : numpy.random.Generator
+            Used by the softmax draw (``temperature`` > 0) and by the fallback.
+
+        Returns
+        -------
+        state : InformativeState
+            The next state.
+        command : Command
+            As ``proposed``'s, with ``source`` set on the step a mapped source is adopted.
+        """
+        p = self.informative
+        _, cell = cover_shape(ctx.grid.extent, p.detection)
+        shift = -np.asarray(ctx.advection, dtype=np.float64) * (obs.step * ctx.dt)
+        cover = state.cover.copy()
+        mark_cover(cover, cell, float(obs.centre[0] + shift[0]), float(obs.centre[1] + shift[1]),
+                   p.detection)
+        seen = CoveredObservation(obs.step, obs.centre, obs.value, obs.gradient,
+                                  obs.gradient_cov, obs.visited, obs.map, obs.value_std,
+                                  cover=cover, shift=shift)
+        inner, cmd = super().step(state.inner, seen, ctx, rng)
+        if (not cmd.done and inner.mode == "seek" and cmd.source is None
+                and inner.seek.insignificant > p.patience and not inner.seek.heading.any()):
+            # Holding still for a gradient that does not come: explore now.
+            inner, cmd = self._explore(inner, seen, ctx, rng, None)
+        mapped, steady = self._settled(state, obs, ctx)
+        if p.adopt and not cmd.done and cmd.source is None:
+            inner, cmd = self._adopt(inner, cmd, obs, ctx, mapped, steady)
+        return InformativeState(inner, cover, mapped, steady), cmd
+
+    def _settled(self, state: InformativeState, obs: Observation,
+                 ctx: PlanningContext) -> tuple[FloatArray, np.ndarray]:
+        """The mapper's sources now and how many steps each has stayed put."""
+        reported = None if obs.map is None else getattr(obs.map, "sources", None)
+        if reported is None or len(reported) == 0:
+            return np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+        now = np.asarray(reported, dtype=np.float64).reshape(-1, 2).copy()
+        steady = np.ones(len(now), dtype=np.int64)
+        if len(state.mapped):
+            d = np.hypot(*(now[:, None, :] - state.mapped[None, :, :]).transpose(2, 0, 1))
+            near = d.argmin(axis=1)
+            still = d[np.arange(len(now)), near] <= SETTLE_SPACINGS * ctx.grid.spacing
+            steady = np.where(still, state.steady[near] + 1, 1)
+        return now, steady
+
+    def _adopt(self, inner: ProposedState, cmd: Command, obs: Observation,
+               ctx: PlanningContext, mapped: FloatArray,
+               steady: np.ndarray) -> tuple[ProposedState, Command]:
+        """Declare the first settled mapped source no declaration is near (one a step)."""
+        if not _map_agrees(obs, ctx):
+            return inner, cmd
+        here = declared_trails(inner.sources, obs.step, ctx)
+        radius = self.seek.radius(ctx)
+        for pos, n in zip(mapped, steady, strict=True):
+            if (n < self.informative.settle or near_declared(pos, here, radius)
+                    or not _map_peaks_at(obs.map.mean, ctx, pos, radius)):
+                continue
+            value = float(sample_bilinear(obs.map.mean, ctx.grid, pos[None, :])[0])
+            new = DeclaredSource(position=pos.copy(), step=obs.step, value=value)
+            sources = (*inner.sources, new)
+            done = ctx.source_limit is not None and len(sources) >= ctx.source_limit
+            reason = f"planner.source_limit = {ctx.source_limit} sources declared"
+            cmd = Command(np.zeros(2) if done else cmd.velocity, cmd.mode, done,
+                          cmd.destination, new, reason if done else None)
+            return _with_sources(inner, sources, done), cmd
+        return inner, cmd
+
     def choose_destination(self, obs: Observation, ctx: PlanningContext,
                            rng: np.random.Generator) -> FloatArray | None:
-        """The candidate that sweeps the most σ per step; Algorithm 1 without a σ map.
+        """The candidate that removes the most expected error per step; Algorithm 1 without σ.
 
         Parameters
         ----------
         obs : Observation
-            This step's observation; ``obs.map.std`` is read.
+            This step's observation; ``obs.map.std`` is read, and the detection cover when
+            ``obs`` is a :class:`CoveredObservation`.
         ctx : PlanningContext
             Grid, speed, margin and scope width.
         rng : numpy.random.Generator
@@ -147,16 +381,41 @@ class InformativePlanner(ProposedPlanner):
         cands = self._ring(obs.centre, ctx)
         if len(cands) == 0:
             return super().choose_destination(obs, ctx, rng)
-        floor = self.informative.unseen * float(np.abs(obs.map.mean).max())
+        p = self.informative
+        mean = obs.map.mean
+        floor = p.unseen * float(np.abs(mean).max())
         if floor > 0.0:
             std = np.where(obs.visited.mask, std, np.maximum(std, floor))
-        score = strip_scores(std, ctx, obs.centre, cands)
+        cover: FloatArray | None = getattr(obs, "cover", None)
+        searching = cover is not None and p.prior > 0.0
+        if cover is not None and searching and len(obs.map.sources) == 0:
+            # Nothing found yet: σ speaks only of noise along the path, and there is no mass
+            # to weigh a discovery by; the search alone decides.
+            score = self._discovery(obs, cover, ctx, cands, 1.0)
+        else:
+            score = ABS_PER_SIGMA * strip_scores(std, ctx, obs.centre, cands)
+            if cover is not None and searching:
+                spacing = ctx.grid.spacing
+                mass = float(np.abs(mean).sum()) * spacing * spacing / len(obs.map.sources)
+                score = np.asarray(score + self._discovery(obs, cover, ctx, cands, mass))
         if not np.any(score > 0.0):
             return super().choose_destination(obs, ctx, rng)
-        if self.informative.temperature == 0.0:
+        if p.temperature == 0.0:
             return cands[int(np.argmax(score))].copy()
-        p = softmax(score / score.max(), self.informative.temperature)
-        return cands[int(np.searchsorted(np.cumsum(p), rng.random() * p.sum()))].copy()
+        w = softmax(score / score.max(), p.temperature)
+        return cands[int(np.searchsorted(np.cumsum(w), rng.random() * w.sum()))].copy()
+
+    def _discovery(self, obs: Observation, cover: FloatArray, ctx: PlanningContext,
+                   cands: FloatArray, mass: float) -> FloatArray:
+        """λ M̄ G(c) / |Ω| per travel step, shape (C,), (units of ``mass``) per step."""
+        p = self.informative
+        _, cell = cover_shape(ctx.grid.extent, p.detection)
+        shift = np.asarray(getattr(obs, "shift", np.zeros(2)), dtype=np.float64)
+        gain = leg_gains(cover, cell, obs.centre + shift, cands + shift, p.detection)
+        lx, ly = ctx.grid.extent
+        legs = cands - obs.centre
+        steps = np.maximum(np.hypot(legs[:, 0], legs[:, 1]) / ctx.step_length, 1.0)
+        return np.asarray(p.prior * mass * gain / (lx * ly) / steps)
 
     def _ring(self, centre: FloatArray, ctx: PlanningContext) -> FloatArray:
         """Candidates on every ring that lie in Ω shrunk by the margin, shape (C, 2)."""

@@ -28,10 +28,15 @@ lawnmower_repeat           bool     false       retrace the sweep instead of end
 informative_radii          list     [.5,1,1.5]  > 0; candidate rings, fractions of d
 informative_candidates     int      36          >= 1; candidates per ring
 informative_temperature    float    0.0         >= 0; 0 takes the best candidate
-informative_unseen         float    0.1         >= 0; σ floor off Γ's trail, × peak |ẑ|
+informative_unseen         float    0.0         >= 0; σ floor off Γ's trail, × peak |ẑ|
+informative_detection      float    20.0        > 0 domain units; detection radius R
+informative_prior          float    1.0         >= 0; sources not yet found expected in Ω
+informative_adopt          bool     true        declare the mapper's settled sources
+informative_settle         int      5           >= 1 steps a mapped source must stay put
+informative_patience       int      2           >= 0 steps to wait for a gradient on arrival
 =========================  =======  ==========  ===========================================
 
-``proposed`` uses the Algorithm 1 and seeking keys, ``informative`` those and its four
+``proposed`` uses the Algorithm 1 and seeking keys, ``informative`` those and its nine
 ``informative_*`` keys, ``gradient`` the seeking keys except ``stop_at_declared`` /
 ``revisit_*``, ``lawnmower`` its two keys, ``random`` none.
 """
@@ -127,8 +132,10 @@ def _informative(options: Mapping[str, Any]) -> Planner:
     if "informative_temperature" in options:
         kw["temperature"] = _convert("informative_temperature",
                                      options["informative_temperature"], float)
-    if "informative_unseen" in options:
-        kw["unseen"] = _convert("informative_unseen", options["informative_unseen"], float)
+    for key, kind in (("unseen", float), ("detection", float), ("prior", float), ("wall", float),
+                      ("adopt", bool), ("settle", int), ("patience", int)):
+        if f"informative_{key}" in options:
+            kw[key] = _convert(f"informative_{key}", options[f"informative_{key}"], kind)
     return InformativePlanner(seek=seek_params(options), destination=destination_params(options),
                               informative=InformativeParams(**kw))
 
