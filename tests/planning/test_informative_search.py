@@ -159,3 +159,42 @@ def test_state_is_threaded_not_shared():
     st = InformativePlanner().init(_ctx(grid), np.random.default_rng(0))
     assert isinstance(st, InformativeState) and isinstance(st.inner, ProposedState)
     assert st.cover.shape == cover_shape(grid.extent, InformativeParams().detection)[0]
+
+
+def test_the_look_ahead_scores_what_a_leg_leads_to():
+    from fieldseek.planning.search_cover import two_leg_gains
+
+    shape, cell = cover_shape((200.0, 200.0), R)
+    cover = np.zeros(shape)
+    start = np.array([100.0, 100.0])
+    ends = np.array([[130.0, 100.0], [100.0, 130.0]])
+    box = (3.0, 197.0, 3.0, 197.0)
+    one = leg_gains(cover, cell, start, ends, R) / 30.0
+    none = two_leg_gains(cover, cell, start, ends, np.zeros((0, 2)), box, R, 1.0)
+    np.testing.assert_allclose(none, one)  # no second leg: the one-leg rate
+    # ground north of y = 135 is known: a leg north leads nowhere new, one east does
+    for x in np.arange(0.0, 200.0, 2.0):
+        for y in np.arange(135.0, 200.0, 5.0):
+            mark_cover(cover, cell, float(x), float(y), R)
+    turns = 30.0 * np.array([[1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    east, north = two_leg_gains(cover, cell, start, ends, turns, box, R, 1.0)
+    assert east > north
+    assert cover[0, 0] == 0.0  # the cover is not modified
+
+
+def test_a_new_plume_noticed_on_the_way_ends_the_explore_leg():
+    grid = Grid(101, 101, 1.0)
+    ctx = _ctx(grid)
+    planner = InformativePlanner()
+    st = planner.init(ctx, np.random.default_rng(0))
+    inner = ProposedState(mode="explore", destination=np.array([90.0, 50.0]), explore_left=50)
+    st = InformativeState(inner, st.cover)
+    m = _Map(np.zeros(grid.shape), np.full(grid.shape, 0.01), np.zeros((0, 2)))
+
+    def at(gradient):
+        obs = fs.planning.base.Observation(10, np.array([50.0, 50.0]), 0.5, np.asarray(gradient),
+                                           1e-6 * np.eye(2), VisitedMap(grid), m)
+        return planner.step(st, obs, ctx, np.random.default_rng(0))[1]
+
+    assert at([0.0, 1e-9]).mode == "explore"  # insignificant: the leg goes on
+    assert at([0.0, 0.1]).mode == "seek"  # a significant gradient: climb it

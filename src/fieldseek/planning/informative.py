@@ -31,8 +31,8 @@ Two rules spend fewer steps on what is known (both on by default, ``adopt`` and 
   ``window`` steps at most (the stall rule). With the mapper's uncertainty to go by,
   ``informative`` waits ``patience`` steps instead before choosing the next destination.
 
-With a mapper that has no uncertainty model (``paper``: σ is NaN) the planner is Algorithm
-1's, so ``informative`` with ``paper`` is ``proposed``.
+With a mapper that has no uncertainty model (``paper``: σ is NaN) none of this applies: the
+planner is ``proposed`` step for step.
 """
 
 from __future__ import annotations
@@ -52,8 +52,14 @@ from fieldseek.planning.base import (
 )
 from fieldseek.planning.destination import softmax
 from fieldseek.planning.proposed import ProposedPlanner, ProposedState
-from fieldseek.planning.search_cover import cover_shape, initial_cover, leg_gains, mark_cover
-from fieldseek.planning.seeking import near_declared
+from fieldseek.planning.search_cover import (
+    cover_shape,
+    initial_cover,
+    leg_gains,
+    mark_cover,
+    two_leg_gains,
+)
+from fieldseek.planning.seeking import gradient_significance, near_declared, points_at_declared
 
 __all__ = ["CoveredObservation", "InformativeParams", "InformativePlanner", "InformativeState",
            "strip_scores"]
@@ -69,6 +75,10 @@ PEAK_SPACINGS = 2.0
 #: Largest disagreement of map and filter at r_c, in their joint σ, for adopting a source
 #: (a Gaussian disagreement exceeds 3 σ with probability 0.3 %).
 AGREE_SIGMAS = 3.0
+#: Candidates (the best by one leg) whose second leg the look-ahead scores: a second leg
+#: costs ~13 first legs' work, and a leg far down the one-leg ranking seldom wins by its
+#: second (12 of ~100 keeps one selection ~2 ms on the paper grid).
+LOOKAHEAD_POOL = 12
 #: Expected |z − ẑ| of a Gaussian error of standard deviation σ, over σ.
 ABS_PER_SIGMA = math.sqrt(2.0 / math.pi)
 
@@ -98,8 +108,14 @@ class InformativeParams:
         λ, the expected number of sources not yet found in Ω before any reading
         (dimensionless, ≥ 0; 0 drops the discovery term). Default 1: "one more may be out
         there" is what a team that does not know the count should assume.
+    lookahead : int
+        Directions of a second leg (length d) scored after each candidate: a leg is worth
+        what it sweeps and what it leads to (0: one leg; default 12, every 30°).
     adopt : bool
         Declare the mapper's reported sources and stop climbing to them.
+    interrupt : bool
+        End an EXPLORE leg for seeking when the gradient turns significant and aims at no
+        declared source (a plume not yet found, noticed on the way).
     settle : int
         A reported source is adopted once its estimate has stayed within ``SETTLE_SPACINGS``
         grid spacings per step for this many consecutive steps (≥ 1; default 5: the
@@ -118,7 +134,9 @@ class InformativeParams:
     detection: float = 20.0
     prior: float = 1.0
     wall: float = 1.0
+    lookahead: int = 12
     adopt: bool = True
+    interrupt: bool = True
     settle: int = 5
     patience: int = 2
 
@@ -133,6 +151,8 @@ class InformativeParams:
             raise ValueError(f"informative_detection must be > 0, got {self.detection}")
         if self.prior < 0.0:
             raise ValueError(f"informative_prior must be >= 0, got {self.prior}")
+        if self.lookahead < 0:
+            raise ValueError(f"informative_lookahead must be >= 0, got {self.lookahead}")
         if self.settle < 1:
             raise ValueError(f"informative_settle must be >= 1, got {self.settle}")
         if self.patience < 0:
@@ -237,6 +257,12 @@ def _map_peaks_at(mean: FloatArray, ctx: PlanningContext, pos: FloatArray,
     return math.hypot(i0 + a - i, j0 + b - j) <= PEAK_SPACINGS
 
 
+def _has_sigma(obs: Observation) -> bool:
+    """Whether the mapper gives a finite σ map (``paper``'s is NaN)."""
+    std = None if obs.map is None else getattr(obs.map, "std", None)
+    return std is not None and bool(np.isfinite(std).all())
+
+
 def _map_agrees(obs: Observation, ctx: PlanningContext) -> bool:
     """Whether the map and the filter agree on ẑ(r_c) within ``AGREE_SIGMAS`` joint σ.
 
@@ -301,6 +327,9 @@ class InformativePlanner(ProposedPlanner):
             As ``proposed``'s, with ``source`` set on the step a mapped source is adopted.
         """
         p = self.informative
+        if not _has_sigma(obs):  # Algorithm 1 and the paper's seeking, as ``proposed``
+            inner, cmd = super().step(state.inner, obs, ctx, rng)
+            return InformativeState(inner, state.cover, state.mapped, state.steady), cmd
         _, cell = cover_shape(ctx.grid.extent, p.detection)
         shift = -np.asarray(ctx.advection, dtype=np.float64) * (obs.step * ctx.dt)
         cover = state.cover.copy()
@@ -309,7 +338,10 @@ class InformativePlanner(ProposedPlanner):
         seen = CoveredObservation(obs.step, obs.centre, obs.value, obs.gradient,
                                   obs.gradient_cov, obs.visited, obs.map, obs.value_std,
                                   cover=cover, shift=shift)
-        inner, cmd = super().step(state.inner, seen, ctx, rng)
+        inner = state.inner
+        if p.interrupt and inner.mode == "explore" and self._new_plume(inner, obs, ctx):
+            inner = ProposedState(mode="seek", sources=inner.sources)
+        inner, cmd = super().step(inner, seen, ctx, rng)
         if (not cmd.done and inner.mode == "seek" and cmd.source is None
                 and inner.seek.insignificant > p.patience and not inner.seek.heading.any()):
             # Holding still for a gradient that does not come: explore now.
@@ -318,6 +350,14 @@ class InformativePlanner(ProposedPlanner):
         if p.adopt and not cmd.done and cmd.source is None:
             inner, cmd = self._adopt(inner, cmd, obs, ctx, mapped, steady)
         return InformativeState(inner, cover, mapped, steady), cmd
+
+    def _new_plume(self, inner: ProposedState, obs: Observation, ctx: PlanningContext) -> bool:
+        """A significant gradient on an EXPLORE leg that aims at no declared source."""
+        if gradient_significance(obs.gradient, obs.gradient_cov) < self.seek.gradient_significance:
+            return False
+        here = declared_trails(inner.sources, obs.step, ctx)
+        return not (near_declared(obs.centre, here, self.seek.radius(ctx)) or points_at_declared(
+            obs.centre, obs.gradient, here, self.seek.revisit_angle))
 
     def _settled(self, state: InformativeState, obs: Observation,
                  ctx: PlanningContext) -> tuple[FloatArray, np.ndarray]:
@@ -375,9 +415,9 @@ class InformativePlanner(ProposedPlanner):
         ndarray, shape (2,), or None
             The destination (domain units), or None when there is nowhere to go.
         """
-        std = None if obs.map is None else obs.map.std
-        if std is None or not np.isfinite(std).all():
+        if not _has_sigma(obs):
             return super().choose_destination(obs, ctx, rng)
+        std = obs.map.std
         cands = self._ring(obs.centre, ctx)
         if len(cands) == 0:
             return super().choose_destination(obs, ctx, rng)
@@ -387,17 +427,17 @@ class InformativePlanner(ProposedPlanner):
         if floor > 0.0:
             std = np.where(obs.visited.mask, std, np.maximum(std, floor))
         cover: FloatArray | None = getattr(obs, "cover", None)
-        searching = cover is not None and p.prior > 0.0
-        if cover is not None and searching and len(obs.map.sources) == 0:
+        if cover is None or p.prior == 0.0:
+            score = ABS_PER_SIGMA * strip_scores(std, ctx, obs.centre, cands)
+        elif len(obs.map.sources) == 0:
             # Nothing found yet: σ speaks only of noise along the path, and there is no mass
             # to weigh a discovery by; the search alone decides.
-            score = self._discovery(obs, cover, ctx, cands, 1.0)
+            score = self._discovery(obs, cover, ctx, cands, 1.0, np.zeros(len(cands)))
         else:
-            score = ABS_PER_SIGMA * strip_scores(std, ctx, obs.centre, cands)
-            if cover is not None and searching:
-                spacing = ctx.grid.spacing
-                mass = float(np.abs(mean).sum()) * spacing * spacing / len(obs.map.sources)
-                score = np.asarray(score + self._discovery(obs, cover, ctx, cands, mass))
+            spacing = ctx.grid.spacing
+            mass = float(np.abs(mean).sum()) * spacing * spacing / len(obs.map.sources)
+            sigma = ABS_PER_SIGMA * strip_scores(std, ctx, obs.centre, cands)
+            score = self._discovery(obs, cover, ctx, cands, mass, sigma)
         if not np.any(score > 0.0):
             return super().choose_destination(obs, ctx, rng)
         if p.temperature == 0.0:
@@ -406,16 +446,32 @@ class InformativePlanner(ProposedPlanner):
         return cands[int(np.searchsorted(np.cumsum(w), rng.random() * w.sum()))].copy()
 
     def _discovery(self, obs: Observation, cover: FloatArray, ctx: PlanningContext,
-                   cands: FloatArray, mass: float) -> FloatArray:
-        """λ M̄ G(c) / |Ω| per travel step, shape (C,), (units of ``mass``) per step."""
+                   cands: FloatArray, mass: float, sigma: FloatArray) -> FloatArray:
+        """``sigma`` plus λ M̄ G / |Ω| per travel step, shape (C,), (units of ``mass``) / step.
+
+        The second leg of the look-ahead is scored for the ``LOOKAHEAD_POOL`` candidates
+        best by one leg only (the look-ahead can only raise a score).
+        """
         p = self.informative
         _, cell = cover_shape(ctx.grid.extent, p.detection)
         shift = np.asarray(getattr(obs, "shift", np.zeros(2)), dtype=np.float64)
-        gain = leg_gains(cover, cell, obs.centre + shift, cands + shift, p.detection)
         lx, ly = ctx.grid.extent
+        scale = p.prior * mass / (lx * ly)
+        gain = leg_gains(cover, cell, obs.centre + shift, cands + shift, p.detection)
         legs = cands - obs.centre
-        steps = np.maximum(np.hypot(legs[:, 0], legs[:, 1]) / ctx.step_length, 1.0)
-        return np.asarray(p.prior * mass * gain / (lx * ly) / steps)
+        score = sigma + scale * gain / np.maximum(np.hypot(legs[:, 0], legs[:, 1])
+                                                  / ctx.step_length, 1.0)
+        if p.lookahead > 0:
+            pool = np.argsort(-score)[:LOOKAHEAD_POOL]
+            angles = 2.0 * np.pi * np.arange(p.lookahead) / p.lookahead
+            turns = self.destination.distance * np.stack([np.cos(angles), np.sin(angles)], 1)
+            hx, hy = ctx.upper
+            m = ctx.margin
+            box = (m + shift[0], hx + shift[0], m + shift[1], hy + shift[1])
+            rate = two_leg_gains(cover, cell, obs.centre + shift, cands[pool] + shift, turns,
+                                 box, p.detection, ctx.step_length)
+            score[pool] = sigma[pool] + scale * rate
+        return np.asarray(score)
 
     def _ring(self, centre: FloatArray, ctx: PlanningContext) -> FloatArray:
         """Candidates on every ring that lie in Ω shrunk by the margin, shape (C, 2)."""

@@ -132,8 +132,9 @@ def _informative(options: Mapping[str, Any]) -> Planner:
     if "informative_temperature" in options:
         kw["temperature"] = _convert("informative_temperature",
                                      options["informative_temperature"], float)
-    for key, kind in (("unseen", float), ("detection", float), ("prior", float), ("wall", float),
-                      ("adopt", bool), ("settle", int), ("patience", int)):
+    for key, kind in (("unseen", float), ("detection", float), ("prior", float),
+                      ("wall", float), ("adopt", bool), ("interrupt", bool), ("lookahead", int),
+                      ("settle", int), ("patience", int)):
         if f"informative_{key}" in options:
             kw[key] = _convert(f"informative_{key}", options[f"informative_{key}"], kind)
     return InformativePlanner(seek=seek_params(options), destination=destination_params(options),

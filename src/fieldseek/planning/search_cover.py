@@ -32,7 +32,7 @@ import numpy as np
 from fieldseek.field.grid import FloatArray
 
 __all__ = ["CELLS_PER_RADIUS", "cover_shape", "detection_probability", "initial_cover",
-           "leg_gains", "mark_cover"]
+           "leg_gains", "mark_cover", "two_leg_gains"]
 
 CELLS_PER_RADIUS = 4.0
 """Planning cells per detection radius R: a disc of radius R then spans ~50 cells, which
@@ -119,34 +119,45 @@ def mark_cover(cover: FloatArray, cell: float, x: float, y: float, radius: float
 
 
 @numba.njit(cache=True)
-def _leg_gains_kernel(cover: FloatArray, cell: float, x0: float, y0: float, ends: FloatArray,
-                      radius: float, out: FloatArray) -> None:
+def _segment_pass(cover: FloatArray, cell: float, x0: float, y0: float, x1: float, y1: float,
+                  radius: float, write: bool) -> float:
+    """Gain of the leg (x0, y0) → (x1, y1) on ``cover``; with ``write``, also mark it there."""
     mx, my = cover.shape
     reach = REACH * radius
+    reach2 = reach * reach
     r2 = radius * radius
-    area = cell * cell
+    ux, uy = x1 - x0, y1 - y0
+    length2 = ux * ux + uy * uy
+    a0 = max(int(math.floor((min(x0, x1) - reach) / cell)), 0)
+    a1 = min(int(math.ceil((max(x0, x1) + reach) / cell)), mx - 1)
+    b0 = max(int(math.floor((min(y0, y1) - reach) / cell)), 0)
+    b1 = min(int(math.ceil((max(y0, y1) + reach) / cell)), my - 1)
+    total = 0.0
+    for a in range(a0, a1 + 1):
+        px = (a + 0.5) * cell - x0
+        for b in range(b0, b1 + 1):
+            c = cover[a, b]
+            if c >= 1.0:
+                continue
+            py = (b + 0.5) * cell - y0
+            t = 0.0 if length2 == 0.0 else min(max((px * ux + py * uy) / length2, 0.0), 1.0)
+            dx, dy = px - t * ux, py - t * uy
+            d2 = dx * dx + dy * dy
+            if d2 > reach2:
+                continue
+            p = _p_d(d2, r2)
+            if p > c:
+                total += p - c
+                if write:
+                    cover[a, b] = p
+    return total * cell * cell
+
+
+@numba.njit(cache=True)
+def _leg_gains_kernel(cover: FloatArray, cell: float, x0: float, y0: float, ends: FloatArray,
+                      radius: float, out: FloatArray) -> None:
     for k in range(ends.shape[0]):
-        x1, y1 = ends[k, 0], ends[k, 1]
-        ux, uy = x1 - x0, y1 - y0
-        length2 = ux * ux + uy * uy
-        a0 = max(int(math.floor((min(x0, x1) - reach) / cell)), 0)
-        a1 = min(int(math.ceil((max(x0, x1) + reach) / cell)), mx - 1)
-        b0 = max(int(math.floor((min(y0, y1) - reach) / cell)), 0)
-        b1 = min(int(math.ceil((max(y0, y1) + reach) / cell)), my - 1)
-        total = 0.0
-        for a in range(a0, a1 + 1):
-            px = (a + 0.5) * cell - x0
-            for b in range(b0, b1 + 1):
-                c = cover[a, b]
-                if c >= 1.0:
-                    continue
-                py = (b + 0.5) * cell - y0
-                t = 0.0 if length2 == 0.0 else min(max((px * ux + py * uy) / length2, 0.0), 1.0)
-                dx, dy = px - t * ux, py - t * uy
-                p = _p_d(dx * dx + dy * dy, r2)
-                if p > c:
-                    total += p - c
-        out[k] = total * area
+        out[k] = _segment_pass(cover, cell, x0, y0, ends[k, 0], ends[k, 1], radius, False)
 
 
 def leg_gains(cover: FloatArray, cell: float, start: FloatArray, ends: FloatArray,
@@ -205,3 +216,76 @@ def initial_cover(extent: tuple[float, float], radius: float, wall: float) -> Fl
     if wall <= 0.0:
         return np.zeros(shape)
     return np.asarray(1.0 - np.minimum(edge / (wall * radius), 1.0))
+
+
+@numba.njit(cache=True)
+def _two_leg_kernel(cover: FloatArray, cell: float, x0: float, y0: float, ends: FloatArray,
+                    turns: FloatArray, xlo: float, xhi: float, ylo: float, yhi: float,
+                    radius: float,
+                    step_length: float, scratch: FloatArray, out: FloatArray) -> None:
+    mx, my = cover.shape
+    reach = REACH * radius
+    for k in range(ends.shape[0]):
+        x1, y1 = ends[k, 0], ends[k, 1]
+        g1 = _segment_pass(scratch, cell, x0, y0, x1, y1, radius, True)
+        t1 = max(math.hypot(x1 - x0, y1 - y0) / step_length, 1.0)
+        best = g1 / t1
+        for m in range(turns.shape[0]):
+            x2, y2 = x1 + turns[m, 0], y1 + turns[m, 1]
+            if not (xlo <= x2 <= xhi and ylo <= y2 <= yhi):
+                continue
+            g2 = _segment_pass(scratch, cell, x1, y1, x2, y2, radius, False)
+            t2 = max(math.hypot(turns[m, 0], turns[m, 1]) / step_length, 1.0)
+            best = max(best, (g1 + g2) / (t1 + t2))
+        out[k] = best
+        # restore the leg's box from the cover
+        a0 = max(int(math.floor((min(x0, x1) - reach) / cell)), 0)
+        a1 = min(int(math.ceil((max(x0, x1) + reach) / cell)), mx - 1)
+        b0 = max(int(math.floor((min(y0, y1) - reach) / cell)), 0)
+        b1 = min(int(math.ceil((max(y0, y1) + reach) / cell)), my - 1)
+        for a in range(a0, a1 + 1):
+            for b in range(b0, b1 + 1):
+                scratch[a, b] = cover[a, b]
+
+
+def two_leg_gains(cover: FloatArray, cell: float, start: FloatArray, ends: FloatArray,
+                  turns: FloatArray, box: tuple[float, float, float, float], radius: float,
+                  step_length: float) -> FloatArray:
+    """Best discovery rate of each leg followed by one more (or by none).
+
+    For each first leg start → end, the cover is raised along it and each second leg
+    end → end + turn (inside the box) is scored on the raised cover; the result is the best
+    of ``G₁ / t₁`` and ``(G₁ + G₂) / (t₁ + t₂)`` over the turns: a leg is worth what it
+    sweeps and what it leads to, per step.
+
+    Parameters
+    ----------
+    cover : ndarray, shape (mx, my)
+        Detection cover c on the planning grid (not modified).
+    cell : float
+        Cell size h, domain units.
+    start : ndarray, shape (2,)
+        Start of every first leg, domain units (plume frame in a wind).
+    ends : ndarray, shape (C, 2)
+        First legs' ends, same frame.
+    turns : ndarray, shape (T, 2)
+        Second legs as offsets from a first leg's end, domain units.
+    box : tuple of float
+        ``(x_lo, x_hi, y_lo, y_hi)``: where a second leg may end (same frame).
+    radius : float
+        Detection radius R, domain units.
+    step_length : float
+        Distance per step, domain units.
+
+    Returns
+    -------
+    ndarray, shape (C,)
+        Domain units² per step.
+    """
+    e = np.ascontiguousarray(ends, dtype=np.float64).reshape(-1, 2)
+    out = np.empty(e.shape[0])
+    _two_leg_kernel(cover, float(cell), float(start[0]), float(start[1]), e,
+                    np.ascontiguousarray(turns, dtype=np.float64).reshape(-1, 2),
+                    float(box[0]), float(box[1]), float(box[2]), float(box[3]), float(radius),
+                    float(step_length), cover.copy(), out)
+    return out
