@@ -21,12 +21,17 @@ travel time makes a short leg into an unknown region beat a long one through a k
 The best candidate is taken (``temperature`` > 0 softens it into a softmax over score / max
 score).
 
-Two rules spend fewer steps on what is known (both on by default, ``adopt`` and ``patience``):
+Three rules spend fewer steps on what is known or idle (all on by default: ``adopt``,
+``interrupt``, ``patience``):
 
 * a source the mapper reports (``Observation.map.sources``: the ``plume`` mapper reports
   those its gate trusts) and that no declaration is near is declared at the mapper's estimate
-  (one per step). The no-climb-back rule then ends a seek leg aimed at it: the climb would
-  only confirm a source the map already holds.
+  (one per step) once it has settled, the map peaks at it and map and filter agree at r_c;
+  not while the formation, seeking, already stands within a scope width of it (the seeking's
+  own test then ends at the field's maximum within ``window`` steps). The no-climb-back rule
+  then ends a seek leg aimed at it: the climb would only confirm a source the map holds.
+* an EXPLORE leg ends, for seeking, when the gradient turns significant and aims at no
+  declared source: a plume not yet found, noticed on the way.
 * after an EXPLORE leg the paper's seeking holds still until its gradient is significant,
   ``window`` steps at most (the stall rule). With the mapper's uncertainty to go by,
   ``informative`` waits ``patience`` steps instead before choosing the next destination.
@@ -66,8 +71,10 @@ __all__ = ["CoveredObservation", "InformativeParams", "InformativePlanner", "Inf
 
 #: Samples across the swept strip (its width is the view-scope's).
 STRIP_SAMPLES = 5
-#: Largest move per step, in grid spacings, of a reported source that counts as settled.
-SETTLE_SPACINGS = 0.5
+#: A reported source is settled while it stays within this many grid spacings of where it
+#: stood ``settle`` steps before (the fit's centre of a source seen well moves by hundredths
+#: of a spacing a step; one still being climbed to, by tenths).
+SETTLE_SPACINGS = 1.0
 #: An adopted source must lie within this many grid spacings of the map's local maximum
 #: (a node of the maximum is at most √2/2 spacings from it, and a fitted plume's peak may sit
 #: on a neighbouring node).
@@ -75,6 +82,11 @@ PEAK_SPACINGS = 2.0
 #: Largest disagreement of map and filter at r_c, in their joint σ, for adopting a source
 #: (a Gaussian disagreement exceeds 3 σ with probability 0.3 %).
 AGREE_SIGMAS = 3.0
+#: An EXPLORE leg is ended for a gradient this many times seeking's significance: at 3 a
+#: leg of 100 steps fires on noise about once (the χ²₂ tail e^{-4.5} is 1.1 % a step) and the
+#: formation then coasts ``window`` steps after nothing; at 6 (e^{-18}) it does not, and a
+#: plume's gradient grows past 6 a few steps after it passes 3.
+INTERRUPT_FACTOR = 1.5
 #: Candidates (the best by one leg) whose second leg the look-ahead scores: a second leg
 #: costs ~13 first legs' work, and a leg far down the one-leg ranking seldom wins by its
 #: second (12 of ~100 keeps one selection ~2 ms on the paper grid).
@@ -114,13 +126,14 @@ class InformativeParams:
     adopt : bool
         Declare the mapper's reported sources and stop climbing to them.
     interrupt : bool
-        End an EXPLORE leg for seeking when the gradient turns significant and aims at no
-        declared source (a plume not yet found, noticed on the way).
+        End an EXPLORE leg for seeking when the gradient turns significant (``INTERRUPT_FACTOR``
+        × seeking's threshold) and aims at no declared source (a plume not yet found,
+        noticed on the way).
     settle : int
         A reported source is adopted once its estimate has stayed within ``SETTLE_SPACINGS``
-        grid spacings per step for this many consecutive steps (≥ 1; default 5: the
-        ``plume`` gate trusts a source while the fit still moves it by several units a
-        step, and a declaration is final).
+        grid spacings for this many consecutive steps (≥ 1; default 5: the ``plume`` gate
+        trusts a source while the fit still moves it by several units a step, and a
+        declaration is final).
     patience : int
         Steps to hold for a significant gradient after an EXPLORE leg before choosing the
         next destination (≥ 0; default 2: the filter needs a couple of readings at a new
@@ -171,14 +184,17 @@ class InformativeState:
         Detection cover c on the planning grid (plume frame), in [0, 1]; a new array each
         step (never written once in a state).
     mapped : ndarray, shape (S, 2)
-        The mapper's reported sources at the previous step, domain units.
+        The mapper's reported sources at the previous step, plume frame, domain units.
+    anchors : ndarray, shape (S, 2)
+        Where each of them has stayed since its streak began, plume frame, domain units.
     steady : ndarray of int, shape (S,)
-        Consecutive steps each of them has stayed settled.
+        Steps in each streak.
     """
 
     inner: ProposedState
     cover: FloatArray
     mapped: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    anchors: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     steady: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
@@ -257,6 +273,17 @@ def _map_peaks_at(mean: FloatArray, ctx: PlanningContext, pos: FloatArray,
     return math.hypot(i0 + a - i, j0 + b - j) <= PEAK_SPACINGS
 
 
+def _standing_on(obs: Observation, ctx: PlanningContext, pos: FloatArray,
+                 inner: ProposedState) -> bool:
+    """Whether the formation, seeking, is within a scope width of ``pos``.
+
+    There the seeking's own test ends the leg within ``window`` steps at the field's maximum,
+    which a source model of the wrong shape misplaces by several units.
+    """
+    return inner.mode == "seek" and math.hypot(
+        float(pos[0] - obs.centre[0]), float(pos[1] - obs.centre[1])) <= ctx.scope_width
+
+
 def _has_sigma(obs: Observation) -> bool:
     """Whether the mapper gives a finite σ map (``paper``'s is NaN)."""
     std = None if obs.map is None else getattr(obs.map, "std", None)
@@ -329,7 +356,8 @@ class InformativePlanner(ProposedPlanner):
         p = self.informative
         if not _has_sigma(obs):  # Algorithm 1 and the paper's seeking, as ``proposed``
             inner, cmd = super().step(state.inner, obs, ctx, rng)
-            return InformativeState(inner, state.cover, state.mapped, state.steady), cmd
+            return InformativeState(inner, state.cover, state.mapped, state.anchors,
+                                    state.steady), cmd
         _, cell = cover_shape(ctx.grid.extent, p.detection)
         shift = -np.asarray(ctx.advection, dtype=np.float64) * (obs.step * ctx.dt)
         cover = state.cover.copy()
@@ -346,33 +374,44 @@ class InformativePlanner(ProposedPlanner):
                 and inner.seek.insignificant > p.patience and not inner.seek.heading.any()):
             # Holding still for a gradient that does not come: explore now.
             inner, cmd = self._explore(inner, seen, ctx, rng, None)
-        mapped, steady = self._settled(state, obs, ctx)
+        mapped, anchors, steady = self._settled(state, obs, ctx)
         if p.adopt and not cmd.done and cmd.source is None:
-            inner, cmd = self._adopt(inner, cmd, obs, ctx, mapped, steady)
-        return InformativeState(inner, cover, mapped, steady), cmd
+            inner, cmd = self._adopt(inner, cmd, obs, ctx, mapped - shift, steady)
+        return InformativeState(inner, cover, mapped, anchors, steady), cmd
 
     def _new_plume(self, inner: ProposedState, obs: Observation, ctx: PlanningContext) -> bool:
         """A significant gradient on an EXPLORE leg that aims at no declared source."""
-        if gradient_significance(obs.gradient, obs.gradient_cov) < self.seek.gradient_significance:
+        threshold = INTERRUPT_FACTOR * self.seek.gradient_significance
+        if gradient_significance(obs.gradient, obs.gradient_cov) < threshold:
             return False
         here = declared_trails(inner.sources, obs.step, ctx)
         return not (near_declared(obs.centre, here, self.seek.radius(ctx)) or points_at_declared(
             obs.centre, obs.gradient, here, self.seek.revisit_angle))
 
     def _settled(self, state: InformativeState, obs: Observation,
-                 ctx: PlanningContext) -> tuple[FloatArray, np.ndarray]:
-        """The mapper's sources now and how many steps each has stayed put."""
+                 ctx: PlanningContext) -> tuple[FloatArray, FloatArray, np.ndarray]:
+        """The mapper's sources now, where each has stayed since, and for how many steps.
+
+        Positions are compared in the plume frame (``x − v t``), where an initial plume in a
+        wind stands still; a source is the same as the nearest one of the last step, and its
+        streak restarts once it is more than ``SETTLE_SPACINGS`` spacings from where the
+        streak began.
+        """
         reported = None if obs.map is None else getattr(obs.map, "sources", None)
         if reported is None or len(reported) == 0:
-            return np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
-        now = np.asarray(reported, dtype=np.float64).reshape(-1, 2).copy()
+            return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+        shift = -np.asarray(ctx.advection, dtype=np.float64) * (obs.step * ctx.dt)
+        now = np.asarray(reported, dtype=np.float64).reshape(-1, 2) + shift
+        anchor = now.copy()
         steady = np.ones(len(now), dtype=np.int64)
         if len(state.mapped):
             d = np.hypot(*(now[:, None, :] - state.mapped[None, :, :]).transpose(2, 0, 1))
             near = d.argmin(axis=1)
-            still = d[np.arange(len(now)), near] <= SETTLE_SPACINGS * ctx.grid.spacing
+            moved = np.hypot(*(now - state.anchors[near]).T)
+            still = moved <= SETTLE_SPACINGS * ctx.grid.spacing
+            anchor = np.where(still[:, None], state.anchors[near], now)
             steady = np.where(still, state.steady[near] + 1, 1)
-        return now, steady
+        return now, anchor, steady
 
     def _adopt(self, inner: ProposedState, cmd: Command, obs: Observation,
                ctx: PlanningContext, mapped: FloatArray,
@@ -384,6 +423,7 @@ class InformativePlanner(ProposedPlanner):
         radius = self.seek.radius(ctx)
         for pos, n in zip(mapped, steady, strict=True):
             if (n < self.informative.settle or near_declared(pos, here, radius)
+                    or _standing_on(obs, ctx, pos, inner)
                     or not _map_peaks_at(obs.map.mean, ctx, pos, radius)):
                 continue
             value = float(sample_bilinear(obs.map.mean, ctx.grid, pos[None, :])[0])

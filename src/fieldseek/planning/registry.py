@@ -31,12 +31,15 @@ informative_temperature    float    0.0         >= 0; 0 takes the best candidate
 informative_unseen         float    0.0         >= 0; σ floor off Γ's trail, × peak |ẑ|
 informative_detection      float    20.0        > 0 domain units; detection radius R
 informative_prior          float    1.0         >= 0; sources not yet found expected in Ω
+informative_wall           float    1.0         >= 0; prior taper at the walls, × R
+informative_lookahead      int      12          >= 0; second-leg directions (0: one leg)
 informative_adopt          bool     true        declare the mapper's settled sources
+informative_interrupt      bool     true        a new plume's gradient ends an EXPLORE leg
 informative_settle         int      5           >= 1 steps a mapped source must stay put
 informative_patience       int      2           >= 0 steps to wait for a gradient on arrival
 =========================  =======  ==========  ===========================================
 
-``proposed`` uses the Algorithm 1 and seeking keys, ``informative`` those and its nine
+``proposed`` uses the Algorithm 1 and seeking keys, ``informative`` those and its twelve
 ``informative_*`` keys, ``gradient`` the seeking keys except ``stop_at_declared`` /
 ``revisit_*``, ``lawnmower`` its two keys, ``random`` none.
 """
