@@ -188,16 +188,18 @@ def test_a_new_plume_noticed_on_the_way_ends_the_explore_leg():
     planner = InformativePlanner()
     st = planner.init(ctx, np.random.default_rng(0))
     inner = ProposedState(mode="explore", destination=np.array([90.0, 50.0]), explore_left=50)
-    st = InformativeState(inner, st.cover)
+    quiet = InformativeState(inner, st.cover, quiet=True)  # the gradient was weak on the leg
     m = _Map(np.zeros(grid.shape), np.full(grid.shape, 0.01), np.zeros((0, 2)))
 
-    def at(gradient):
+    def at(gradient, state=quiet):
         obs = fs.planning.base.Observation(10, np.array([50.0, 50.0]), 0.5, np.asarray(gradient),
                                            1e-6 * np.eye(2), VisitedMap(grid), m)
-        return planner.step(st, obs, ctx, np.random.default_rng(0))[1]
+        return planner.step(state, obs, ctx, np.random.default_rng(0))[1]
 
     assert at([0.0, 1e-9]).mode == "explore"  # insignificant: the leg goes on
     assert at([0.0, 0.1]).mode == "seek"  # a significant gradient: climb it
+    # a leg that set out in this gradient (never weak since) is leaving that plume: go on
+    assert at([0.0, 0.1], InformativeState(inner, st.cover, quiet=False)).mode == "explore"
 
 
 def test_the_search_keys_are_read_and_checked():

@@ -31,7 +31,9 @@ Three rules spend fewer steps on what is known or idle (all on by default: ``ado
   own test then ends at the field's maximum within ``window`` steps). The no-climb-back rule
   then ends a seek leg aimed at it: the climb would only confirm a source the map holds.
 * an EXPLORE leg ends, for seeking, when the gradient turns significant and aims at no
-  declared source: a plume not yet found, noticed on the way.
+  declared source after it has been weak on the leg: a plume not yet found, noticed on the
+  way (a gradient the leg starts in is the plume it leaves; ending the leg for it makes a
+  cycle between choosing a leg and climbing back).
 * after an EXPLORE leg the paper's seeking holds still until its gradient is significant,
   ``window`` steps at most (the stall rule). With the mapper's uncertainty to go by,
   ``informative`` waits ``patience`` steps instead before choosing the next destination.
@@ -189,6 +191,10 @@ class InformativeState:
         Where each of them has stayed since its streak began, plume frame, domain units.
     steady : ndarray of int, shape (S,)
         Steps in each streak.
+    quiet : bool
+        The gradient has been below the interrupt's significance at some step of the current
+        EXPLORE leg: a strong gradient after that is a plume noticed on the way, not the one
+        the leg set out from.
     """
 
     inner: ProposedState
@@ -196,6 +202,7 @@ class InformativeState:
     mapped: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     anchors: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     steady: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    quiet: bool = False
 
 
 @dataclass(frozen=True)
@@ -357,7 +364,7 @@ class InformativePlanner(ProposedPlanner):
         if not _has_sigma(obs):  # Algorithm 1 and the paper's seeking, as ``proposed``
             inner, cmd = super().step(state.inner, obs, ctx, rng)
             return InformativeState(inner, state.cover, state.mapped, state.anchors,
-                                    state.steady), cmd
+                                    state.steady, state.quiet), cmd
         _, cell = cover_shape(ctx.grid.extent, p.detection)
         shift = -np.asarray(ctx.advection, dtype=np.float64) * (obs.step * ctx.dt)
         cover = state.cover.copy()
@@ -367,23 +374,28 @@ class InformativePlanner(ProposedPlanner):
                                   obs.gradient_cov, obs.visited, obs.map, obs.value_std,
                                   cover=cover, shift=shift)
         inner = state.inner
-        if p.interrupt and inner.mode == "explore" and self._new_plume(inner, obs, ctx):
+        strong = gradient_significance(obs.gradient, obs.gradient_cov) >= (
+            INTERRUPT_FACTOR * self.seek.gradient_significance)
+        # A plume is new on this leg once the gradient has been weak on it at least once.
+        quiet = state.quiet or not strong
+        if (p.interrupt and inner.mode == "explore" and strong and state.quiet
+                and self._aims_elsewhere(inner, obs, ctx)):
             inner = ProposedState(mode="seek", sources=inner.sources)
         inner, cmd = super().step(inner, seen, ctx, rng)
         if (not cmd.done and inner.mode == "seek" and cmd.source is None
                 and inner.seek.insignificant > p.patience and not inner.seek.heading.any()):
             # Holding still for a gradient that does not come: explore now.
             inner, cmd = self._explore(inner, seen, ctx, rng, None)
+        if cmd.destination is not None:  # a new leg: its start's gradient is not news
+            quiet = not strong
         mapped, anchors, steady = self._settled(state, obs, ctx)
         if p.adopt and not cmd.done and cmd.source is None:
             inner, cmd = self._adopt(inner, cmd, obs, ctx, mapped - shift, steady)
-        return InformativeState(inner, cover, mapped, anchors, steady), cmd
+        return InformativeState(inner, cover, mapped, anchors, steady, quiet), cmd
 
-    def _new_plume(self, inner: ProposedState, obs: Observation, ctx: PlanningContext) -> bool:
-        """A significant gradient on an EXPLORE leg that aims at no declared source."""
-        threshold = INTERRUPT_FACTOR * self.seek.gradient_significance
-        if gradient_significance(obs.gradient, obs.gradient_cov) < threshold:
-            return False
+    def _aims_elsewhere(self, inner: ProposedState, obs: Observation,
+                        ctx: PlanningContext) -> bool:
+        """Whether the centre is far from, and the gradient aims at none of, the declared."""
         here = declared_trails(inner.sources, obs.step, ctx)
         return not (near_declared(obs.centre, here, self.seek.radius(ctx)) or points_at_declared(
             obs.centre, obs.gradient, here, self.seek.revisit_angle))
