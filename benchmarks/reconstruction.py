@@ -176,9 +176,10 @@ def perseed(seeds: Sequence[int], workers: int, methods: Sequence[str],
 def identify(seeds: Sequence[int], workers: int, methods: Sequence[str]) -> None:
     print("\n### Identification: θ from a prior of 0.05 (true 0.1), v from zero\n")
     print("| scenario | method | final θ mean [range] | final v mean | |θ-θ*|/θ* ≤ 10% | "
-          "max |v-v*| ≤ 0.02 | e_M learned / known (mean, worst) |")
-    print("|---|---|---|---|---|---|---|")
-    for name in ("paper", "advection"):
+          "max |v-v*| ≤ 0.02 | e_M learned / known per seed (mean, median, worst) | "
+          "mean e_M learned / mean e_M known |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in ("paper", "three-sources", "advection"):
         sc = fs.load_scenario(name)
         learn = sc.with_overrides({"estimation.identify": ["diffusion", "advection"],
                                    "estimation.prior_diffusion": 0.5 * sc.field.diffusion,
@@ -194,10 +195,13 @@ def identify(seeds: Sequence[int], workers: int, methods: Sequence[str]) -> None
             rel = np.abs(theta - sc.field.diffusion) / sc.field.diffusion
             dv = np.abs(v - truth_v).max(axis=1)
             ratio = [a["e_M"] / b["e_M"] for a, b in zip(learned, known, strict=True)]
+            of_means = (np.mean([r["e_M"] for r in learned])
+                        / np.mean([r["e_M"] for r in known]))
             print(f"| {name} | {m} | {theta.mean():.4f} [{theta.min():.4f}, {theta.max():.4f}] "
                   f"| [{v[:, 0].mean():.3f}, {v[:, 1].mean():.3f}] | "
                   f"{int((rel <= 0.1).sum())}/{len(seeds)} | {int((dv <= 0.02).sum())}/"
-                  f"{len(seeds)} | {np.mean(ratio):.2f}, {np.max(ratio):.2f} |", flush=True)
+                  f"{len(seeds)} | {np.mean(ratio):.2f}, {np.median(ratio):.2f}, "
+                  f"{np.max(ratio):.2f} | {of_means:.2f} |", flush=True)
 
 
 def cost(seeds: Sequence[int], methods: Sequence[str]) -> None:
