@@ -457,6 +457,7 @@ _SCHEMA: dict[str, dict[str, tuple[Check, str]]] = {
                    "prior_length": real(0.0, strict=True),
                    "prior_amplitude": real(0.0, strict=True), "diffusion_spread": real(0.0),
                    "advection_spread": real(0.0), "parameter_weight": real(0.0, hi=1.0),
+                   "parameter_update": choice("tangent", "ensemble"),
                    "plume_max_sources": integer(1, 64), "plume_search_every": integer(1),
                    "plume_iterations": integer(1, 100), "plume_discrepancy": real(0.0),
                    "plume_discrepancy_power": real(0.0, strict=True, hi=1.0),

@@ -87,7 +87,7 @@ def test_identified_members_step_with_their_own_parameters(boundary):
     ctx = context(grid, dt=0.5, boundary=boundary, identify=("diffusion", "advection"),
                   prior_diffusion=0.1, prior_advection=np.array([0.1, -0.05]))
     mapper = EnKFMapper(ensemble=6, prior_length=3.0, diffusion_spread=0.3,
-                        advection_spread=0.1)
+                        advection_spread=0.1, parameter_update="ensemble")
     state = mapper.init(ctx, np.random.default_rng(3))
     assert state.param_names == ("log_diffusion", "advection_x", "advection_y")
     assert np.ptp(state.params, axis=0).min() > 0.0  # the members really differ
@@ -136,7 +136,8 @@ def test_unlocalised_serial_analysis_equals_the_batch_kalman_update():
     params, pmean = np.zeros((n_members, 0)), np.zeros(0)
     used = ek.analysis_kernel(x, mean, params, pmean, positions, values, r, 1.0, spacing, 1.0,
                               False, np.empty(n_members), np.empty(n_members),
-                              np.empty((nx, ny)), np.zeros(4, dtype=np.int64))
+                              np.empty((nx, ny)), np.zeros(4, dtype=np.int64),
+                              np.zeros((0, 1, 1)), False, np.zeros((0, 0)))
     assert used == 3
     np.testing.assert_allclose(mean.ravel(), mean_ref, atol=1e-12)
     np.testing.assert_allclose(x.mean(axis=0), mean, atol=1e-12)
@@ -165,9 +166,54 @@ def test_an_augmented_parameter_is_updated_as_one_more_state_entry():
     pmean = params.mean(axis=0)
     ek.analysis_kernel(x, x.mean(axis=0), params, pmean, positions, values, r, 1.0, 1.0, 1.0,
                        False, np.empty(n_members), np.empty(n_members), np.empty((nx, ny)),
-                       np.zeros(4, dtype=np.int64))
+                       np.zeros(4, dtype=np.int64), np.zeros((1, 1, 1)), False,
+                       np.zeros((1, 1)))
     assert pmean[0] == pytest.approx(expected[-1], abs=1e-12)
     assert params.mean() == pytest.approx(expected[-1], abs=1e-12)
+
+
+def test_tangent_parameter_update_equals_the_joint_kalman_update_of_field_and_parameters():
+    # Members share the parameters; the joint covariance is [[P_e + S P Sᵀ, S P], [P Sᵀ, P]].
+    rng = np.random.default_rng(7)
+    n_members, nx, ny, n_params = 12, 6, 5, 3
+    x = rng.standard_normal((n_members, nx, ny))
+    sens = rng.standard_normal((n_params, nx, ny))
+    root = rng.standard_normal((n_params, n_params))
+    pcov = root @ root.T / n_params + 0.1 * np.eye(n_params)
+    pmean = rng.standard_normal(n_params)
+    positions = np.array([[2.2, 3.1], [4.0, 1.4], [0.3, 2.9]])
+    values, r = np.array([0.7, -0.4, 1.1]), 0.3**2
+    flat = x.reshape(n_members, -1)
+    s_flat = sens.reshape(n_params, -1)
+    a = flat - flat.mean(axis=0)
+    joint_mean = np.concatenate([flat.mean(axis=0), pmean])
+    joint = np.block([[a.T @ a / (n_members - 1) + s_flat.T @ pcov @ s_flat, s_flat.T @ pcov],
+                      [pcov @ s_flat, pcov]])
+    for p, y in zip(positions, values, strict=True):
+        h = np.zeros(joint_mean.size)
+        for k in range(nx * ny):
+            e = np.zeros(nx * ny)
+            e[k] = 1.0
+            h[k] = sample_bilinear(e.reshape(nx, ny), Grid(nx, ny, 1.0), p[None])[0]
+        gain = joint @ h / (h @ joint @ h + r)
+        joint_mean = joint_mean + gain * (y - h @ joint_mean)
+        joint = joint - np.outer(gain, h @ joint)
+    params = np.repeat(pmean[None], n_members, axis=0)
+    mean, start = x.mean(axis=0), pmean.copy()
+    ek.analysis_kernel(x, mean, params, pmean, positions, values, r, 1.0, 1.0, 1.0, False,
+                       np.empty(n_members), np.empty(n_members), np.empty((nx, ny)),
+                       np.zeros(4, dtype=np.int64), sens, True, pcov)
+    ek.shift_members_kernel(x, mean, sens, pmean - start)
+    field = nx * ny
+    np.testing.assert_allclose(pmean, joint_mean[field:], atol=1e-12)
+    np.testing.assert_allclose(pcov, joint[field:, field:], atol=1e-12)
+    np.testing.assert_allclose(mean.ravel(), joint_mean[:field], atol=1e-12)
+    np.testing.assert_allclose(x.mean(axis=0), mean, atol=1e-12)
+    s_flat = sens.reshape(n_params, -1)
+    np.testing.assert_allclose(s_flat.T @ pcov, joint[:field, field:], atol=1e-12)
+    a = x.reshape(n_members, -1) - mean.ravel()
+    np.testing.assert_allclose(a.T @ a / (n_members - 1) + s_flat.T @ pcov @ s_flat,
+                               joint[:field, :field], atol=1e-12)
 
 
 def test_localisation_leaves_every_node_beyond_twice_its_length_untouched():
@@ -272,6 +318,9 @@ def test_factory_reads_the_estimation_table_and_refuses_bad_values(small_scenari
         EnKFMapper(advection_spread=-0.1)
     with pytest.raises(ValueError, match="parameter_weight"):
         EnKFMapper(parameter_weight=1.5)
+    with pytest.raises(ValueError, match="parameter_update"):
+        EnKFMapper(parameter_update="batch")
+    assert enkf_factory({"parameter_update": "ensemble"}).parameter_update == "ensemble"
 
 
 def test_closed_loop_beats_the_paper_mapper_with_a_sensible_spread(small_scenario):

@@ -25,10 +25,14 @@ Positivity
     The members stay Gaussian (unclipped); the map is the positive part of their mean
     (a concentration is never negative, so this can only lower |z − ẑ|).
 Identification
-    ``log θ`` and v are appended to each member, drawn around the prior with log-sd
-    ``diffusion_spread`` and sd ``advection_spread`` and updated by the same analysis, with
-    weight ``parameter_weight`` in place of the localisation (the parameters are global);
-    ``state.diffusion`` and ``state.advection`` are the ensemble means of θ_n and v_n.
+    ``log θ`` and v (prior log-sd ``diffusion_spread``, sd ``advection_spread``). By default
+    (``parameter_update = "tangent"``) the members share the parameters' mean and the
+    parameters' covariance is kept apart; the sensitivities of the mean field to them are
+    stepped alongside and give each reading's linear dependence on the parameters, so the
+    update is the joint Kalman one of field and parameters (see :class:`EnKFMapper`). With
+    ``"ensemble"`` they are appended to each member and updated by the same analysis, with
+    weight ``parameter_weight`` in place of the localisation. ``state.diffusion`` and
+    ``state.advection`` are the means of θ_n and v_n.
 """
 
 from __future__ import annotations
@@ -47,7 +51,8 @@ from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.field.pde import STABILITY_SAFETY
 from fieldseek.field.stencil import interior_stencil, resolve_scheme, stable_dt
 
-__all__ = ["ADVECTION_RANGE", "DIFFUSION_RANGE", "EnKFMapper", "EnKFState", "enkf_factory"]
+__all__ = ["ADVECTION_RANGE", "DIFFUSION_RANGE", "PARAMETER_UPDATES", "TANGENT_STEP",
+           "EnKFMapper", "EnKFState", "enkf_factory"]
 
 #: Identified θ_n are kept within [prior / this, prior × this]: wide enough for a prior off by
 #: a factor of two or three, narrow enough that two substeps stay stable on the built-ins.
@@ -55,6 +60,14 @@ DIFFUSION_RANGE = 4.0
 #: Identified |v_x|, |v_y| are kept within |prior|∞ + this, domain units per unit time (half
 #: the robots' speed in the built-ins).
 ADVECTION_RANGE = 0.5
+
+#: How the identified parameters are updated (``parameter_update``).
+PARAMETER_UPDATES = ("ensemble", "tangent")
+#: Step of the finite difference that propagates the sensitivities, in the parameters' own
+#: units (log θ, and v in domain units per unit time): the stencil is linear in θ and
+#: quadratic in v, so the truncation error is O(this) relative, the rounding error
+#: ~1e-16 × |z| / this.
+TANGENT_STEP = 1e-5
 
 _SCHEME_CODES = {"upwind": ek.UPWIND, "central": ek.CENTRAL, "lax-wendroff": ek.LAX_WENDROFF}
 
@@ -85,6 +98,12 @@ class EnKFState:
         v of the forecast (ensemble mean when identified).
     rng : numpy.random.Generator
         The mapper's generator (only the prior draws from it).
+    sens : ndarray, shape (P, nx, ny)
+        With the tangent update: sensitivities ∂x̄/∂p_q of the mean field.
+    tangent : tuple of ndarray
+        With the tangent update: the buffers that step the sensitivities (else empty).
+    param_cov : ndarray, shape (P, P)
+        With the tangent update: the parameters' covariance.
     """
 
     mean: FloatArray
@@ -109,12 +128,19 @@ class EnKFState:
     _spread: FloatArray = field(repr=False)
     _spread_fresh: bool = False
     _src: FloatArray = field(default_factory=lambda: np.zeros((1, 1)), repr=False)
+    sens: FloatArray = field(default_factory=lambda: np.zeros((0, 1, 1)), repr=False)
+    tangent: tuple[FloatArray, ...] = field(default=(), repr=False)
+    param_cov: FloatArray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
 
     @property
     def std(self) -> FloatArray:
         """Ensemble spread per node, shape (nx, ny), concentration units (computed on demand)."""
         if not self._spread_fresh:
             ek.spread_kernel(self.members, self.ensemble_mean, self._spread)
+            if self.tangent:
+                # Plus the parameters' share, diag(S P_p Sᵀ).
+                share = np.einsum("qij,qr,rij->ij", self.sens, self.param_cov, self.sens)
+                np.sqrt(np.square(self._spread) + np.maximum(share, 0.0), out=self._spread)
             self._spread_fresh = True
         return self._spread
 
@@ -154,6 +180,17 @@ class EnKFMapper:
         being learnt).
     parameter_weight : float
         Weight of the parameters' update (their "localisation"), in [0, 1].
+    parameter_update : {"tangent", "ensemble"}
+        How identified parameters learn. ``"tangent"`` (default): the members share the
+        parameters' mean, whose covariance P_p is kept apart; the mean field's sensitivities
+        S_q = ∂x̄/∂p_q are stepped with the members (tangent linear of the stencil) and reset
+        by each reading's field gain, each reading updates the parameters with gain
+        P_p g / (s + g·P_p g), g = h(S), and the field follows by S Δp: the joint Kalman update
+        of field and parameters, with no sampling error in the parameters' gain and no
+        localisation of their effect on the far field. σ gains diag(S P_p Sᵀ).
+        ``"ensemble"``: the augmented state, each member its own parameters, updated through
+        the members' sample covariance (on ``paper``, 20 seeds, θ̂ within 10 % in 3/20 seeds:
+        its spread collapses on spurious correlations in the first 30 steps).
     name : str
         Method name.
     """
@@ -165,6 +202,7 @@ class EnKFMapper:
     diffusion_spread: float = 0.3
     advection_spread: float = 0.05
     parameter_weight: float = 1.0
+    parameter_update: str = "tangent"
     name: str = "enkf"
 
     def __post_init__(self) -> None:
@@ -176,6 +214,9 @@ class EnKFMapper:
         for key in ("diffusion_spread", "advection_spread"):
             if not getattr(self, key) >= 0.0:
                 raise ValueError(f"estimation.{key} = {getattr(self, key)}: must be >= 0")
+        if self.parameter_update not in PARAMETER_UPDATES:
+            raise ValueError(f"estimation.parameter_update = {self.parameter_update!r}: "
+                             f"one of {PARAMETER_UPDATES}")
         if not 0.0 <= self.parameter_weight <= 1.0:
             raise ValueError(f"estimation.parameter_weight = {self.parameter_weight}: "
                              "must be in [0, 1]")
@@ -269,6 +310,17 @@ class EnKFMapper:
             scratch=(np.empty(n), np.empty(n), np.empty(self._box_shape(grid)),
                      np.zeros(4, dtype=np.int64)),
             _spread=np.empty(grid.shape))
+        if names and self.parameter_update == "tangent":
+            # The members share the parameters' mean; their uncertainty is P_p.
+            p = len(names)
+            state.params[:] = state.param_mean
+            spreads = [self.diffusion_spread if k == "log_diffusion" else self.advection_spread
+                       for k in names]
+            state.param_cov = np.diag(np.square(spreads))
+            state.sens = np.zeros((p, *grid.shape))
+            state.tangent = (np.empty((p + 1, *grid.shape)), np.empty((p + 1, *grid.shape)),
+                             np.empty((p + 1, 3, 3)), np.empty((p + 1, 3)),
+                             np.empty((p + 1, 4), dtype=np.int64), np.empty(grid.shape))
         self._report_parameters(state)
         return state
 
@@ -305,6 +357,49 @@ class EnKFMapper:
         state.param_mean[:] = p.mean(axis=0)
         return theta, vx, vy
 
+    def _forecast_sensitivities(self, state: EnKFState, ctx: MappingContext) -> None:
+        """Step the sensitivities S_q = ∂x̄/∂p_q across the step (before the members move).
+
+        The step map M(p) x is linear in x, so its derivative along (S_q, e_q) is
+        ``[M(p̄ + ε e_q)(x̄ + ε S_q) − M(p̄) x̄] / ε``: P + 1 fields through the members' kernel.
+        """
+        fields, spare, stencils, perimeters, flags, scratch = state.tangent
+        eps = TANGENT_STEP
+        centre = state.params.mean(axis=0)
+        trial = np.repeat(centre[None, :], len(centre) + 1, axis=0)
+        trial[1:] += eps * np.eye(len(centre))
+        theta, vx, vy = self._parameter_columns(state, trial)
+        fields[0] = state.ensemble_mean
+        fields[1:] = state.ensemble_mean + eps * state.sens
+        ek.member_setup_kernel(theta, vx, vy, state.sub_dt, float(ctx.grid.spacing),
+                               state.scheme_code, state.neumann, stencils, perimeters, flags)
+        ek.forecast_kernel(fields, spare, stencils, perimeters, flags, state.substeps,
+                           state._src, scratch)
+        out = spare if state.substeps % 2 else fields
+        np.subtract(out[1:], out[0], out=state.sens)
+        state.sens /= eps
+
+    def _parameter_columns(self, state: EnKFState,
+                           params: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """θ, v_x, v_y of each row of ``params`` (rows, P), the fixed ones where not identified."""
+        rows, names = params.shape[0], state.param_names
+        theta = np.full(rows, state.diffusion)
+        vx, vy = np.full(rows, state.advection[0]), np.full(rows, state.advection[1])
+        if "log_diffusion" in names:
+            theta = np.exp(params[:, names.index("log_diffusion")])
+        if "advection_x" in names:
+            q = names.index("advection_x")
+            vx, vy = params[:, q].copy(), params[:, q + 1].copy()
+        return theta, vx, vy
+
+    @staticmethod
+    def _clip_mean(state: EnKFState) -> None:
+        """Keep the parameters' mean in the identification box."""
+        b, names = state.bounds, state.param_names
+        for q, k in enumerate(names):
+            lo, hi = (math.log(b[0]), math.log(b[1])) if k == "log_diffusion" else (b[2], b[3])
+            state.param_mean[q] = min(max(state.param_mean[q], lo), hi)
+
     def _report_parameters(self, state: EnKFState) -> None:
         if not state.param_names:
             return
@@ -332,13 +427,22 @@ class EnKFMapper:
             ``state``; ẑ changes only within ``localization`` of the readings.
         """
         hx, anomaly, gain, box = state.scratch
+        before = state.param_mean.copy()
         pos = np.ascontiguousarray(readings.positions, dtype=np.float64).reshape(-1, 2)
         vals = np.ascontiguousarray(readings.values, dtype=np.float64).reshape(-1)
         used = ek.analysis_kernel(state.members, state.ensemble_mean, state.params,
                                   state.param_mean, pos, vals, float(readings.noise_std) ** 2,
                                   float(self.localization), float(ctx.grid.spacing),
-                                  float(self.parameter_weight), True, hx, anomaly, gain,
-                                  box)
+                                  float(self.parameter_weight), True, hx, anomaly, gain, box,
+                                  state.sens, bool(state.tangent), state.param_cov)
+        if used and state.tangent:
+            # The field given the parameters moves with them: x̄ += Σ_q S_q Δp_q.
+            self._clip_mean(state)
+            shift = state.param_mean - before
+            ek.shift_members_kernel(state.members, state.ensemble_mean, state.sens, shift)
+            state.params[:] = state.param_mean
+            nx, ny = ctx.grid.shape
+            box[:] = (0, nx - 1, 0, ny - 1)
         if used:
             state._spread_fresh = False
             ek.positive_part_kernel(state.ensemble_mean, int(box[0]), int(box[1]),
@@ -362,6 +466,8 @@ class EnKFMapper:
             ``state``, ẑ the positive part of the new ensemble mean.
         """
         if state.param_names:
+            if state.tangent:
+                self._forecast_sensitivities(state, ctx)
             theta, vx, vy = self._member_parameters(state)
             ek.member_setup_kernel(theta, vx, vy, state.sub_dt, float(ctx.grid.spacing),
                                    state.scheme_code, state.neumann, state.stencils,
@@ -384,7 +490,8 @@ def enkf_factory(options: Mapping[str, Any]) -> EnKFMapper:
     options : mapping
         Reads ``ensemble`` and ``localization``, and (keys the scenario schema does not know
         yet) ``prior_length``, ``prior_amplitude``, ``diffusion_spread``,
-        ``advection_spread`` and ``parameter_weight``; ignores the rest.
+        ``advection_spread``, ``parameter_weight`` and ``parameter_update``; ignores the
+        rest.
 
     Returns
     -------
@@ -392,7 +499,9 @@ def enkf_factory(options: Mapping[str, Any]) -> EnKFMapper:
         The mapper (defaults of :class:`EnKFMapper` for absent keys).
     """
     defaults = EnKFMapper()
-    kw: dict[str, Any] = {"ensemble": int(options.get("ensemble", defaults.ensemble))}
+    kw: dict[str, Any] = {"ensemble": int(options.get("ensemble", defaults.ensemble)),
+                          "parameter_update": str(options.get("parameter_update",
+                                                              defaults.parameter_update))}
     for key in ("localization", "prior_length", "prior_amplitude", "diffusion_spread",
                 "advection_spread", "parameter_weight"):
         kw[key] = float(options.get(key, getattr(defaults, key)))

@@ -35,7 +35,7 @@ from fieldseek.field.pde import _substep_kernel
 
 __all__ = ["analysis_kernel", "forecast_kernel", "gaspari_cohn", "load_kernels",
            "member_setup_kernel", "member_stencil_kernel", "positive_part_kernel",
-           "spread_kernel"]
+           "shift_members_kernel", "spread_kernel"]
 
 #: Scheme codes as the project's kernels take them.
 UPWIND, CENTRAL, LAX_WENDROFF = 0, 1, 2
@@ -165,7 +165,8 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
                     param_mean: FloatArray, positions: FloatArray, values: FloatArray,
                     noise_var: float, half_width: float, spacing: float,
                     param_weight: float, localize: bool, hx: FloatArray, anomaly: FloatArray,
-                    gain: FloatArray, box: np.ndarray) -> int:
+                    gain: FloatArray, box: np.ndarray,
+                    sens: FloatArray, tangent: bool, pcov: FloatArray) -> int:
     """Assimilate point readings one by one with the serial ensemble square-root filter.
 
     For a reading y at p with bilinear operator h: ``a_n = h(x_n) − mean_n h(x_n)``,
@@ -207,6 +208,20 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
     box : ndarray of int64, shape (4,)
         Receives the union ``i0, i1, j0, j1`` (inclusive) of the updated nodes' boxes;
         untouched when no reading is valid.
+    sens : ndarray, shape (P, nx, ny)
+        Sensitivities S_q = ∂x̄/∂p_q of the mean field to each parameter (used, and updated
+        to ``(I − K h) S`` on the reading's box, only when ``tangent``; any (P, ≥1, ≥1)
+        otherwise).
+    tangent : bool
+        The members share the parameters' mean (their spread is the field's given the
+        parameters) and the parameters are updated from each reading's marginal likelihood
+        with its sensitivity ``g = h(S)`` (``param_weight`` scales the gain); False: the
+        parameters are per-member entries of the augmented state (``params``).
+    pcov : ndarray, shape (P, P)
+        With ``tangent``: the parameters' covariance, updated in place. The caller then
+        moves the members by ``Σ_q S_q Δp_q`` (S as returned, Δp the change of
+        ``param_mean``), which makes the call equal to the joint Kalman update of field and
+        parameters, reading by reading (tested).
 
     Returns
     -------
@@ -217,6 +232,8 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
     n_params = params.shape[1]
     dof = n_members - 1.0
     used = 0
+    sg = np.zeros(n_params)
+    start = param_mean.copy()
     for m in range(positions.shape[0]):
         y = values[m]
         if not np.isfinite(y):
@@ -275,6 +292,14 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
                 g = rho * gain[a, b] / (dof * s)
                 gain[a, b] = g
                 mean[i0 + a, j0 + b] += g * innovation
+        if tangent:
+            for q in range(n_params):
+                sg[q] = _observe(sens, q, gx, gy)
+                sq = sens[q]
+                for a in range(bi):
+                    sr, gr = sq[i0 + a], gain[a]
+                    for b in range(bj):
+                        sr[j0 + b] -= gr[b] * sg[q]
         for n in range(n_members):
             step = innovation - alpha * anomaly[n]
             xn = x[n]
@@ -282,7 +307,15 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
                 xr, gr = xn[i0 + a], gain[a]
                 for b in range(bj):
                     xr[j0 + b] += gr[b] * step
-        for q in range(n_params):
+        if tangent and n_params > 0:
+            # The field's share S Δp of this call's parameter change is applied by the caller
+            # afterwards; the reading's prediction already includes it.
+            pending = 0.0
+            for q in range(n_params):
+                pending += sg[q] * (param_mean[q] - start[q])
+            _tangent_parameter_update(param_mean, pcov, sg, innovation - pending, s,
+                                      param_weight, hx)
+        for q in range(n_params if not tangent else 0):
             c = param_mean[q]
             cov = 0.0
             for n in range(n_members):
@@ -292,6 +325,62 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
             for n in range(n_members):
                 params[n, q] += pgain * (innovation - alpha * anomaly[n])
     return used
+
+
+@numba.njit(cache=True)
+def _tangent_parameter_update(param_mean: FloatArray, pcov: FloatArray, g: FloatArray,
+                              innovation: float, s: float, weight: float,
+                              pg: FloatArray) -> None:
+    # One reading's Kalman update of the parameters from their marginal likelihood: the
+    # reading is y = h(x̄) + g·(p − p̄) + e, e of variance s (the field's spread at the
+    # reading plus R), so the gain is w P_p g / (s + g·P_p g) and P_p loses w P_p g gᵀ P_p /
+    # (s + g·P_p g).
+    n_params = param_mean.shape[0]
+    gpg = 0.0
+    for q in range(n_params):
+        acc = 0.0
+        for r in range(n_params):
+            acc += pcov[q, r] * g[r]
+        pg[q] = acc
+        gpg += g[q] * acc
+    if not gpg > 0.0:
+        return
+    scale = weight / (s + gpg)
+    for q in range(n_params):
+        param_mean[q] += scale * pg[q] * innovation
+    for q in range(n_params):
+        for r in range(n_params):
+            pcov[q, r] -= scale * pg[q] * pg[r]
+
+
+@numba.njit(cache=True)
+def shift_members_kernel(x: FloatArray, mean: FloatArray, sens: FloatArray,
+                         shift: FloatArray) -> None:
+    """Move every member and the mean by ``Σ_q shift_q S_q``.
+
+    This is the field's share of a change of the parameters (the sensitivities S_q = ∂x̄/∂p_q).
+
+    Parameters
+    ----------
+    x : ndarray, shape (N, nx, ny)
+        The members, updated in place.
+    mean : ndarray, shape (nx, ny)
+        Their mean, updated in place.
+    sens : ndarray, shape (P, nx, ny)
+        Sensitivities ∂x̄/∂p_q, concentration units per parameter unit.
+    shift : ndarray, shape (P,)
+        Change of the parameters, their units.
+    """
+    n_members, nx, ny = x.shape
+    n_params = shift.shape[0]
+    for n in range(-1, n_members):
+        out = mean if n < 0 else x[n]
+        for i in range(nx):
+            for j in range(ny):
+                d = 0.0
+                for q in range(n_params):
+                    d += shift[q] * sens[q, i, j]
+                out[i, j] += d
 
 
 @numba.njit(cache=True)
@@ -401,6 +490,7 @@ def load_kernels() -> None:
     params = np.zeros((n, 1))
     analysis_kernel(x, mean, params, np.zeros(1), np.ones((1, 2)), np.ones(1), 1.0, 1.0, 1.0,
                     1.0, True, np.zeros(n), np.zeros(n), np.zeros((nx, ny)),
-                    np.zeros(4, dtype=np.int64))
+                    np.zeros(4, dtype=np.int64), np.zeros((1, nx, ny)), True, np.eye(1))
     spread_kernel(x, mean, np.zeros((nx, ny)))
+    shift_members_kernel(x, mean, np.zeros((1, nx, ny)), np.zeros(1))
     positive_part_kernel(mean, 0, nx - 1, 0, ny - 1, np.zeros((nx, ny)))
