@@ -203,7 +203,7 @@ def test_tangent_parameter_update_equals_the_joint_kalman_update_of_field_and_pa
     ek.analysis_kernel(x, mean, params, pmean, positions, values, r, 1.0, 1.0, 1.0, False,
                        np.empty(n_members), np.empty(n_members), np.empty((nx, ny)),
                        np.zeros(4, dtype=np.int64), sens, True, pcov)
-    ek.shift_members_kernel(x, mean, sens, pmean - start)
+    ek.shift_members_kernel(x, mean, sens, pmean - start, np.empty((nx, ny)))
     field = nx * ny
     np.testing.assert_allclose(pmean, joint_mean[field:], atol=1e-12)
     np.testing.assert_allclose(pcov, joint[field:, field:], atol=1e-12)

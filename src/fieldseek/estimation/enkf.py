@@ -439,7 +439,8 @@ class EnKFMapper:
             # The field given the parameters moves with them: x̄ += Σ_q S_q Δp_q.
             self._clip_mean(state)
             shift = state.param_mean - before
-            ek.shift_members_kernel(state.members, state.ensemble_mean, state.sens, shift)
+            ek.shift_members_kernel(state.members, state.ensemble_mean, state.sens, shift,
+                                    state.tangent[-1])
             state.params[:] = state.param_mean
             nx, ny = ctx.grid.shape
             box[:] = (0, nx - 1, 0, ny - 1)

@@ -355,7 +355,7 @@ def _tangent_parameter_update(param_mean: FloatArray, pcov: FloatArray, g: Float
 
 @numba.njit(cache=True)
 def shift_members_kernel(x: FloatArray, mean: FloatArray, sens: FloatArray,
-                         shift: FloatArray) -> None:
+                         shift: FloatArray, scratch: FloatArray) -> None:
     """Move every member and the mean by ``Σ_q shift_q S_q``.
 
     This is the field's share of a change of the parameters (the sensitivities S_q = ∂x̄/∂p_q).
@@ -370,17 +370,23 @@ def shift_members_kernel(x: FloatArray, mean: FloatArray, sens: FloatArray,
         Sensitivities ∂x̄/∂p_q, concentration units per parameter unit.
     shift : ndarray, shape (P,)
         Change of the parameters, their units.
+    scratch : ndarray, shape (nx, ny)
+        Receives the move.
     """
     n_members, nx, ny = x.shape
-    n_params = shift.shape[0]
-    for n in range(-1, n_members):
-        out = mean if n < 0 else x[n]
+    for i in range(nx):
+        for j in range(ny):
+            d = 0.0
+            for q in range(shift.shape[0]):
+                d += shift[q] * sens[q, i, j]
+            scratch[i, j] = d
+            mean[i, j] += d
+    for n in range(n_members):
+        xn = x[n]
         for i in range(nx):
+            xr, dr = xn[i], scratch[i]
             for j in range(ny):
-                d = 0.0
-                for q in range(n_params):
-                    d += shift[q] * sens[q, i, j]
-                out[i, j] += d
+                xr[j] += dr[j]
 
 
 @numba.njit(cache=True)
@@ -492,5 +498,5 @@ def load_kernels() -> None:
                     1.0, True, np.zeros(n), np.zeros(n), np.zeros((nx, ny)),
                     np.zeros(4, dtype=np.int64), np.zeros((1, nx, ny)), True, np.eye(1))
     spread_kernel(x, mean, np.zeros((nx, ny)))
-    shift_members_kernel(x, mean, np.zeros((1, nx, ny)), np.zeros(1))
+    shift_members_kernel(x, mean, np.zeros((1, nx, ny)), np.zeros(1), np.zeros((nx, ny)))
     positive_part_kernel(mean, 0, nx - 1, 0, ny - 1, np.zeros((nx, ny)))
