@@ -156,3 +156,46 @@ def test_where_the_mapper_is_silent_unvisited_ground_counts_as_uncertain(small_s
     blind = InformativePlanner(informative=InformativeParams(unseen=0.0))
     west_choice = blind.choose_destination(obs, ctx, rng)
     assert west_choice is not None and west_choice[0] < centre[0] - 5  # σ alone: the west
+
+
+def test_the_mappers_share_for_unfound_sources_is_removed_not_counted_twice(small_scenario):
+    from fieldseek.planning.informative import known_std
+
+    @dataclass
+    class Plain:
+        std: np.ndarray
+
+    @dataclass
+    class Split:
+        std: np.ndarray
+        unseen_std: np.ndarray
+
+    rng = np.random.default_rng(3)
+    model = rng.uniform(0.0, 1.0, (6, 5))
+    unseen = rng.uniform(0.0, 2.0, (6, 5))
+    total = np.hypot(model, unseen)
+    np.testing.assert_allclose(known_std(Split(total, unseen), total), model, atol=1e-12)
+    assert known_std(Plain(total), total) is total
+    # The plume mapper splits its σ so: the share is part of σ and never above it.
+    sc = small_scenario.with_overrides({"run.steps": 20})
+    mapper = fs.build_mapper("plume", sc.estimation.options())
+    seen = []
+
+    class Probe:
+        name = "probe"
+
+        def init(self, ctx, rng):
+            return mapper.init(ctx, rng)
+
+        def update(self, state, readings, ctx):
+            out = mapper.update(state, readings, ctx)
+            seen.append((out.std.copy(), out.unseen_std.copy()))
+            return out
+
+        def forecast(self, state, ctx):
+            return mapper.forecast(state, ctx)
+
+    fs.run_episode(sc, strategy="proposed", seed=0, mapper=Probe())
+    std, share = seen[-1]
+    assert share.max() > 0.0, "the prior for unfound sources is on by default"
+    assert np.all(share <= std + 1e-12)

@@ -168,7 +168,12 @@ class Readings:
 
 
 class MapState(Protocol):
-    """What every mapper's state exposes (read-only for everyone but its mapper)."""
+    """What every mapper's state exposes (read-only for everyone but its mapper).
+
+    A state may also expose ``unseen_std`` (nx, ny): the share of ``std`` that stands for
+    sources no reading has found yet (``std² = σ_model² + unseen_std²``), so that a planner
+    with its own model of undiscovered sources does not count them twice.
+    """
 
     @property
     def mean(self) -> FloatArray:

@@ -171,6 +171,16 @@ class PlumeMapState:
         return self._std
 
     @property
+    def unseen_std(self) -> FloatArray:
+        """The share of ``std`` for sources not yet found, shape (nx, ny), concentration units.
+
+        ``std² = σ_model² + unseen_std²``; a planner with its own model of undiscovered
+        sources (``informative``) removes it. Zero when the prior is off.
+        """
+        std = self.std  # computes the share when it is stale
+        return std * 0.0 if self.unseen is None else self.unseen
+
+    @property
     def diffusion(self) -> float:
         """The θ of the model, domain units² per unit time."""
         return float(self.model.theta)

@@ -291,6 +291,32 @@ def _standing_on(obs: Observation, ctx: PlanningContext, pos: FloatArray,
         float(pos[0] - obs.centre[0]), float(pos[1] - obs.centre[1])) <= ctx.scope_width
 
 
+def known_std(state: object, std: FloatArray) -> FloatArray:
+    """``std`` without the mapper's share for sources not yet found, shape (nx, ny).
+
+    A mapper may expose ``unseen_std`` (nx, ny), the part of its σ that stands for sources no
+    reading has found yet (``plume`` does: :mod:`fieldseek.estimation.plume_unseen`); the
+    rest, √(σ² − σ_unseen²), is the uncertainty of what it models. Without the attribute,
+    ``std`` is returned as it is.
+
+    Parameters
+    ----------
+    state : MapState
+        The mapper's state (``Observation.map``).
+    std : ndarray, shape (nx, ny)
+        Its σ, concentration units.
+
+    Returns
+    -------
+    ndarray, shape (nx, ny)
+        σ of the modelled field, concentration units.
+    """
+    unseen = getattr(state, "unseen_std", None)
+    if unseen is None:
+        return std
+    return np.sqrt(np.maximum(std * std - unseen * unseen, 0.0))
+
+
 def _has_sigma(obs: Observation) -> bool:
     """Whether the mapper gives a finite σ map (``paper``'s is NaN)."""
     std = None if obs.map is None else getattr(obs.map, "std", None)
@@ -475,11 +501,16 @@ class InformativePlanner(ProposedPlanner):
             return super().choose_destination(obs, ctx, rng)
         p = self.informative
         mean = obs.map.mean
+        cover: FloatArray | None = getattr(obs, "cover", None)
+        searching = cover is not None and p.prior > 0.0
+        if searching:
+            # The search term is this planner's model of sources not yet found: the
+            # mapper's own share for them (``unseen_std``) would count them twice.
+            std = known_std(obs.map, std)
         floor = p.unseen * float(np.abs(mean).max())
         if floor > 0.0:
             std = np.where(obs.visited.mask, std, np.maximum(std, floor))
-        cover: FloatArray | None = getattr(obs, "cover", None)
-        if cover is None or p.prior == 0.0:
+        if cover is None or not searching:
             score = ABS_PER_SIGMA * strip_scores(std, ctx, obs.centre, cands)
         elif len(obs.map.sources) == 0:
             # Nothing found yet: σ speaks only of noise along the path, and there is no mass
