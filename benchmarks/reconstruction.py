@@ -116,6 +116,13 @@ def fmt(values: Sequence[float], digits: int = 3) -> str:
     return f"{s.mean:.{digits}f} [{s.ci95[0]:.{digits}f}, {s.ci95[1]:.{digits}f}]"
 
 
+def _runs_in_band(runs: list[dict[str, Any]]) -> str:
+    """How many runs' calibration lies in :data:`CALIBRATION_BAND`, as ``"k/n"``."""
+    lo, hi = CALIBRATION_BAND
+    cal = np.array([np.nan if r["cal"] is None else r["cal"] for r in runs])
+    return f"{int(np.sum((cal >= lo) & (cal <= hi)))}/{len(runs)}"
+
+
 def _mean_calibration(runs: list[dict[str, Any]]) -> float:
     return float(np.nanmean([np.nan if r["cal"] is None else r["cal"] for r in runs]))
 
@@ -124,7 +131,8 @@ def table(seeds: Sequence[int], workers: int, methods: Sequence[str]) -> None:
     print("\n### Normalised final e_M, mean [95% CI] over seeds; calibration; worst ratio to "
           "`paper`\n")
     print("| scenario | strategy | " + " | ".join(methods) + " | calibration "
-          + " / ".join(m for m in methods if m != "paper") + " | worst per-seed ratio to paper |")
+          + " / ".join(m for m in methods if m != "paper")
+          + " (mean, runs in band) | worst per-seed ratio to paper |")
     print("|---|---|" + "---|" * len(methods) + "---|---|")
     for name, sc in scenarios().items():
         for strategy in STRATEGIES:
@@ -132,8 +140,8 @@ def table(seeds: Sequence[int], workers: int, methods: Sequence[str]) -> None:
             out = run_many(jobs, workers)
             by = {m: out[i * len(seeds):(i + 1) * len(seeds)] for i, m in enumerate(methods)}
             cells = [fmt([r["err"] for r in by[m]]) for m in methods]
-            cal = " / ".join(f"{_mean_calibration(by[m]):.3f}" for m in methods
-                             if m != "paper")
+            cal = " / ".join(f"{_mean_calibration(by[m]):.3f} ({_runs_in_band(by[m])})"
+                             for m in methods if m != "paper")
             ratios = []
             for m in methods:
                 if m == "paper":
