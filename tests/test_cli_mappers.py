@@ -74,3 +74,18 @@ def test_a_field_that_overflows_fails_with_exit_1_and_one_line(tmp_path, capsys,
     assert code == EXIT_FAILURE
     assert "non-finite" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_compare_reports_the_steps_to_confidence(tmp_path, capsys):
+    out = tmp_path / "c"
+    code = main(["compare", "paper", "--strategies", "informative,lawnmower", "--seeds", "2",
+                 "--workers", "1", "--set", "run.steps=40", "--set", "planner.confidence=5",
+                 "--out", str(out)])
+    stdout = capsys.readouterr().out
+    assert code == 0
+    doc = json.loads((out / "comparison.json").read_text())
+    seen = doc["strategies"]["informative"]["steps_to_confidence"]
+    assert seen["n"] == 2 and seen["reached"] == 2 and 0 < seen["median"] < 40
+    # The lawn-mower has found nothing by then: its map expects to be wrong by far more.
+    assert doc["strategies"]["lawnmower"]["steps_to_confidence"]["reached"] == 0
+    assert "confident (planner.confidence = 5) at step median" in stdout

@@ -314,12 +314,22 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
                    f"95% CI [{f['ci95'][0]:.1f}, {f['ci95'][1]:.1f}]  normalised "
                    f"{e['mean']:.3f}; steps to {error_target}: median {_step(t['median'])} "
                    f"[{_step(t['ci95'][0])}, {_step(t['ci95'][1])}] ({t['reached']}/{t['n']} "
-                   "reached)")
+                   "reached)" + _confidence_note(doc["strategies"][n]["steps_to_confidence"],
+                                                  sc.planner.confidence))
     for pair, p in pairs.items():
         click.echo(f"  {pair}: mean {p['mean_difference']:.1f}, 95% CI "
                    f"[{p['ci95'][0]:.1f}, {p['ci95'][1]:.1f}], paired t p = {p['t_pvalue']:.2g}")
     click.echo(f"wrote {out / 'comparison.json'} and {out / 'figures'}/"
                "{mapping_error,paired_differences}.png")
+
+
+def _confidence_note(c: dict[str, Any], threshold: float) -> str:
+    """``; confident at step median [CI] (k/n)`` when ``planner.confidence`` is set."""
+    if threshold <= 0.0:
+        return ""
+    return (f"; confident (planner.confidence = {threshold:g}) at step median "
+            f"{_step(c['median'])} [{_step(c['ci95'][0])}, {_step(c['ci95'][1])}] "
+            f"({c['reached']}/{c['n']})")
 
 
 def _step(k: float | None) -> str:

@@ -115,7 +115,11 @@ def test_the_sigma_of_an_unseen_source_covers_what_no_reading_ruled_out_and_shri
     state.mean[10, 30] = 10.0  # the map's peak: the scale of a hidden plume
     lane = np.stack([np.full(60, 5.0), np.arange(60.0)], axis=1)
     state.history.append(lane, 0.0, np.zeros(60), np.zeros(60))
-    sd = unseen_std(mapper, state, ctx)
+    sd, mean = unseen_std(mapper, state, ctx)
+    # The expected hidden concentration lives where σ does, and deep inside the open region
+    # it is λ a 2π s² (Campbell), well below √(2/π) σ = √(2/π) a √(λ π s²) for λ π s² < 1.
+    assert np.all((mean > 0.0) == (sd > 0.0)) and np.all(mean >= 0.0)
+    assert mean[55, 30] < np.sqrt(2.0 / np.pi) * sd[55, 30]
     # Detection range of a peak-10 width-5 plume at 3 σ of 0.05: 5 √(2 ln 66.7) = 14.5.
     assert sd[55, 30] > 10.0 * ctx.noise_std  # far from the lane: a plume may hide there
     assert np.all(sd[:8, :] == 0.0)  # beside the lane: ruled out
@@ -123,10 +127,10 @@ def test_the_sigma_of_an_unseen_source_covers_what_no_reading_ruled_out_and_shri
     for x in (20.0, 35.0, 50.0):  # the team sweeps on
         state.history.append(np.stack([np.full(60, x), np.arange(60.0)], axis=1), 0.0,
                              np.zeros(60), np.zeros(60))
-        smaller = unseen_std(mapper, state, ctx)
+        smaller, mean = unseen_std(mapper, state, ctx)
         assert np.all(smaller <= sd + 1e-12)
         sd = smaller
-    assert not sd.any()  # every node ruled out
+    assert not sd.any() and not mean.any()  # every node ruled out
 
 
 @pytest.mark.parametrize("strategy", ["lawnmower", "gradient"])

@@ -175,3 +175,35 @@ def test_failed_robot_does_not_drag_the_formation() -> None:
     res = fs.run_episode(sc, strategy="lawnmower", seed=0, steps=120)
     speed = np.linalg.norm(np.diff(res.center, axis=0), axis=1) / sc.field.dt
     assert np.all(speed[45:] > 0.95 * sc.robots.speed)
+
+
+def test_expected_error_counts_unfound_sources_by_their_expected_mass():
+    from dataclasses import dataclass
+
+    from fieldseek.estimation.mapper import expected_error_terms
+    from fieldseek.experiment.step_kernels import expected_error
+
+    rng = np.random.default_rng(5)
+    mean = rng.uniform(0.0, 2.0, (8, 7))
+    model_sd = rng.uniform(0.0, 0.1, (8, 7))
+    hidden_sd = rng.uniform(0.0, 0.3, (8, 7))
+    hidden_mean = 0.2 * hidden_sd
+
+    @dataclass
+    class State:
+        mean: np.ndarray
+        std: np.ndarray
+        unseen_std: np.ndarray
+        unseen_expected: np.ndarray
+
+    sd, missing = expected_error_terms(State(mean, np.hypot(model_sd, hidden_sd), hidden_sd,
+                                             hidden_mean))
+    np.testing.assert_allclose(sd, model_sd, atol=1e-12)
+    assert missing == pytest.approx(hidden_mean.sum())
+    want = (np.sqrt(2.0 / np.pi) * model_sd.sum() + hidden_mean.sum()) / np.abs(mean).sum()
+    assert expected_error(mean, sd, missing) == pytest.approx(want)
+    # Without the split it is the Gaussian √(2/π) Σσ / Σ|ẑ| of the whole σ.
+    whole = np.hypot(model_sd, hidden_sd)
+    assert expected_error(mean, whole) == pytest.approx(
+        np.sqrt(2.0 / np.pi) * whole.sum() / np.abs(mean).sum())
+    assert np.isnan(expected_error(np.zeros((8, 7)), sd, missing))

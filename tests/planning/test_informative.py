@@ -159,7 +159,7 @@ def test_where_the_mapper_is_silent_unvisited_ground_counts_as_uncertain(small_s
 
 
 def test_the_mappers_share_for_unfound_sources_is_removed_not_counted_twice(small_scenario):
-    from fieldseek.planning.informative import known_std
+    from fieldseek.estimation.mapper import known_std
 
     @dataclass
     class Plain:

@@ -43,6 +43,8 @@ __all__ = [
     "Readings",
     "available_mappers",
     "build_mapper",
+    "expected_error_terms",
+    "known_std",
     "register_mapper",
 ]
 
@@ -172,7 +174,9 @@ class MapState(Protocol):
 
     A state may also expose ``unseen_std`` (nx, ny): the share of ``std`` that stands for
     sources no reading has found yet (``std² = σ_model² + unseen_std²``), so that a planner
-    with its own model of undiscovered sources does not count them twice.
+    with its own model of undiscovered sources does not count them twice; and
+    ``unseen_expected`` (nx, ny): their expected concentration, which the map leaves out and
+    the expected mapping error counts (:func:`expected_error_terms`).
     """
 
     @property
@@ -349,3 +353,51 @@ def build_mapper(name: str, options: Mapping[str, Any]) -> Mapper:
         For an unknown name (the message lists the known ones).
     """
     return DEFAULT_MAPPERS.build(name, options)
+
+
+def known_std(state: object, std: FloatArray) -> FloatArray:
+    """``std`` without the state's share for sources not yet found, shape (nx, ny).
+
+    Parameters
+    ----------
+    state : MapState
+        A mapper's state; its optional ``unseen_std`` (nx, ny) is the share of σ that stands
+        for sources no reading has found yet.
+    std : ndarray, shape (nx, ny)
+        Its σ, concentration units.
+
+    Returns
+    -------
+    ndarray, shape (nx, ny)
+        √(σ² − σ_unseen²), the σ of what the mapper models (``std`` itself without the
+        attribute), concentration units.
+    """
+    unseen = getattr(state, "unseen_std", None)
+    if unseen is None:
+        return std
+    return np.sqrt(np.maximum(std * std - unseen * unseen, 0.0))
+
+
+def expected_error_terms(state: object) -> tuple[FloatArray, float]:
+    """What the map's expected mapping error is made of: a σ and an expected missing mass.
+
+    The modelled part of the error is taken as Gaussian of σ :func:`known_std`; sources not
+    yet found are rare and positive, so their expected |error| is their expected
+    concentration (``unseen_expected``) summed over the nodes, not √(2/π) σ_unseen.
+
+    Parameters
+    ----------
+    state : MapState
+        A mapper's state.
+
+    Returns
+    -------
+    std : ndarray, shape (nx, ny)
+        σ of the modelled part, concentration units.
+    missing : float
+        Σ of the expected concentration of sources not yet found over the nodes
+        (concentration units; 0 without ``unseen_expected``).
+    """
+    std = known_std(state, state.std)  # type: ignore[attr-defined]
+    expected = getattr(state, "unseen_expected", None)
+    return std, 0.0 if expected is None else float(np.sum(expected))

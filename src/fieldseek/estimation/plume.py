@@ -126,8 +126,8 @@ class PlumeMapState:
         Rows of ``track`` in use.
     quad : tuple of ndarray
         Gauss–Legendre nodes and weights on [0, 1] for the emitters' puff ages.
-    unseen : ndarray, shape (nx, ny), optional
-        σ of a source not yet found (:mod:`.plume_unseen`), concentration units, and
+    unseen, unseen_mean : ndarray, shape (nx, ny), optional
+        σ and mean of sources not yet found (:mod:`.plume_unseen`), concentration units, and
         ``unseen_step``, the step it was computed at (it is refreshed every
         ``checks.unseen_every`` steps).
     checked : ndarray, shape (S,)
@@ -157,6 +157,7 @@ class PlumeMapState:
     source_doubt: FloatArray = field(default_factory=lambda: np.zeros(0))
     quad: tuple[FloatArray, FloatArray] = field(default_factory=lambda: quadrature(1))
     unseen: FloatArray | None = None
+    unseen_mean: FloatArray | None = None
     unseen_step: int = -1
     checked: FloatArray = field(default_factory=lambda: np.zeros(0))
     stale: FloatArray | None = None
@@ -179,6 +180,16 @@ class PlumeMapState:
         """
         std = self.std  # computes the share when it is stale
         return std * 0.0 if self.unseen is None else self.unseen
+
+    @property
+    def unseen_expected(self) -> FloatArray:
+        """Expected concentration of sources not yet found, shape (nx, ny), concentration units.
+
+        What the map leaves out where no reading has ruled a hidden plume out; the expected
+        mapping error counts it in place of the Gaussian √(2/π) ``unseen_std``.
+        """
+        std = self.std
+        return std * 0.0 if self.unseen_mean is None else self.unseen_mean
 
     @property
     def diffusion(self) -> float:

@@ -306,6 +306,7 @@ def std_field(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> Fl
     var = (1.0 - state.doubt) ** 2 * var + (state.doubt * (
         state.model_map - state.paper.mean)) ** 2
     if state.unseen is None or state.step - state.unseen_step >= cfg.checks.unseen_every:
-        state.unseen, state.unseen_step = unseen_std(cfg, state, ctx), state.step
+        (state.unseen, state.unseen_mean), state.unseen_step = (unseen_std(cfg, state, ctx),
+                                                                 state.step)
     var += state.unseen ** 2
     return np.asarray(np.sqrt(var))

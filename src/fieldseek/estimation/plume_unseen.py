@@ -23,6 +23,12 @@ standard deviations it is dropped: the readings near such a node cannot tell a h
 that small from their noise, and the map cannot be held to it. A distance transform and a
 Gaussian filter of the grid; the term is recomputed every ``unseen_every`` steps (the
 ruled-out region changes slowly) and kept on the state between.
+
+The same process has the mean ``μ_unseen = λ a 2π s² (G_s * 1_U)(x)`` (``G_s`` of standard
+deviation ``s``), which the map leaves out (it is zero where nothing was found). A hidden plume
+is rare and positive, so the error it makes at a node is |X| = X, of expectation μ_unseen, far
+below the Gaussian √(2/π) σ_unseen when λ ∫ is small: the expected mapping error takes μ for
+this share (:func:`unseen_std` returns both).
 """
 
 from __future__ import annotations
@@ -77,8 +83,9 @@ def scale_plume(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> 
     return peak, width
 
 
-def unseen_std(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> FloatArray:
-    """The σ of a source not yet found, per node, shape (nx, ny).
+def unseen_std(cfg: PlumeMapper, state: PlumeMapState,
+               ctx: MappingContext) -> tuple[FloatArray, FloatArray]:
+    """The σ and the mean of sources not yet found, per node, each of shape (nx, ny).
 
     Parameters
     ----------
@@ -91,9 +98,11 @@ def unseen_std(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> F
 
     Returns
     -------
-    ndarray, shape (nx, ny)
+    std : ndarray, shape (nx, ny)
         Concentration units: the Poisson shot-noise σ of hidden plumes centred on the nodes
         no reading has ruled out.
+    mean : ndarray, shape (nx, ny)
+        Concentration units: their expected concentration (zero where ``std`` is dropped).
     """
     opts, grid = cfg.checks, ctx.grid
     peak, width = scale_plume(cfg, state, ctx)
@@ -117,7 +126,7 @@ def unseen_std(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> F
     else:
         open_ = np.ones(grid.shape, dtype=bool)
     if not open_.any():
-        return np.zeros(grid.shape)
+        return np.zeros(grid.shape), np.zeros(grid.shape)
     trusted = int(np.count_nonzero(state.trusted))
     area = float(grid.extent[0] * grid.extent[1])
     density = (trusted + opts.unseen_prior) / area
@@ -125,7 +134,12 @@ def unseen_std(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> F
                                     sigma=width / (math.sqrt(2.0) * grid.spacing),
                                     mode="constant", cval=0.0)
     std = np.sqrt(density * peak * peak * math.pi * width * width * np.maximum(reach, 0.0))
+    spread = ndimage.gaussian_filter(open_.astype(np.float64), sigma=width / grid.spacing,
+                                     mode="constant", cval=0.0)
+    mean = density * peak * 2.0 * math.pi * width * width * np.maximum(spread, 0.0)
     # Below the readings' noise a hidden plume's share is nothing the map can be held to
     # (nor the readings refute); there the model's own σ speaks.
-    std[std < opts.unseen_floor * ctx.noise_std] = 0.0
-    return np.asarray(std)
+    faint = std < opts.unseen_floor * ctx.noise_std
+    std[faint] = 0.0
+    mean[faint] = 0.0
+    return np.asarray(std), np.asarray(mean)

@@ -185,6 +185,8 @@ def aggregate(scenario_name: str, seeds: Sequence[int], strategies: Sequence[str
         entry["steps_to_error"] = {
             target: median_with_interval([_steps(o.summary, target) for o in runs]).as_dict()
             for target in runs[0].summary.get("steps_to_error", {})}
+        entry["steps_to_confidence"] = median_with_interval(
+            [_confidence_step(o.summary) for o in runs]).as_dict()
         for key in AGGREGATED_KEYS:
             entry[key] = summarize([np.nan if o.summary[key] is None else float(o.summary[key])
                                     for o in runs]).as_dict()
@@ -203,6 +205,12 @@ def aggregate(scenario_name: str, seeds: Sequence[int], strategies: Sequence[str
 def _steps(summary: dict[str, Any], target: str) -> float:
     """A run's steps to a normalised error, +inf where it never got there."""
     k = summary["steps_to_error"][target]
+    return float("inf") if k is None else float(k)
+
+
+def _confidence_step(summary: dict[str, Any]) -> float:
+    """The step at which ``planner.confidence`` ended a run, +inf where it did not."""
+    k = summary.get("confidence_step")
     return float("inf") if k is None else float(k)
 
 

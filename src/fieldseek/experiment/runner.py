@@ -31,7 +31,13 @@ from fieldseek.errors import EpisodeError
 from fieldseek.estimation.enkf import EnKFMapper
 from fieldseek.estimation.kalman import CAMERA_MODEL_ERROR, CooperativeKF
 from fieldseek.estimation.kalman import init as kf_init
-from fieldseek.estimation.mapper import Mapper, MappingContext, Readings, build_mapper
+from fieldseek.estimation.mapper import (
+    Mapper,
+    MappingContext,
+    Readings,
+    build_mapper,
+    expected_error_terms,
+)
 from fieldseek.estimation.paper import PaperMapper
 from fieldseek.estimation.plume import PlumeMapper
 from fieldseek.estimation.reconstruction import NO_FILL
@@ -362,7 +368,7 @@ class _EpisodeLoop:
             sk.error_row_kernel(self.truth, state.mean, row)
             row[sk.DIFFUSION] = state.diffusion
             row[sk.ADVECTION_X], row[sk.ADVECTION_Y] = state.advection
-            row[sk.EXPECTED_ERROR] = sk.expected_error_kernel(state.std, state.mean)
+            row[sk.EXPECTED_ERROR] = sk.expected_error(state.mean, *expected_error_terms(state))
         self._check_finite(k, row)
         if k in self.snapshot_set:
             rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path

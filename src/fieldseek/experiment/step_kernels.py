@@ -325,6 +325,30 @@ def expected_error_kernel(std: FloatArray, estimate: FloatArray) -> float:
     return MEAN_ABS_PER_SIGMA * s / m if m > 0.0 else np.nan
 
 
+def expected_error(estimate: FloatArray, std: FloatArray, missing: float = 0.0) -> float:
+    """The map's expected normalised e_M: (√(2/π) Σσ + missing) / Σ|ẑ|.
+
+    Parameters
+    ----------
+    estimate : ndarray, shape (nx, ny)
+        The map ẑ.
+    std : ndarray, shape (nx, ny)
+        σ of its modelled (Gaussian) error, concentration units.
+    missing : float, optional
+        Expected Σ|z − ẑ| of what the map leaves out (sources not yet found), concentration
+        units summed over the nodes.
+
+    Returns
+    -------
+    float
+        Expected e_M / Σ|z| (NaN when ẑ is zero or σ is NaN).
+    """
+    base = expected_error_kernel(std, estimate)
+    if missing == 0.0 or not np.isfinite(base):
+        return base
+    return base + missing / float(np.abs(estimate).sum())
+
+
 @numba.njit(cache=True)
 def _record_row(truth: FloatArray, estimate: FloatArray, kf_mean: FloatArray,
                 kf_cov: FloatArray, cx: float, cy: float, spacing: float,

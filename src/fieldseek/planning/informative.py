@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fieldseek.estimation.mapper import known_std
 from fieldseek.field.grid import FloatArray, sample_bilinear
 from fieldseek.planning.base import (
     Command,
@@ -289,32 +290,6 @@ def _standing_on(obs: Observation, ctx: PlanningContext, pos: FloatArray,
     """
     return inner.mode == "seek" and math.hypot(
         float(pos[0] - obs.centre[0]), float(pos[1] - obs.centre[1])) <= ctx.scope_width
-
-
-def known_std(state: object, std: FloatArray) -> FloatArray:
-    """``std`` without the mapper's share for sources not yet found, shape (nx, ny).
-
-    A mapper may expose ``unseen_std`` (nx, ny), the part of its σ that stands for sources no
-    reading has found yet (``plume`` does: :mod:`fieldseek.estimation.plume_unseen`); the
-    rest, √(σ² − σ_unseen²), is the uncertainty of what it models. Without the attribute,
-    ``std`` is returned as it is.
-
-    Parameters
-    ----------
-    state : MapState
-        The mapper's state (``Observation.map``).
-    std : ndarray, shape (nx, ny)
-        Its σ, concentration units.
-
-    Returns
-    -------
-    ndarray, shape (nx, ny)
-        σ of the modelled field, concentration units.
-    """
-    unseen = getattr(state, "unseen_std", None)
-    if unseen is None:
-        return std
-    return np.sqrt(np.maximum(std * std - unseen * unseen, 0.0))
 
 
 def _has_sigma(obs: Observation) -> bool:
