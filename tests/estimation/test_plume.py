@@ -262,6 +262,21 @@ def test_the_information_criterion_chooses_one_or_two_sources(small_scenario):
         assert len(res.source_estimates) == count
 
 
+@pytest.mark.parametrize("strategy", ["proposed", "informative"])
+def test_two_plumes_two_widths_apart_are_told_apart(small_scenario, strategy):
+    # Met first as one, the pair is fitted as one wide plume whose misfit inflates the fit's
+    # noise scale; the add move must be triggered at the readings' own noise (at the fit's
+    # scale no residual stood out: error ~0.4 for the whole run, no source trusted).
+    sc = small_scenario.with_overrides({"run.steps": 120, "field.sources": [
+        {"position": [18.0, 24.0], "amplitude": 5.5, "width": 5.0},
+        {"position": [28.0, 26.0], "amplitude": 9.6, "width": 5.0}]})
+    box: list = []
+    res = fs.run_episode(sc, strategy=strategy, seed=0, mapper=_Keep(box=box))
+    assert box[0].model.count == 2
+    assert len(res.source_estimates) == 2
+    assert res.normalized_error[-1] < 0.02
+
+
 def test_an_emitter_in_wind_is_reported_where_it_emits(small_scenario):
     sc = _one_source(small_scenario, emission=0.1).with_overrides(
         {"field.sources": [{"position": [15.0, 18.0], "amplitude": 0.0, "width": 4.0,

@@ -240,12 +240,24 @@ class PlumeMapper:
         step under 2 ms amortised].
     search_iterations : int
         Iterations given to a structural candidate before its BIC is compared [3].
+    add_iterations : int
+        Iterations given to an *add* candidate [3, as the other moves]. A plume added beside
+        a source that has been stretched over two plumes helps only once that source has
+        shrunk and moved back, which 3 damped iterations seldom reach: on two plumes 13
+        units apart, 10 iterations lowered the BIC from 819 to 158 where 3 raised it (and
+        the pair stayed one wide source, mapped 70 % wrong, for 200 steps). More is not the
+        default because it also lets the model describe a plume of another shape by more
+        sources: on the non-Gaussian field (20 seeds, 600 steps) the final e_M / Σ|z| of
+        ``informative`` went from 0.053 (3) to 0.089 (7) and 0.28 (10).
     bic_margin : float
         BIC decrease (χ² units) a move adding parameters must achieve [10: about 2 ln N of
         evidence beyond the BIC's own penalty, against chance improvements of a move].
     add_threshold : float
-        Worst standardised residual that triggers an *add* move [6: Gaussian noise exceeds
-        6 σ once in ~10⁹ readings, a missing source does at once].
+        Worst residual, in the readings' noise σ, that triggers an *add* move [6: Gaussian
+        noise exceeds 6 σ once in ~10⁹ readings, a missing source does at once]. Not in the
+        fit's noise scale: two plumes met first as one are fitted as one wide plume, whose
+        misfit raised that scale to ~3 σ and hid the second plume's residuals (0.4 of the
+        map wrong for 200 steps); the BIC still judges the move at the fit's scale.
     gate_low, gate_high : float
         Uncertainty ``sd(log mass) + sd(position)/width`` of a source (its field's relative
         L1 change under one standard deviation) below which it is trusted fully and above
@@ -288,6 +300,7 @@ class PlumeMapper:
     iterations: int = 1
     search_every: int = 5
     search_iterations: int = 3
+    add_iterations: int = 3
     bic_margin: float = 10.0
     add_threshold: float = 6.0
     gate_low: float = 0.3
@@ -615,9 +628,9 @@ def plume_factory(options: Mapping[str, Any]) -> PlumeMapper:
     ----------
     options : mapping
         Reads ``fill`` and, where present, ``plume_max_sources``, ``plume_search_every``,
-        ``plume_iterations``, ``plume_discrepancy``, ``plume_discrepancy_power`` and
-        ``plume_wall_discrepancy``; ignores the other keys (θ, v and their priors come
-        through the :class:`MappingContext`).
+        ``plume_iterations``, ``plume_add_iterations``, ``plume_discrepancy``,
+        ``plume_discrepancy_power`` and ``plume_wall_discrepancy``; ignores the other keys
+        (θ, v and their priors come through the :class:`MappingContext`).
 
     Returns
     -------
@@ -630,6 +643,7 @@ def plume_factory(options: Mapping[str, Any]) -> PlumeMapper:
         max_sources=int(options.get("plume_max_sources", defaults.max_sources)),
         search_every=int(options.get("plume_search_every", defaults.search_every)),
         iterations=int(options.get("plume_iterations", defaults.iterations)),
+        add_iterations=int(options.get("plume_add_iterations", defaults.add_iterations)),
         discrepancy=float(options.get("plume_discrepancy", defaults.discrepancy)),
         discrepancy_power=float(options.get("plume_discrepancy_power",
                                             defaults.discrepancy_power)),

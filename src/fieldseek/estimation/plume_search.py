@@ -6,7 +6,8 @@ model: when it is lower at all). The moves:
 
 ``add``
     A new plume at a source the planner declared that the model lacks, else at the reading
-    the model explains worst (offered only when that residual exceeds ``add_threshold`` σ).
+    the model explains worst (offered only when that residual exceeds ``add_threshold``
+    times the readings' noise σ, not the fit's noise scale, which a misfit inflates).
 ``emit``
     A plume becomes an emitter (half its peak kept, half turned into a release), or an
     emitter whose release vanished becomes a plume.
@@ -78,7 +79,9 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
         Quadrature of [0, 1] for the emitters.
     """
     model, res = state.model, state.fit.residuals
-    misfit = res.size > 0 and float(res.max()) > cfg.add_threshold * state.noise
+    # The readings' own noise, not the fit's scale: a model that merges two plumes into one
+    # wide one inflates that scale until no residual stands out (the misfit test's reason).
+    misfit = res.size > 0 and float(res.max()) > cfg.add_threshold * readings.noise_std
     wants_add = model.count < cfg.max_sources and (
         misfit or undeclared(state, readings) is not None)
     wind = "advection" in state.identify
@@ -100,8 +103,9 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
         trial = PROPOSALS[move](cfg, state, readings, ctx)
     if trial is None:
         return
+    iterations = cfg.add_iterations if move == "add" else cfg.search_iterations
     fit = lm_fit(trial, state.history, state.noise, state.identify, bounds, geom,
-                 quad, cfg.search_iterations)
+                 quad, iterations)
     simpler = fit.free.size < state.fit.free.size
     if fit.bic < state.fit.bic - (0.0 if simpler else cfg.bic_margin):
         state.model.src, state.model.kinds = trial.src, trial.kinds
