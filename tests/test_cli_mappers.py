@@ -89,3 +89,28 @@ def test_compare_reports_the_steps_to_confidence(tmp_path, capsys):
     # The lawn-mower has found nothing by then: its map expects to be wrong by far more.
     assert doc["strategies"]["lawnmower"]["steps_to_confidence"]["reached"] == 0
     assert "confident (planner.confidence = 5) at step median" in stdout
+
+
+def test_compare_reports_the_steps_to_any_error_target(tmp_path, capsys):
+    out = tmp_path / "t"
+    code = main(["compare", "paper", "--strategies", "proposed,lawnmower", "--seeds", "2",
+                 "--workers", "1", "--set", "run.steps=30", "--error-target", "0.999",
+                 "--out", str(out)])
+    stdout = capsys.readouterr().out
+    assert code == 0
+    doc = json.loads((out / "comparison.json").read_text())
+    for name in ("proposed", "lawnmower"):
+        steps = doc["strategies"][name]["steps_to_error"]
+        assert {"0.05", "0.999"} <= set(steps)  # the presets and the one asked for
+        assert steps["0.999"]["n"] == 2
+    # A normalised error just below 1 is reached once anything is mapped (proposed, from
+    # step 0 the formation reads a plume), never by the lawn-mower that has seen nothing.
+    assert doc["strategies"]["proposed"]["steps_to_error"]["0.999"]["reached"] == 2
+    assert "steps to 0.999: median" in stdout
+
+
+@pytest.mark.parametrize("value", ["0", "-0.1", "abc"])
+def test_compare_refuses_an_error_target_that_is_not_a_positive_number(value, capsys):
+    code = main(["compare", "paper", "--seeds", "2", "--error-target", value])
+    assert code == EXIT_BAD_INPUT
+    assert "--error-target" in capsys.readouterr().err

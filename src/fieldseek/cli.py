@@ -245,15 +245,17 @@ def _echo_run_notes(summary: dict[str, Any]) -> None:
 @click.option("--methods", default=None,
               help="Comma-separated reconstruction methods to cross with the strategies, "
                    "e.g. paper,plume,enkf (default: the scenario's estimation.method).")
-@click.option("--error-target", type=click.Choice([f"{x:g}" for x in ERROR_TARGETS]),
-              default="0.05", show_default=True,
-              help="Normalised e_M whose steps-to-reach (median, 95% CI) is printed.")
+@click.option("--error-target", type=click.FloatRange(min=0.0, min_open=True), default=0.05,
+              show_default=True,
+              help="Normalised e_M whose steps-to-reach (median, 95% CI) is printed and added "
+                   "to comparison.json (besides " + ", ".join(f"{x:g}" for x in ERROR_TARGETS)
+                   + ").")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<scenario>-compare).")
 @override_option
 @plugin_option
 def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
-            methods: str | None, error_target: str, out: Path | None,
+            methods: str | None, error_target: float, out: Path | None,
             overrides: tuple[str, ...], plugins: tuple[str, ...]) -> None:
     """Compare strategies over many seeds on SCENARIO (the paper's Fig. 5 with statistics)."""
     import os
@@ -288,7 +290,7 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
         with _progress_bar(runs, "episodes") as bar:
             doc = compare_strategies(sc, strategy_list, seed_list, workers,
                                      on_outcome=lambda _: bar.update(1), methods=method_list,
-                                     plugins=plugins)
+                                     plugins=plugins, error_targets=(error_target,))
     except ScenarioError:
         raise
     except Exception as err:  # noqa: BLE001 - a failing episode or a lost worker: exit 1
@@ -309,10 +311,10 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
     for n in names:
         f = doc["strategies"][n]["final_mapping_error"]
         e = doc["strategies"][n]["final_normalized_error"]
-        t = doc["strategies"][n]["steps_to_error"][error_target]
+        t = doc["strategies"][n]["steps_to_error"][f"{error_target:g}"]
         click.echo(f"{n:>{width}s}: final mapping error {f['mean']:8.1f} ± {f['std']:6.1f}  "
                    f"95% CI [{f['ci95'][0]:.1f}, {f['ci95'][1]:.1f}]  normalised "
-                   f"{e['mean']:.3f}; steps to {error_target}: median {_step(t['median'])} "
+                   f"{e['mean']:.3f}; steps to {error_target:g}: median {_step(t['median'])} "
                    f"[{_step(t['ci95'][0])}, {_step(t['ci95'][1])}] ({t['reached']}/{t['n']} "
                    "reached)" + _confidence_note(doc["strategies"][n]["steps_to_confidence"],
                                                   sc.planner.confidence))

@@ -199,3 +199,11 @@ def test_the_mappers_share_for_unfound_sources_is_removed_not_counted_twice(smal
     std, share = seen[-1]
     assert share.max() > 0.0, "the prior for unfound sources is on by default"
     assert np.all(share <= std + 1e-12)
+
+
+def test_the_pure_steps_to_error_agrees_with_the_result_method(small_scenario):
+    from fieldseek.experiment.metrics import steps_to_error
+
+    curve = np.array([1.0, 0.04, 0.2, 0.04, 0.03, 0.01])
+    assert [steps_to_error(curve, x) for x in (0.05, 0.02, 0.001, 2.0)] == [3, 5, None, 0]
+    assert steps_to_error(np.array([0.5, np.nan, 0.01]), 0.1) == 2  # NaN counts as above

@@ -14,12 +14,13 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from fieldseek.experiment.backends import worker_setup
+from fieldseek.experiment.metrics import steps_to_error
 from fieldseek.experiment.runner import run_episode
 from fieldseek.experiment.stats import median_with_interval, paired_comparison, summarize
 from fieldseek.plugins import load_plugins
@@ -34,13 +35,18 @@ AGGREGATED_KEYS = ("final_normalized_error", "coverage", "sources_found", "path_
 
 @dataclass(frozen=True)
 class EpisodeOutcome:
-    """What a comparison keeps of one episode: its summary and its mapping-error curve."""
+    """What a comparison keeps of one episode: its summary and its mapping-error curves.
+
+    ``normalized_error`` (e_M / Σ|z| per step) lets the comparison report steps to any
+    normalised error, not only the summary's ``ERROR_TARGETS``.
+    """
 
     strategy: str
     seed: int
     summary: dict[str, Any]
     mapping_error: list[float]
     method: str | None = None
+    normalized_error: list[float] = field(default_factory=list)
 
     @property
     def arm(self) -> str:
@@ -78,7 +84,8 @@ def run_one(scenario: Scenario, strategy: str, seed: int, method: str | None = N
     if plugins:
         load_plugins(plugins)
     res = run_episode(scenario, strategy=strategy, seed=seed, method=method)
-    return EpisodeOutcome(strategy, seed, res.summary(), res.mapping_error.tolist(), method)
+    return EpisodeOutcome(strategy, seed, res.summary(), res.mapping_error.tolist(), method,
+                          res.normalized_error.tolist())
 
 
 def _arms(strategies: Sequence[str],
@@ -144,8 +151,8 @@ def _curve_stats(curves: list[list[float]]) -> tuple[list[float], list[float], l
 
 
 def aggregate(scenario_name: str, seeds: Sequence[int], strategies: Sequence[str],
-              outcomes: Sequence[EpisodeOutcome],
-              methods: Sequence[str] | None = None) -> dict[str, Any]:
+              outcomes: Sequence[EpisodeOutcome], methods: Sequence[str] | None = None,
+              error_targets: Sequence[float] = ()) -> dict[str, Any]:
     """The ``comparison.json`` document (DESIGN.md §4) from a list of outcomes.
 
     Parameters
@@ -160,6 +167,9 @@ def aggregate(scenario_name: str, seeds: Sequence[int], strategies: Sequence[str
         One per (arm, seed), any order.
     methods : sequence of str, optional
         The reconstruction methods each strategy ran with, in order (None: the scenario's).
+    error_targets : sequence of float, optional
+        Normalised errors to report steps to, besides the summary's ``ERROR_TARGETS``
+        (read from each outcome's ``normalized_error``).
 
     Returns
     -------
@@ -185,6 +195,9 @@ def aggregate(scenario_name: str, seeds: Sequence[int], strategies: Sequence[str
         entry["steps_to_error"] = {
             target: median_with_interval([_steps(o.summary, target) for o in runs]).as_dict()
             for target in runs[0].summary.get("steps_to_error", {})}
+        for x in error_targets:
+            entry["steps_to_error"].setdefault(f"{x:g}", median_with_interval(
+                [_steps_on_curve(o, x) for o in runs]).as_dict())
         entry["steps_to_confidence"] = median_with_interval(
             [_confidence_step(o.summary) for o in runs]).as_dict()
         for key in AGGREGATED_KEYS:
@@ -208,6 +221,12 @@ def _steps(summary: dict[str, Any], target: str) -> float:
     return float("inf") if k is None else float(k)
 
 
+def _steps_on_curve(outcome: EpisodeOutcome, target: float) -> float:
+    """A run's steps to a normalised error read off its curve, +inf where never."""
+    k = steps_to_error(np.asarray(outcome.normalized_error, dtype=np.float64), target)
+    return float("inf") if k is None else float(k)
+
+
 def _confidence_step(summary: dict[str, Any]) -> float:
     """The step at which ``planner.confidence`` ended a run, +inf where it did not."""
     k = summary.get("confidence_step")
@@ -225,7 +244,8 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
                        seeds: Sequence[int] = tuple(range(20)), workers: int = 1,
                        on_outcome: Callable[[EpisodeOutcome], None] | None = None,
                        methods: Sequence[str] | None = None,
-                       plugins: Sequence[str] = ()) -> dict[str, Any]:
+                       plugins: Sequence[str] = (),
+                       error_targets: Sequence[float] = ()) -> dict[str, Any]:
     """Run and aggregate a comparison; see :func:`aggregate` for the document returned.
 
     Parameters
@@ -244,6 +264,8 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
         Reconstruction methods to cross with the strategies (default: the scenario's).
     plugins : sequence of str, optional
         Plugin modules the workers import (``--plugin``).
+    error_targets : sequence of float, optional
+        Normalised errors to report steps to besides ``ERROR_TARGETS`` (``--error-target``).
 
     Returns
     -------
@@ -255,4 +277,4 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
         outcomes.append(outcome)
         if on_outcome is not None:
             on_outcome(outcome)
-    return aggregate(scenario.name, seeds, strategies, outcomes, methods)
+    return aggregate(scenario.name, seeds, strategies, outcomes, methods, error_targets)

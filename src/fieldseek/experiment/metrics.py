@@ -16,6 +16,29 @@ from fieldseek.field.grid import FloatArray
 ERROR_TARGETS = (0.5, 0.2, 0.1, 0.05, 0.02)
 
 
+def steps_to_error(normalized: FloatArray, target: float) -> int | None:
+    """First step from which a normalised e_M curve stays at or below ``target``.
+
+    Parameters
+    ----------
+    normalized : ndarray, shape (K+1,)
+        e_M(k) / Σ|z(k)| for k = 0..K (NaN counts as above).
+    target : float
+        Normalised mapping error, e.g. 0.05.
+
+    Returns
+    -------
+    int or None
+        The step k, or None when the last step is above ``target`` (never reached).
+    """
+    curve = np.asarray(normalized, dtype=np.float64)
+    above = np.flatnonzero(~(curve <= target))
+    if above.size == 0:
+        return 0
+    last = int(above[-1])
+    return None if last == curve.size - 1 else last + 1
+
+
 @numba.njit(cache=True, fastmath={"reassoc"})
 def error_sums_kernel(truth: FloatArray, estimate: FloatArray) -> tuple[float, float, float]:
     """Compiled core of :func:`mapping_errors`: one pass over both fields.

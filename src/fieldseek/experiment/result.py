@@ -18,7 +18,13 @@ import numpy as np
 import xarray as xr
 
 from fieldseek._version import __version__
-from fieldseek.experiment.metrics import ERROR_TARGETS, SourceMatch, classify_sources, path_length
+from fieldseek.experiment.metrics import (
+    ERROR_TARGETS,
+    SourceMatch,
+    classify_sources,
+    path_length,
+    steps_to_error,
+)
 from fieldseek.experiment.netcdf import NETCDF_ENGINE, grid_coords, save_dataset
 from fieldseek.field.grid import FloatArray, Grid
 
@@ -227,11 +233,7 @@ class EpisodeResult:
         int or None
             The step k, or None when the last step is above ``target``.
         """
-        above = np.flatnonzero(~(self.normalized_error <= target))
-        if above.size == 0:
-            return 0
-        last = int(above[-1])
-        return None if last == self.steps else last + 1
+        return steps_to_error(self.normalized_error, target)
 
     def true_sources_at(self, step: int | np.ndarray) -> FloatArray:
         """True plume centres at ``step`` (shape (Q, 2)), or at each of several steps."""
