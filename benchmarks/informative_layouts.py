@@ -12,7 +12,9 @@ two sources for an even ``i``, three for an odd one, each at a uniform position 
 it runs ``--seeds`` seeds and prints the median steps to a normalised e_M of 0.05 ("never":
 not within ``--steps``), then over the layouts: how many ``informative`` is faster in, and the
 median over layouts of the ratio informative / proposed (a layout where ``proposed`` never
-gets there counts as ratio 0, one where ``informative`` never does as +inf).
+gets there counts as ratio 0, one where ``informative`` never does as +inf); and the paired
+difference informative − proposed of the normalised e_M at 150, 300 and ``--steps`` steps over
+every layout and seed, with the layouts where ``informative`` is worse by more than 0.02.
 ``--set planner.KEY=VALUE`` applies to every layout (a sweep of one key).
 """
 
@@ -27,6 +29,7 @@ from typing import Any
 import numpy as np
 
 import fieldseek as fs
+from fieldseek.experiment.stats import paired_comparison
 from informative_study import TARGET, steps_to_error
 
 LAYOUT_SEED = 1000
@@ -41,12 +44,20 @@ def layout(i: int) -> list[dict[str, Any]]:
              "width": float(rng.uniform(6.0, 8.0))} for _ in range(2 + i % 2)]
 
 
-def one(job: tuple[int, str, str, int, int, dict[str, Any]]) -> float:
+def one(job: tuple[int, str, str, int, int, dict[str, Any]]) -> tuple[float, ...]:
+    """Steps to ``TARGET``, then the normalised e_M at each of ``BUDGETS`` (within the run)."""
     i, strategy, method, seed, steps, overrides = job
     sc = fs.load_scenario("three-sources").with_overrides(
         {"field.sources": layout(i), "run.steps": steps, **overrides})
     res = fs.run_episode(sc, strategy=strategy, seed=seed, method=method)
-    return steps_to_error(res.normalized_error, TARGET)
+    ne = res.normalized_error
+    return (steps_to_error(ne, TARGET),
+            *(float(ne[min(b, len(ne) - 1)]) for b in budgets(steps)))
+
+
+def budgets(steps: int) -> tuple[int, ...]:
+    """The budgets whose e_M is compared: 150 and 300 where shorter than the run, and the run."""
+    return (*(b for b in (150, 300) if b < steps), steps)
 
 
 def parse_set(items: list[str]) -> dict[str, Any]:
@@ -77,7 +88,9 @@ def main() -> None:
     jobs = [(i, st, args.method, s, args.steps, overrides)
             for i in ids for st in STRATEGIES for s in range(args.seeds)]
     with ProcessPoolExecutor(args.workers) as pool:
-        out = np.array(list(pool.map(one, jobs))).reshape(len(ids), len(STRATEGIES), args.seeds)
+        table = np.array(list(pool.map(one, jobs)))
+    table = table.reshape(len(ids), len(STRATEGIES), args.seeds, table.shape[-1])
+    out = table[..., 0]
     med = np.median(out, axis=2)
     print(f"median steps to normalised e_M <= {TARGET} ({args.seeds} seeds per layout, "
           f"mapper {args.method}{', ' + str(overrides) if overrides else ''})")
@@ -92,6 +105,14 @@ def main() -> None:
     faster = int(np.sum(med[:, 0] < med[:, 1]))
     print(f"informative faster in {faster} of {len(ids)} layouts; median ratio "
           f"informative / proposed {np.median(ratio):.2f}")
+    print("final normalised e_M, informative - proposed over every layout and seed "
+          "(paired mean [95% CI]; layouts whose mean difference is above +0.02):")
+    for k, b in enumerate(budgets(args.steps), start=1):
+        diff = table[:, 0, :, k] - table[:, 1, :, k]
+        p = paired_comparison(table[:, 0, :, k].ravel(), table[:, 1, :, k].ravel())
+        worse = [int(i) for i, d in zip(ids, diff.mean(axis=1), strict=True) if d > 0.02]
+        print(f"  {b} steps: {p.mean_difference:+.4f} [{p.ci95[0]:+.4f}, {p.ci95[1]:+.4f}]; "
+              f"worse in {worse or 'none'}")
 
 
 if __name__ == "__main__":
