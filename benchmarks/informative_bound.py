@@ -34,7 +34,7 @@ import numpy as np
 import fieldseek as fs
 from fieldseek.experiment.stats import median_with_interval
 from fieldseek.planning.base import Command, Observation, PlanningContext, clamp_velocity
-from informative_study import TARGET, scenario, steps_to_error
+from informative_study import TARGET, fmt, scenario, steps_to_error
 
 
 @dataclass(frozen=True)
@@ -95,10 +95,6 @@ def one(job: tuple[str, str, str, float, int, int]) -> dict[str, Any]:
     else:
         res = fs.run_episode(sc, strategy=strategy, seed=seed, method=method)
     return {"job": job, "steps": steps_to_error(res.normalized_error, TARGET)}
-
-
-def fmt(x: float) -> str:
-    return "never" if not math.isfinite(x) else f"{x:.0f}"
 
 
 def main() -> None:

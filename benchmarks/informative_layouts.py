@@ -1,7 +1,8 @@
 """``informative`` against ``proposed`` on source layouts nobody tuned on.
 
-Run: ``.venv/bin/python benchmarks/informative_layouts.py [--layouts 12] [--seeds 2]
-[--workers 1] [--method plume] [--steps 500] [--first-layout 0] [--set KEY=VALUE ...]``.
+Run: ``.venv/bin/python benchmarks/informative_layouts.py [--layouts 20] [--seeds 3]
+[--workers 1] [--method plume] [--steps 600] [--first-layout 0] [--set KEY=VALUE ...]``
+(the defaults are the README's study).
 
 The built-in scenarios are three layouts; a planner tuned on them may only be good there.
 Here each layout ``i`` is drawn from its own generator (``default_rng(LAYOUT_SEED + i)``):
@@ -75,12 +76,12 @@ def fmt(x: float) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--layouts", type=int, default=12)
+    parser.add_argument("--layouts", type=int, default=20)
     parser.add_argument("--first-layout", type=int, default=0)
-    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--method", default="plume")
-    parser.add_argument("--steps", type=int, default=500)
+    parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     overrides = parse_set(args.set)
