@@ -55,15 +55,11 @@ def test_a_shape_the_model_cannot_express_is_doubted_and_not_worse_than_the_pape
     worst_blind = 0.0
     for strategy in ("proposed", "gradient"):
         paper = fs.run_episode(sc, strategy=strategy, seed=0).mapping_error[-1]
-        plume = fs.run_episode(sc, strategy=strategy, seed=0, method="plume").mapping_error[-1]
-        assert plume <= 1.02 * paper, strategy
-        # With few sources allowed the streak cannot be described (with the default 6 the
-        # fit strings three Gaussians along it and is doubted less): the fit is contradicted.
         box: list = []
-        few = fs.run_episode(sc, strategy=strategy, seed=0,
-                             mapper=_Keep(box=box, max_sources=2)).mapping_error[-1]
-        assert few <= 1.02 * paper, strategy
-        assert box[0].source_doubt.max() > 0.5
+        plume = fs.run_episode(sc, strategy=strategy, seed=0,
+                               mapper=_Keep(box=box)).mapping_error[-1]
+        assert plume <= 1.02 * paper, strategy
+        assert box[0].source_doubt.max() > 0.5  # the streak's fit is contradicted
         blind = fs.run_episode(sc, strategy=strategy, seed=0,
                                mapper=PlumeMapper(checks=BLIND)).mapping_error[-1]
         worst_blind = max(worst_blind, blind / paper)

@@ -221,10 +221,12 @@ class PlumeMapper:
     fill : str
         Fill of the paper's reconstruction run inside (``estimation.fill``) ["local-model"].
     max_sources : int
-        Upper bound on the number of sources K; the BIC chooses below it [6: the built-ins
-        hold 2-3, and a plume of another shape takes several Gaussians (the non-Gaussian
-        field's elongated plume took all 4 of the old bound, leaving its disc unmodelled);
-        the cost of a step grows with the K used, not with the bound].
+        Upper bound on the number of sources K; the BIC chooses below it [4: one more than
+        the built-ins hold, and the cost of a step grows with K]. 6 lets the non-Gaussian
+        field's elongated plume take its Gaussians and still leave one for its disc (with
+        ``add_iterations`` 10: ``informative`` e_M 0.053 → 0.022 at 600 steps), but a ring
+        is then strung with Gaussians that extrapolate badly: worse than the paper's map in
+        4-5 of 20 ``proposed`` seeds on ``examples/misfit-ring.toml`` (worst 1.9-2.5 ×).
     initial_width : float
         Width of a new source, domain units; the fit moves it [5: between the built-ins'
         widths 6-8 and the test scenario's 5].
@@ -243,15 +245,14 @@ class PlumeMapper:
     search_iterations : int
         Iterations given to a structural candidate before its BIC is compared [3].
     add_iterations : int
-        Iterations given to an *add* candidate while the fit's noise scale is above 1.5 σ of
-        the readings (``plume_search.INFLATED_SCALE``: the model misfits what it has) [10;
-        otherwise ``search_iterations``]. A plume added beside a source stretched over two
-        helps only once that source has shrunk and moved back, which 3 damped iterations
-        seldom reach: two plumes 13 units apart were told apart at step 60 with 10 and not in
-        200 steps with 3. Gated, because early on (few readings of the first plume) the
-        longer fit split one plume in two and delayed its settling. With the old bound of 4
-        sources it also let an elongated plume take every source (non-Gaussian e_M 0.053 →
-        0.085); with 6 it is 0.022 (``informative``, 20 seeds, 600 steps).
+        Iterations given to an *add* candidate [3, as the other moves]. A plume added beside
+        a source that has been stretched over two plumes helps only once that source has
+        shrunk and moved back, which 3 damped iterations seldom reach: on two plumes 13
+        units apart, 10 iterations lowered the BIC from 819 to 158 where 3 raised it (and
+        the pair stayed one wide source, mapped 70 % wrong, for 200 steps). More is not the
+        default because it also lets the model describe a plume of another shape by more
+        sources: on the non-Gaussian field (20 seeds, 600 steps) the final e_M / Σ|z| of
+        ``informative`` went from 0.053 (3) to 0.089 (7) and 0.28 (10).
     bic_margin : float
         BIC decrease (χ² units) a move adding parameters must achieve [10: about 2 ln N of
         evidence beyond the BIC's own penalty, against chance improvements of a move].
@@ -296,14 +297,14 @@ class PlumeMapper:
     """
 
     fill: str = "local-model"
-    max_sources: int = 6
+    max_sources: int = 4
     initial_width: float = 5.0
     width_bounds: tuple[float, float] = (0.5, 30.0)
     quadrature_order: int = 12
     iterations: int = 1
     search_every: int = 5
     search_iterations: int = 3
-    add_iterations: int = 10
+    add_iterations: int = 3
     bic_margin: float = 10.0
     add_threshold: float = 6.0
     gate_low: float = 0.3

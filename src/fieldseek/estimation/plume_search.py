@@ -50,9 +50,6 @@ __all__ = ["brightest", "calm_candidates", "propose_add", "propose_calm", "propo
 MIN_TRACK_POINTS, MIN_TRACK_STEPS = 10, 20
 #: Damping a proposal's fit starts from (its new parameters are far from converged).
 PROPOSAL_DAMPING = 1e-2
-#: An *add* gets ``add_iterations`` only while the fit's noise scale exceeds this many times
-#: the readings' σ (the model misfits the readings it has).
-INFLATED_SCALE = 1.5
 
 
 def brightest(model: Model) -> int:
@@ -106,10 +103,7 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
         trial = PROPOSALS[move](cfg, state, readings, ctx)
     if trial is None:
         return
-    # The longer fit only where the model misfits (its noise scale above the readings'): an
-    # early add beside a source still being found would split that one source in two.
-    inflated = state.noise > INFLATED_SCALE * readings.noise_std
-    iterations = cfg.add_iterations if move == "add" and inflated else cfg.search_iterations
+    iterations = cfg.add_iterations if move == "add" else cfg.search_iterations
     fit = lm_fit(trial, state.history, state.noise, state.identify, bounds, geom,
                  quad, iterations)
     simpler = fit.free.size < state.fit.free.size
