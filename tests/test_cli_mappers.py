@@ -114,3 +114,12 @@ def test_compare_refuses_an_error_target_that_is_not_a_positive_number(value, ca
     code = main(["compare", "paper", "--seeds", "2", "--error-target", value])
     assert code == EXIT_BAD_INPUT
     assert "--error-target" in capsys.readouterr().err
+
+
+def test_a_bad_plume_add_iterations_is_refused_naming_the_key(tmp_path, capsys):
+    out = tmp_path / "bad"
+    code = main(["run", "paper", "--steps", "5", "--set", "estimation.plume_add_iterations=0",
+                 "--out", str(out)])
+    assert code == EXIT_BAD_INPUT
+    assert "estimation.plume_add_iterations" in capsys.readouterr().err
+    assert not out.exists()

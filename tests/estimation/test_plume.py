@@ -383,8 +383,10 @@ def test_dropout_failure_and_footprint_episodes_beat_the_paper(small_scenario):
 
 
 def test_the_scenario_key_selects_the_mapper_and_options_are_read(small_scenario):
-    mapper = plume_factory({"method": "plume", "fill": "interpolate", "plume_max_sources": 2})
+    mapper = plume_factory({"method": "plume", "fill": "interpolate", "plume_max_sources": 2,
+                            "plume_add_iterations": 7})
     assert mapper.fill == "interpolate" and mapper.max_sources == 2
+    assert mapper.add_iterations == 7 and plume_factory({}).add_iterations == 3
     sc = small_scenario.with_overrides({"estimation.method": "plume"})
     res = fs.run_episode(sc, seed=0, steps=5)
     assert res.estimation_method == "plume"
