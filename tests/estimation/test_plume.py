@@ -438,3 +438,27 @@ def test_the_wind_statistics_say_which_components_the_readings_need():
             fit.wind_test[axis] < penalty)
     assert np.isnan(lm_fit(truth.copy(), hist, 0.05, ("diffusion",), _bounds(grid), geom,
                            QUAD, 1).wind_test).all()
+
+
+@pytest.mark.parametrize("centre", [(3.0, 20.0), (20.0, 20.0)])
+def test_the_carried_map_of_an_emitter_stays_the_models_beside_a_wall(centre):
+    # The stepped map and the analytic model it stands for must agree wherever the emitter
+    # is: the release is the model's, images of the walls included. Without them an emitter
+    # 3 units from a Dirichlet wall left its carried map 25 % (L1) away from the model in 40 steps
+    # (and a drop of that source then left the difference in the map, unexplained).
+    grid = Grid(40, 40, 1.0)
+    ctx = _ctx(grid)
+    mapper = PlumeMapper()
+    state = mapper.init(ctx, np.random.default_rng(0))
+    before = state.model.copy()
+    state.model = Model(np.array([[*centre, np.log(4.0), 2.0, 0.5]]), np.array([KIND_EMITTER]),
+                        0.1, np.zeros(2))
+    h = ctx.dt / state.stepper.substeps
+    mapper._inject(state, before, ctx, state.quad, h)
+    steps = 40
+    for _ in range(steps):
+        state = mapper.forecast(state, ctx)
+    model = mapper.model_field(state.model, ctx, steps * ctx.dt, state.quad, h)
+    model[0, :] = model[-1, :] = model[:, 0] = model[:, -1] = 0.0
+    err = np.abs(state.model_map - model).sum() / np.abs(model).sum()
+    assert err < 5e-3  # 0.1 % at the wall, 0.06 % in the middle

@@ -568,9 +568,8 @@ class PlumeMapper:
         if emitters.any() or (before.kinds == KIND_EMITTER).any():
             src = after.src[emitters]
             x, y = ctx.grid.coordinates()
-            w2 = np.exp(2.0 * src[:, 2])
-            gx = np.exp(-0.5 * (x[:, None] - src[None, :, 0]) ** 2 / w2[None, :])
-            gy = np.exp(-0.5 * (y[:, None] - src[None, :, 1]) ** 2 / w2[None, :])
+            gx = _release_profile(x, src[:, 0], src[:, 2], geom[3], geom[5], geom[6])
+            gy = _release_profile(y, src[:, 1], src[:, 2], geom[4], geom[7], geom[8])
             state.emission[:] = (gx * (src[:, 4] * h)[None, :]) @ gy.T
 
     def _refresh_stepper(self, state: PlumeMapState, ctx: MappingContext) -> None:
@@ -616,6 +615,40 @@ def _restepper(ctx: MappingContext, theta: float, v: FloatArray,
         return ctx.stepper(theta, v)
     return FieldStepper(ctx.grid, coefficients(theta, v, spacing, sub_dt, scheme),
                         like.substeps, ctx.dt, like.stability_limit, ctx.boundary)
+
+
+def _release_profile(x: FloatArray, centre: FloatArray, log_width: FloatArray,
+                     images: float, lo: float, hi: float) -> FloatArray:
+    """One axis of the emitters' release, with the analytic model's images, shape (n, E).
+
+    The release must be the analytic field's: the emitter's puffs in the model carry the
+    images of the walls (:func:`~.plume_model.field_kernel`), and a release without them
+    lets the stepped map drift from the model the fit stands behind near a wall, a drift
+    :meth:`PlumeMapper._inject` cannot see (it only adds the parameters' change).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Node coordinates on the axis, domain units.
+    centre, log_width : ndarray, shape (E,)
+        The emitters' centres on the axis (domain units) and log widths.
+    images : float
+        Image sign on the axis (−1 Dirichlet, +1 Neumann, 0 none).
+    lo, hi : float
+        The mirror lines, domain units.
+
+    Returns
+    -------
+    ndarray, shape (n, E)
+        exp(−(x − c)² / 2w²) plus the images' terms.
+    """
+    w2 = np.exp(2.0 * log_width)[None, :]
+    c = centre[None, :]
+    out = np.exp(-0.5 * (x[:, None] - c) ** 2 / w2)
+    if images != 0.0:
+        for mirror in (lo, hi):
+            out += images * np.exp(-0.5 * (x[:, None] - (2.0 * mirror - c)) ** 2 / w2)
+    return out
 
 
 def _zero_walls(z: FloatArray) -> None:
