@@ -22,11 +22,25 @@ if str(HERE) not in sys.path:
 from sweep_fakes import FAILING_COUNT, fake_run  # noqa: E402
 from test_sweep import SMALL, cli_main, records_by_key, table_values  # noqa: E402
 
+import fieldseek  # noqa: E402
 from fieldseek.experiment.backends import BackendError, DaskBackend  # noqa: E402
 from fieldseek.experiment.sweep import load_sweep, sweep_from_dict  # noqa: E402
 from fieldseek.experiment.sweep_runs import RUNS, run_sweep  # noqa: E402
 
 DASK = Path(sys.executable).with_name("dask")
+
+
+def worker_env() -> dict[str, str]:
+    """This process's environment, its ``PYTHONPATH`` made absolute and led by our package.
+
+    The scheduler and worker run in another folder: a relative ``PYTHONPATH`` (``src``)
+    would resolve there, and the worker would import whatever fieldseek is installed
+    instead of the code under test.
+    """
+    here = [str(Path(p).resolve()) for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
+            if p]
+    return {**os.environ,
+            "PYTHONPATH": os.pathsep.join([str(Path(fieldseek.__file__).parents[1]), *here])}
 
 
 def small_sweep(folder: Path) -> Path:
@@ -99,12 +113,13 @@ def test_external_cluster_via_scheduler_option(tmp_path, capsys):
     logs = tmp_path / "logs"
     logs.mkdir()
     procs: list[subprocess.Popen[bytes]] = []
+    env = worker_env()
     try:
         with open(logs / "scheduler.log", "wb") as log:
             procs.append(subprocess.Popen(
                 [str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port),
                  "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT,
-                start_new_session=True, cwd=tmp_path))
+                start_new_session=True, cwd=tmp_path, env=env))
         deadline = time.monotonic() + 30
         while True:  # wait until the scheduler listens
             with socket.socket() as s:
@@ -117,7 +132,7 @@ def test_external_cluster_via_scheduler_option(tmp_path, capsys):
             procs.append(subprocess.Popen(
                 [str(DASK), "worker", address, "--nworkers", "1", "--nthreads", "1",
                  "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT,
-                start_new_session=True, cwd=tmp_path))
+                start_new_session=True, cwd=tmp_path, env=env))
         code = cli_main(["sweep", str(path), "--out", str(tmp_path / "ext"),
                          "--scheduler", address])
         captured = capsys.readouterr()
