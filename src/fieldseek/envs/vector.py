@@ -453,7 +453,8 @@ class FieldSeekVectorEnv(VectorEnv):
         tracker, agent = self._tracker, self._agent
         # Typed loosely: mypy joins the items' many array types, which the kernel's
         # signature (floats and arrays by position) cannot be checked against.
-        args: tuple[Any, ...] = (self._modes, self._actions, self._ks, self._truth.stack, self._maps,
+        args: tuple[Any, ...] = (
+                self._modes, self._actions, self._ks, self._truth.stack, self._maps,
                 self._parity, self._positions, self._offsets, self._active, self._normals,
                 self._uniforms, self._readings, self._kf_mean, self._kf_cov, self._kf_centre,
                 self._scratch_mean, self._scratch_cov, self._visited, self._visited_sums,
