@@ -1,25 +1,8 @@
 """Shared fixtures: small scenarios that run an episode in well under a second."""
 
-import signal
-
 import pytest
 
 import fieldseek as fs
-
-
-@pytest.fixture(autouse=True)
-def _sigint_restored():
-    """Give each test the SIGINT handler it started with.
-
-    A test that leaves SIGINT ignored in this process (a back-end's ``sigint_ignored`` or a
-    worker initializer run here) would make every later subprocess inherit SIG_IGN, and the
-    Ctrl-C tests would then wait for an interrupt that never lands: in a full run on
-    2026-12-20 all four timed out, while each passed alone.
-    """
-    before = signal.getsignal(signal.SIGINT)
-    yield
-    if signal.getsignal(signal.SIGINT) is not before:
-        signal.signal(signal.SIGINT, before)
 
 
 def small_tree_overrides() -> dict:
