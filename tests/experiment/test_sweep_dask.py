@@ -21,26 +21,13 @@ if str(HERE) not in sys.path:
 
 from sweep_fakes import FAILING_COUNT, fake_run  # noqa: E402
 from test_sweep import SMALL, cli_main, records_by_key, table_values  # noqa: E402
+from test_sweep_hardening import env_with_src  # noqa: E402
 
-import fieldseek  # noqa: E402
 from fieldseek.experiment.backends import BackendError, DaskBackend  # noqa: E402
 from fieldseek.experiment.sweep import load_sweep, sweep_from_dict  # noqa: E402
 from fieldseek.experiment.sweep_runs import RUNS, run_sweep  # noqa: E402
 
 DASK = Path(sys.executable).with_name("dask")
-
-
-def worker_env() -> dict[str, str]:
-    """This process's environment, its ``PYTHONPATH`` made absolute and led by our package.
-
-    The scheduler and worker run in another folder: a relative ``PYTHONPATH`` (``src``)
-    would resolve there, and the worker would import whatever fieldseek is installed
-    instead of the code under test.
-    """
-    here = [str(Path(p).resolve()) for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
-            if p]
-    return {**os.environ,
-            "PYTHONPATH": os.pathsep.join([str(Path(fieldseek.__file__).parents[1]), *here])}
 
 
 def small_sweep(folder: Path) -> Path:
@@ -113,7 +100,9 @@ def test_external_cluster_via_scheduler_option(tmp_path, capsys):
     logs = tmp_path / "logs"
     logs.mkdir()
     procs: list[subprocess.Popen[bytes]] = []
-    env = worker_env()
+    # They run in another folder: a relative PYTHONPATH would resolve there, and the
+    # worker would import whatever fieldseek is installed instead of the code under test.
+    env = env_with_src()
     try:
         with open(logs / "scheduler.log", "wb") as log:
             procs.append(subprocess.Popen(
