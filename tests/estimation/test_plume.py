@@ -1,7 +1,7 @@
 """The plume mapper: its forward model against the project's stepper, the fit, the structural
 search, identification of θ and v, the never-worse gate and the uncertainty."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -440,14 +440,15 @@ def test_the_wind_statistics_say_which_components_the_readings_need():
                            QUAD, 1).wind_test).all()
 
 
-@pytest.mark.parametrize("centre", [(3.0, 20.0), (20.0, 20.0)])
-def test_the_carried_map_of_an_emitter_stays_the_models_beside_a_wall(centre):
+@pytest.mark.parametrize(("boundary", "centre"), [
+    ("dirichlet", (3.0, 20.0)), ("dirichlet", (20.0, 20.0)), ("neumann", (3.0, 20.0))])
+def test_the_carried_map_of_an_emitter_stays_the_models_beside_a_wall(boundary, centre):
     # The stepped map and the analytic model it stands for must agree wherever the emitter
     # is: the release is the model's, images of the walls included. Without them an emitter
-    # 3 units from a Dirichlet wall left its carried map 25 % (L1) away from the model in 40 steps
-    # (and a drop of that source then left the difference in the map, unexplained).
+    # 3 units from a wall left its carried map 25 % (Dirichlet) and 17 % (Neumann) away from
+    # the model in 40 steps, L1 (and a drop of that source left the difference in the map).
     grid = Grid(40, 40, 1.0)
-    ctx = _ctx(grid)
+    ctx = replace(_ctx(grid), boundary=boundary)
     mapper = PlumeMapper()
     state = mapper.init(ctx, np.random.default_rng(0))
     before = state.model.copy()
@@ -459,6 +460,7 @@ def test_the_carried_map_of_an_emitter_stays_the_models_beside_a_wall(centre):
     for _ in range(steps):
         state = mapper.forecast(state, ctx)
     model = mapper.model_field(state.model, ctx, steps * ctx.dt, state.quad, h)
-    model[0, :] = model[-1, :] = model[:, 0] = model[:, -1] = 0.0
+    if boundary == "dirichlet":
+        model[0, :] = model[-1, :] = model[:, 0] = model[:, -1] = 0.0
     err = np.abs(state.model_map - model).sum() / np.abs(model).sum()
-    assert err < 5e-3  # 0.1 % at the wall, 0.06 % in the middle
+    assert err < 5e-3  # Dirichlet wall 0.1 %, middle 0.06 %, Neumann wall 0.05 %
