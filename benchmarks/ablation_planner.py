@@ -1,6 +1,6 @@
 """Ablation of the proposed planner on the paper's field, over 20 seeds, without the filter.
 
-Uses the closed-loop harness ``fieldseek.planning._harness`` (analytic diffusing Gaussians,
+Uses the closed-loop harness ``fieldseek.planning.analytic_loop`` (analytic diffusing Gaussians,
 noisy gradient, exact tracking; 100×100, sources [20, 30] and [80, 70], amplitude 10,
 σ0 = 8, θ = 0.1, start [10, 10], radius 3, speed 1, d = 30, K = 36, 400 steps, episode ends
 at the second declared source). For each variant (similarity printed / centre, the
@@ -19,7 +19,7 @@ import itertools
 
 import numpy as np
 
-from fieldseek.planning import _harness as h
+from fieldseek.planning import analytic_loop as h
 from fieldseek.planning.base import Planner
 from fieldseek.planning.destination import DestinationParams
 from fieldseek.planning.proposed import GradientPlanner, ProposedPlanner

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fieldseek.field.grid import Grid
-from fieldseek.planning._harness import diamond
+from fieldseek.planning.analytic_loop import diamond
 from fieldseek.planning.base import PlanningContext
 from fieldseek.planning.destination import DestinationParams, select_destination
 from fieldseek.planning.informative import CoveredObservation, InformativePlanner

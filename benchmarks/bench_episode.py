@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import fieldseek as fs
-from fieldseek.estimation.paper import PaperMapper
+from fieldseek.estimation.paper.mapper import PaperMapper
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.runner import _EpisodeLoop
 from fieldseek.planning.base import Command, Observation, PlanningContext

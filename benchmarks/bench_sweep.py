@@ -28,15 +28,15 @@ import tracemalloc
 from pathlib import Path
 from typing import Any
 
-from fieldseek.experiment.backends import (
+from fieldseek.scenario import Scenario
+from fieldseek.studies.backends import (
     Backend,
     DaskBackend,
     InProcessBackend,
     ProcessPoolBackend,
 )
-from fieldseek.experiment.sweep import sweep_from_dict
-from fieldseek.experiment.sweep_runs import RUNS, read_record, run_sweep
-from fieldseek.scenario import Scenario
+from fieldseek.studies.sweep import sweep_from_dict
+from fieldseek.studies.sweep_runs import RUNS, read_record, run_sweep
 
 SPEEDUP_TARGET = 1.8
 OVERHEAD_TARGET = 0.20
@@ -98,7 +98,7 @@ def peak_driver_memory(n: int, backend: Backend) -> tuple[float, float]:
 
     The n runs are 10 cells x n / 10 seeds of :func:`trivial_run`.
     """
-    from fieldseek.experiment.report import build_table
+    from fieldseek.studies.report import build_table
 
     sweep = sweep_from_dict({"scenario": "paper", "overrides": PAPER_MAPPER, "seeds": n // 10,
                              "axes": {"robots.count": list(range(3, 13))}})

@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 import fieldseek as fs
-from fieldseek.experiment.stats import median_with_interval
 from fieldseek.planning.base import Command, Observation, PlanningContext, clamp_velocity
+from fieldseek.studies.stats import median_with_interval
 from informative_study import TARGET, fmt, scenario, steps_to_error
 
 

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 import fieldseek as fs
-from fieldseek.experiment.stats import paired_comparison
+from fieldseek.studies.stats import paired_comparison
 from informative_study import TARGET, steps_to_error
 
 LAYOUT_SEED = 1000

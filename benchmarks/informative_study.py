@@ -28,7 +28,7 @@ import numpy as np
 from scipy import stats as sps
 
 import fieldseek as fs
-from fieldseek.experiment.stats import median_with_interval, paired_comparison, summarize
+from fieldseek.studies.stats import median_with_interval, paired_comparison, summarize
 
 HERE = Path(__file__).resolve().parent
 STRATEGIES = ("informative", "proposed", "lawnmower", "random")

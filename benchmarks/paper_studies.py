@@ -14,11 +14,11 @@ from typing import Any
 import numpy as np
 
 import fieldseek as fs
-from fieldseek.experiment.compare import compare_strategies, iterate_outcomes
-from fieldseek.experiment.stats import paired_comparison, summarize
 from fieldseek.field.grid import Grid
 from fieldseek.field.pde import make_stepper
 from fieldseek.field.sources import gaussian_sources
+from fieldseek.studies.compare import compare_strategies, iterate_outcomes
+from fieldseek.studies.stats import paired_comparison, summarize
 
 
 def fmt(s: dict[str, Any]) -> str:

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 import fieldseek as fs
-from fieldseek.experiment.stats import summarize
+from fieldseek.studies.stats import summarize
 
 HERE = Path(__file__).resolve().parent
 #: The non-Gaussian example field (an elongated and a flat-topped plume).

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 import fieldseek as fs
+from fieldseek.agent.features import AgentSpec
+from fieldseek.agent.policy import PolicyPlanner, register_policy
 from fieldseek.envs import FieldSeekVectorEnv
-from fieldseek.learning.features import AgentSpec
-from fieldseek.learning.policy import PolicyPlanner, register_policy
 
 #: Inputs of the policy: the six filter features, the two position features and a bias.
 INPUTS = 9
@@ -125,7 +125,7 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"held-out final normalised e_M: initial {initial:.4f}, trained {trained:.4f}, "
               f"proposed {proposed:.4f} ({out['seconds']:.1f} s)")
     if args.compare:
-        from fieldseek.experiment.compare import compare_strategies
+        from fieldseek.studies.compare import compare_strategies
 
         register_policy("cem", policy, scenario)
         doc = compare_strategies(scenario, ["cem", "proposed", "random"], held_out)

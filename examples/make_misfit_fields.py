@@ -2,7 +2,7 @@
 
 Each is a 100 x 100 array on the node grid of its TOML (spacing 1, nodes at 0..99), with the
 walls set to zero (Dirichlet). Deterministic: no random numbers. The ``plume`` mapper must not
-be worse than the paper's reconstruction on them (``tests/estimation/test_plume_misfit.py``
+be worse than the paper's reconstruction on them (``tests/estimation/plume/test_misfit.py``
 and ``benchmarks/reconstruction.py``). Run from anywhere::
 
     python examples/make_misfit_fields.py

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 
 import fieldseek as fs
+from fieldseek.agent.policy import register_policy
 from fieldseek.envs import FieldSeekVectorEnv
-from fieldseek.experiment.compare import compare_strategies
-from fieldseek.learning.policy import register_policy
+from fieldseek.studies.compare import compare_strategies
 
 
 def sb3_vec_env(vec: FieldSeekVectorEnv) -> Any:

@@ -17,7 +17,8 @@ import fieldseek
 def public_modules():
     for info in pkgutil.walk_packages(fieldseek.__path__, "fieldseek."):
         name = info.name
-        if any(part.startswith("_") for part in name.split(".")[1:]) or name.endswith("cli"):
+        private = any(part.startswith("_") for part in name.split(".")[1:])
+        if private or name == "fieldseek.cli.commands":  # click commands: help texts
             continue
         yield importlib.import_module(name)
 

@@ -9,16 +9,18 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "src" / "fieldseek"
 
 #: A layer may import nothing from the modules named here (module prefixes).
+_ABOVE_METHODS = ("fieldseek.experiment", "fieldseek.studies", "fieldseek.plotting",
+                  "fieldseek.cli", "fieldseek.agent", "fieldseek.envs")
 FORBIDDEN = {
-    "field": ("fieldseek.scenario", "fieldseek.truth", "fieldseek.experiment",
-              "fieldseek.plotting", "fieldseek.cli", "fieldseek.planning", "fieldseek.robots",
-              "fieldseek.estimation"),
-    "experiment": ("fieldseek.plotting", "fieldseek.cli", "fieldseek.cli_common",
-                   "fieldseek.cli_sweep", "fieldseek.envs"),
-    "estimation": ("fieldseek.experiment", "fieldseek.plotting", "fieldseek.cli"),
-    "planning": ("fieldseek.experiment", "fieldseek.plotting", "fieldseek.cli"),
-    "robots": ("fieldseek.experiment", "fieldseek.plotting", "fieldseek.cli",
-               "fieldseek.planning"),
+    "field": ("fieldseek.scenario", "fieldseek.truth", "fieldseek.planning", "fieldseek.robots",
+              "fieldseek.estimation", *_ABOVE_METHODS),
+    "robots": ("fieldseek.planning", *_ABOVE_METHODS),
+    "estimation": _ABOVE_METHODS,
+    "planning": _ABOVE_METHODS,
+    "experiment": ("fieldseek.studies", "fieldseek.plotting", "fieldseek.cli", "fieldseek.envs",
+                   "fieldseek.agent"),
+    "agent": ("fieldseek.studies", "fieldseek.plotting", "fieldseek.cli", "fieldseek.envs"),
+    "studies": ("fieldseek.plotting", "fieldseek.cli", "fieldseek.envs"),
 }
 
 
@@ -34,6 +36,6 @@ def imported(path: Path) -> set[str]:
 
 @pytest.mark.parametrize("layer", sorted(FORBIDDEN))
 def test_a_layer_imports_nothing_above_it(layer):
-    bad = {f"{path.name}: {name}" for path in (PACKAGE / layer).glob("*.py")
+    bad = {f"{path.relative_to(PACKAGE)}: {name}" for path in (PACKAGE / layer).rglob("*.py")
            for name in imported(path) if name.startswith(FORBIDDEN[layer])}
     assert not bad, sorted(bad)

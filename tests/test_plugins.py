@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from fieldseek.cli import main
+from fieldseek.cli.commands import main
 from fieldseek.planning import registry
 from fieldseek.plugins import EntryPointGroup, load_plugins
 

@@ -3,7 +3,7 @@
 import pytest
 
 import fieldseek as fs
-from fieldseek.cli import main
+from fieldseek.cli.commands import main
 
 
 def test_a_file_builds_on_a_builtin_and_changes_only_its_keys(tmp_path):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fieldseek as fs
-from fieldseek.cli import main
+from fieldseek.cli.commands import main
 from fieldseek.scenario import MAX_SEED, ScenarioError
 
 SOURCE = [20.0, 30.0]

@@ -3,7 +3,7 @@
 import sys
 
 try:
-    from fieldseek.cli import entry_point
+    from fieldseek.cli.commands import entry_point
 except KeyboardInterrupt:  # Ctrl-C while the libraries load: one line, as later
     sys.stderr.write("fieldseek: interrupted\n")
     sys.exit(130)

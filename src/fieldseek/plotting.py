@@ -22,7 +22,7 @@ from fieldseek.field.grid import FloatArray, Grid  # noqa: E402
 
 if TYPE_CHECKING:
     from fieldseek.experiment.result import EpisodeResult
-    from fieldseek.experiment.sweep import Sweep
+    from fieldseek.studies.sweep import Sweep
 
 #: Resolution of saved figures, dots per inch.
 FIGURE_DPI = 110
@@ -443,7 +443,7 @@ def plot_paired_differences(differences: dict[str, FloatArray], path: str | Path
     Path
         The written file.
     """
-    from fieldseek.experiment.stats import summarize
+    from fieldseek.studies.stats import summarize
 
     fig, ax = plt.subplots(figsize=(7.0, 1.2 + 0.6 * max(len(differences), 1)))
     rng = np.random.default_rng(0)  # jitter only: the figure is the same on every call
@@ -478,8 +478,8 @@ def draw_sweep_figures(out_dir: str | Path, sweep: Sweep | None = None) -> list[
     list of Path
         The written figures (none when the sweep has no axis).
     """
-    from fieldseek.experiment.report import axis_series
-    from fieldseek.experiment.sweep_runs import read_manifest
+    from fieldseek.studies.report import axis_series
+    from fieldseek.studies.sweep_runs import read_manifest
 
     sweep = read_manifest(out_dir) if sweep is None else sweep
     paths = []

@@ -13,8 +13,8 @@ sys.meta_path.insert(0, Block())
 
 def test_the_core_package_imports_without_gymnasium_and_pettingzoo():
     code = BLOCK + (
-        "import fieldseek, fieldseek.cli, fieldseek.experiment.session\n"
-        "import fieldseek.learning.policy, fieldseek.experiment.compare\n"
+        "import fieldseek, fieldseek.cli.commands, fieldseek.experiment.session\n"
+        "import fieldseek.agent.policy, fieldseek.studies.compare\n"
         "try:\n    import fieldseek.envs\nexcept ImportError as e:\n    print('envs:', e)\n"
         "print(sorted(m for m in sys.modules if m.startswith(('gymnasium', 'pettingzoo'))))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

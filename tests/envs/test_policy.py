@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import fieldseek as fs
+from fieldseek.agent.policy import PolicyPlanner, register_policy
 from fieldseek.envs import FieldSeekEnv
-from fieldseek.experiment.compare import compare_strategies
-from fieldseek.learning.policy import PolicyPlanner, register_policy
+from fieldseek.studies.compare import compare_strategies
 
 from .conftest import small_overrides
 
@@ -70,9 +70,9 @@ def test_a_registered_policy_is_judged_by_compare(monkeypatch):
 
 
 def test_a_registered_policy_runs_in_a_sweep(monkeypatch, tmp_path):
-    from fieldseek.experiment.sweep import sweep_from_dict
-    from fieldseek.experiment.sweep_runs import iter_records, run_sweep
     from fieldseek.planning import registry
+    from fieldseek.studies.sweep import sweep_from_dict
+    from fieldseek.studies.sweep_runs import iter_records, run_sweep
 
     monkeypatch.setattr(registry.DEFAULT_REGISTRY, "_factories",
                         dict(registry.DEFAULT_REGISTRY._factories))

@@ -8,9 +8,9 @@ from gymnasium.utils.env_checker import check_env
 
 import fieldseek as fs
 import fieldseek.envs  # noqa: F401  (registers the id)
+from fieldseek.agent.features import COMPASS, AgentSpec, SourceTracker
 from fieldseek.envs import ENV_ID, FieldSeekEnv
 from fieldseek.experiment.metrics import classify_sources
-from fieldseek.learning.features import COMPASS, AgentSpec, SourceTracker
 from fieldseek.planning.base import PlanningContext, clamp_velocity
 
 from .conftest import small_overrides

@@ -5,7 +5,7 @@ from gymnasium.vector import AutoresetMode
 
 import fieldseek as fs
 from fieldseek.envs import ENV_ID, FieldSeekEnv, FieldSeekVectorEnv
-from fieldseek.estimation.paper import PaperMapper
+from fieldseek.estimation.paper.mapper import PaperMapper
 
 from .conftest import small_overrides
 

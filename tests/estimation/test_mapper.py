@@ -14,7 +14,7 @@ from fieldseek.estimation.mapper import (
     build_mapper,
     register_mapper,
 )
-from fieldseek.estimation.paper import PaperMapper
+from fieldseek.estimation.paper.mapper import PaperMapper
 from fieldseek.experiment.runner import EpisodeError
 from fieldseek.planning.base import Command
 

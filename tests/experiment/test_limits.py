@@ -6,7 +6,7 @@ import textwrap
 import pytest
 
 import fieldseek as fs
-from fieldseek.cli import main
+from fieldseek.cli.commands import main
 from fieldseek.experiment import limits
 from fieldseek.field.simulation import snapshot_steps
 
@@ -101,7 +101,7 @@ def test_cli_refuses_a_huge_domain_naming_the_memory(tmp_path, capsys, eight_gib
 
 
 def test_sweep_seed_counts_and_grids_are_capped(tmp_path, capsys):
-    from fieldseek.experiment.sweep import sweep_from_dict
+    from fieldseek.studies.sweep import sweep_from_dict
 
     with pytest.raises(fs.ScenarioError, match=r"seeds = 1000000000000: at most"):
         sweep_from_dict({"scenario": "paper", "seeds": 10**12})
@@ -132,8 +132,8 @@ def test_sweep_refuses_cells_that_do_not_fit_on_the_workers(tmp_path, capsys, ei
 
 
 def test_sweep_workers_are_capped_at_the_runs_with_one_note(tmp_path, capsys, monkeypatch):
-    from fieldseek import cli_sweep as sweep_cli
-    from fieldseek.experiment.backends import InProcessBackend
+    from fieldseek.cli import sweep as sweep_cli
+    from fieldseek.studies.backends import InProcessBackend
 
     asked = {}
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import fieldseek as fs
-from fieldseek.estimation.paper import PaperMapper
+from fieldseek.estimation.paper.mapper import PaperMapper
 from fieldseek.scenario import ScenarioError
 
 CAMERA = {"robots.sensing": "camera", "robots.camera_half_width": 3.0}

@@ -10,8 +10,7 @@ import pytest
 
 import fieldseek as fs
 from fieldseek.estimation import kalman
-from fieldseek.estimation.reconstruction import ViewScopeFill, overwrite_nodes_kernel
-from fieldseek.estimation.sensor_health import SensorHealth
+from fieldseek.estimation.paper.fill import ViewScopeFill, overwrite_nodes_kernel
 from fieldseek.experiment.metrics import mapping_errors
 from fieldseek.experiment.runner import MIN_FILTER_NOISE_STD
 from fieldseek.field.grid import polygon_mask, sample_bilinear
@@ -21,6 +20,7 @@ from fieldseek.planning.registry import build_planner
 from fieldseek.planning.visited import VisitedMap
 from fieldseek.robots.dynamics import FirstOrderDynamics
 from fieldseek.robots.formation import FormationController, formation_offsets, reform_offsets
+from fieldseek.robots.sensor_health import SensorHealth
 from fieldseek.robots.sensors import SensorFaults, SensorModel, camera_patch
 from fieldseek.truth import initial_field, make_truth_stepper
 

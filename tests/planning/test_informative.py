@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import fieldseek as fs
-from fieldseek.experiment.stats import median_with_interval
 from fieldseek.planning.base import PlanningContext
 from fieldseek.planning.informative import InformativeParams, InformativePlanner, strip_scores
 from fieldseek.planning.registry import build_planner
+from fieldseek.studies.stats import median_with_interval
 
 
 def _ctx(grid):

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fieldseek.field.grid import Grid
-from fieldseek.planning import _harness as h
+from fieldseek.planning import analytic_loop as h
 from fieldseek.planning.base import DeclaredSource, Observation, PlanningContext, clamp_velocity
 from fieldseek.planning.destination import DestinationParams
 from fieldseek.planning.proposed import GradientPlanner, ProposedPlanner

@@ -3,7 +3,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fieldseek.field.grid import Grid
-from fieldseek.planning._harness import diamond
+from fieldseek.planning.analytic_loop import diamond
 from fieldseek.planning.visited import VisitedMap
 
 GRID = Grid(40, 30, 0.5)

@@ -16,8 +16,8 @@ Importing this package registers ``fieldseek/FieldSeek-v0`` with Gymnasium::
   one compiled call per step, with Gymnasium's autoreset;
 * :func:`parallel_env` (:mod:`fieldseek.envs.multi`): one agent per robot.
 
-Observations and actions are defined once in :mod:`fieldseek.learning.features`, which
-:class:`fieldseek.learning.policy.PolicyPlanner` shares to run a trained policy in studies.
+Observations and actions are defined once in :mod:`fieldseek.agent.features`, which
+:class:`fieldseek.agent.policy.PolicyPlanner` shares to run a trained policy in studies.
 """
 
 from __future__ import annotations

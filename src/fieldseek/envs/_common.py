@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from fieldseek.agent.features import COMPASS, AgentSpec
 from fieldseek.field.grid import FloatArray, Grid
-from fieldseek.learning.features import COMPASS, AgentSpec
 from fieldseek.scenario import Scenario, load_scenario
 
 __all__ = ["FrameDrawer", "action_space", "make_scenario", "observation_space", "session_frame"]
@@ -42,7 +42,7 @@ def make_scenario(scenario: str | Scenario, overrides: Mapping[str, Any] | None 
 
 
 def observation_space(spec: AgentSpec) -> spaces.Space[Any]:
-    """The observation space of a spec (:mod:`fieldseek.learning.features`).
+    """The observation space of a spec (:mod:`fieldseek.agent.features`).
 
     Parameters
     ----------

@@ -31,11 +31,11 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from fieldseek.agent.features import AgentSpec, SourceTracker
 from fieldseek.envs._common import FrameDrawer, make_scenario, session_frame
 from fieldseek.envs.single import step_reward
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession
-from fieldseek.learning.features import AgentSpec, SourceTracker
 from fieldseek.scenario import Scenario
 
 __all__ = ["FieldSeekParallelEnv", "parallel_env"]

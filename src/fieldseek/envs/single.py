@@ -6,11 +6,11 @@ truth and the map take their PDE step and the robots sense again.
 
 * **Action**: ``Box(-1, 1, (2,))``, the centre velocity as a fraction of v_c, or with
   ``action="discrete"`` ``Discrete(9)``: stay, E, NE, N, NW, W, SW, S, SE
-  (:mod:`fieldseek.learning.features`). Either is limited so that one step keeps the
+  (:mod:`fieldseek.agent.features`). Either is limited so that one step keeps the
   centre in Ω shrunk by the formation radius, as planners' commands are.
 * **Observation**: a ``Dict`` of ``"filter"`` (6,), ``"position"`` (2,), ``"map"`` (c, c)
   and ``"visited"`` (c, c), or with ``observation="flat"`` one ``Box`` of ``8 + 2 c²``;
-  float32 and bounded; see :mod:`fieldseek.learning.features` for every entry.
+  float32 and bounded; see :mod:`fieldseek.agent.features` for every entry.
 * **Reward**: the drop of the normalised mapping error ``e_M / Σ|z|`` over the step, plus
   ``source_bonus`` for each true source found for the first time (the centre within one
   view-scope width of it, the radius the runner's metrics match declarations with). Over an
@@ -32,6 +32,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from fieldseek.agent.features import ActionKind, AgentSpec, Layout, SourceTracker
 from fieldseek.envs._common import (
     FrameDrawer,
     action_space,
@@ -41,7 +42,6 @@ from fieldseek.envs._common import (
 )
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession
-from fieldseek.learning.features import ActionKind, AgentSpec, Layout, SourceTracker
 from fieldseek.planning.base import Observation
 from fieldseek.scenario import Scenario
 

@@ -41,15 +41,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from fieldseek.envs._common import FrameDrawer, action_space, make_scenario, observation_space
-from fieldseek.envs.single import FieldSeekEnv
-from fieldseek.estimation.paper import PaperMapper
-from fieldseek.estimation.sensor_health import FROZEN_WINDOW
-from fieldseek.experiment import step_kernels as sk
-from fieldseek.experiment.session import EpisodeSession, TruthTrajectory
-from fieldseek.field.grid import BoolArray, FloatArray
-from fieldseek.field.pde import _substep_kernel
-from fieldseek.learning.features import (
+from fieldseek.agent.features import (
     COMPASS,
     ActionKind,
     AgentSpec,
@@ -60,6 +52,14 @@ from fieldseek.learning.features import (
     omega_visited_kernel,
     source_visits_kernel,
 )
+from fieldseek.envs._common import FrameDrawer, action_space, make_scenario, observation_space
+from fieldseek.envs.single import FieldSeekEnv
+from fieldseek.estimation.paper.mapper import PaperMapper
+from fieldseek.experiment import step_kernels as sk
+from fieldseek.experiment.session import EpisodeSession, TruthTrajectory
+from fieldseek.field.grid import BoolArray, FloatArray
+from fieldseek.field.pde import _substep_kernel
+from fieldseek.robots.sensor_health import FROZEN_WINDOW
 from fieldseek.scenario import Scenario
 
 __all__ = ["FEATURES", "MOVE", "OBSERVE", "FieldSeekVectorEnv", "batch_step_kernel"]

@@ -23,8 +23,8 @@ __all__ = ["STATE_DIM", "CooperativeKF", "KFState", "builtin_mappers", "init", "
 
 def builtin_mappers() -> dict[str, MapperFactory]:
     """The built-in reconstruction methods by name (``estimation.method``)."""
-    from fieldseek.estimation.enkf import enkf_factory
-    from fieldseek.estimation.paper import paper_factory
-    from fieldseek.estimation.plume import plume_factory
+    from fieldseek.estimation.enkf.mapper import enkf_factory
+    from fieldseek.estimation.paper.mapper import paper_factory
+    from fieldseek.estimation.plume.mapper import plume_factory
 
     return {"paper": paper_factory, "plume": plume_factory, "enkf": enkf_factory}

@@ -12,13 +12,13 @@ nobody else writes to them. The same state, readings and generator give the same
 
 Built-in mappers, by ``estimation.method``:
 
-``"paper"`` (:mod:`fieldseek.estimation.paper`)
+``"paper"`` (:mod:`fieldseek.estimation.paper.mapper`)
     The paper's reconstruction (Section III-C): PDE propagation with the known θ and v, and
     the view-scope Γ overwritten each step. It has no uncertainty model: its ``std`` is NaN.
-``"plume"`` (:mod:`fieldseek.estimation.plume`)
+``"plume"`` (:mod:`fieldseek.estimation.plume.mapper`)
     Source-term estimation: the field as the PDE's evolution of a few plumes whose number,
     positions and strengths are fitted to every reading so far.
-``"enkf"`` (:mod:`fieldseek.estimation.enkf`)
+``"enkf"`` (:mod:`fieldseek.estimation.enkf.mapper`)
     A shape-free ensemble Kalman filter over the grid with the PDE as its forecast.
 """
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fieldseek.errors import EpisodeError
-from fieldseek.estimation.enkf import EnKFMapper
+from fieldseek.estimation.enkf.mapper import EnKFMapper
 from fieldseek.estimation.kalman import CAMERA_MODEL_ERROR, CooperativeKF
 from fieldseek.estimation.kalman import init as kf_init
 from fieldseek.estimation.mapper import (
@@ -38,10 +38,9 @@ from fieldseek.estimation.mapper import (
     build_mapper,
     expected_error_terms,
 )
-from fieldseek.estimation.paper import PaperMapper
-from fieldseek.estimation.plume import PlumeMapper
-from fieldseek.estimation.reconstruction import NO_FILL
-from fieldseek.estimation.sensor_health import FROZEN_RATIO, MIN_TRUSTED, SensorHealth
+from fieldseek.estimation.paper.fill import NO_FILL
+from fieldseek.estimation.paper.mapper import PaperMapper
+from fieldseek.estimation.plume.mapper import PlumeMapper
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.limits import check_episode
 from fieldseek.experiment.result import EpisodeResult
@@ -50,6 +49,7 @@ from fieldseek.planning.base import Command, Observation, Planner, PlanningConte
 from fieldseek.planning.registry import build_planner
 from fieldseek.planning.visited import VisitedMap
 from fieldseek.robots.formation import formation_offsets, reform_offsets
+from fieldseek.robots.sensor_health import FROZEN_RATIO, MIN_TRUSTED, SensorHealth
 from fieldseek.robots.sensors import SensingMode, SensorFaults, SensorModel, camera_patch_side
 from fieldseek.scenario import Scenario, load_scenario
 from fieldseek.truth import initial_field, make_truth_stepper, snapshot_steps

@@ -26,13 +26,13 @@ import numba
 import numpy as np
 
 from fieldseek.estimation.kalman import predict_in_place, update_in_place
-from fieldseek.estimation.reconstruction import fill_kernel, overwrite_nodes_kernel
-from fieldseek.estimation.sensor_health import frozen_check_kernel, remember_model_kernel
+from fieldseek.estimation.paper.fill import fill_kernel, overwrite_nodes_kernel
 from fieldseek.experiment.metrics import error_sums_kernel
 from fieldseek.field.grid import BoolArray, FloatArray, bilinear_kernel, polygon_mask_kernel
 from fieldseek.planning.visited import mark_kernel
 from fieldseek.robots.dynamics import euler_kernel
 from fieldseek.robots.formation import control_kernel
+from fieldseek.robots.sensor_health import frozen_check_kernel, remember_model_kernel
 from fieldseek.robots.sensors import (
     STUCK_CAPTURE,
     STUCK_FROZEN,

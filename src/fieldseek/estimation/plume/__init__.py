@@ -1,0 +1,11 @@
+"""The ``plume`` mapper: source-term estimation with a shape-free correction of its misfit.
+
+Modules: ``mapper`` (the method and its state), ``model`` (the plume sum and its
+derivatives), ``fit`` (the Levenberg-Marquardt fit of the parameters), ``search`` (adding and
+dropping sources), ``gate`` (which sources the map trusts), ``misfit`` (doubt where the model
+misfits its readings), ``unseen`` (σ for sources not yet found).
+"""
+
+from fieldseek.estimation.plume.mapper import PlumeMapper, PlumeMapState, plume_factory
+
+__all__ = ["PlumeMapState", "PlumeMapper", "plume_factory"]

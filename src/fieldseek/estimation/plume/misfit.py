@@ -1,0 +1,253 @@
+"""Misfit tests of the ``plume`` mapper: do the readings contradict a source's shape.
+
+The covariance gate of :mod:`.plume_gate` asks whether a source's parameters are well
+determined *within* the model; these tests ask whether the model itself holds there.
+
+Shape
+    Each reading is attributed to the source whose centre (at the reading's time, in that
+    source's current widths) is nearest, when it lies within ``misfit_radius`` widths. A
+    source's reduced χ² is the mean squared residual of its readings over the readings'
+    *nominal* noise (the fit's own scale grows with the misfit and would hide it). Under the
+    model it is ≈ 1 (measured 0.75–1.03 per source on the built-ins, seeds 0–2, `proposed`
+    and `random`); a Gaussian fitted to a ring, a plateau or a streak leaves 2–100, and to
+    footprint readings (h = 1.5 on width-5 plumes) 9.9.
+Growth
+    An emitter's mass grows by its release; the model extrapolates that growth from the last
+    time a reading came near it. Its doubt is the mass it gained since, relative to its mass
+    then: a plume the fit turned into an emitter, seen only early, invents mass where no
+    reading can refute it.
+
+Both give a doubt in [0, 1] per source that :func:`~.plume_gate.source_doubt` combines with
+its own (the largest wins).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from fieldseek.estimation.plume.model import KIND_EMITTER, KIND_PLUME
+from fieldseek.field.grid import FloatArray
+
+if TYPE_CHECKING:
+    from fieldseek.estimation.plume.mapper import PlumeMapState
+
+__all__ = ["GateOptions", "attribute", "growth_doubt", "misfit_doubt", "source_misfit"]
+
+#: Floor of an emitter's mass when it was last seen (a division guard, mass units / w²).
+MASS_FLOOR = 1e-300
+
+
+@dataclass(frozen=True)
+class GateOptions:
+    """Thresholds of the misfit tests and of the σ of sources not yet found.
+
+    Defaults in brackets, with why.
+
+    Parameters
+    ----------
+    misfit_radius : float
+        A reading belongs to a source within this many of its widths of its centre [3: the
+        readings that see a plume of peak 10 above the noise 0.05 lie within 3.3 widths].
+    misfit_low, misfit_high : float
+        Reduced χ² of a source's readings (nominal noise) at which doubt starts and is
+        full [6, 24: the built-ins' sources measured 0.75–1.03, far below 6 for a χ² mean
+        of 20 or more readings under the model. On 50² misfit fields (80 steps, seeds 0–3):
+        (2, 4) gave up the model's whole gain on a plateau (e_M 0.13–0.26 × the paper's
+        became 1.0 ×); (8, 64) let a streak's fit make `gradient` 1.5–1.65 × worse than the
+        paper; (4, 16) doubted footprint readings (h = 1.5 on width-5 plumes, χ² 9.9: an
+        averaged Gaussian is no Gaussian) until the map lost its gain (0.27 × the paper's);
+        (6, 24) keeps 0.13–0.24 × on the plateau, ≤ 1.001 × on every field, 0.15 × with the
+        footprint].
+    misfit_min_readings : int
+        Readings a source needs before its χ² is judged [20: a mean of 20 squared normal
+        residuals exceeds 6 with probability below 1e-12].
+    growth_low, growth_high : float
+        Relative mass an emitter gained since a reading last came within ``misfit_radius``
+        of its widths, at which doubt starts and is full [0.1, 0.5: one tenth is the
+        largest error the built-ins tolerate at 0.01 normalised e_M over a plume that is a
+        tenth of the field's mass; at one half the emitter's invented mass can exceed what
+        the paper's map misses].
+    stale_low, stale_high : float
+        Relative difference of the map and the analytic model, ``|M − F| / max(|M|, |F|)``,
+        at which the paper's map starts to replace the model and does fully [0.25, 0.5:
+        with images the two agree within 0.2 % (``tests/estimation/plume/test_mapper.py``); a
+        half ring's fit (random path, seed 7) left 3122 of the map's 5010 unexplained, the
+        map 1.26 × worse than the paper's].
+    stale_floor : float
+        Floor of that ratio's denominator, relative to the map's peak [0.01: tails below a
+        hundredth of the peak are not judged].
+    unseen_sigmas : float
+        A plume is detected by a reading where it exceeds this many noise standard
+        deviations [3: the planner's and the fit's detections sit at 3–6 σ; 3 keeps the
+        range where a plume would pass unseen a little larger, the cautious side].
+    unseen_prior : float
+        Expected number of sources in Ω beyond the trusted ones, a priori, for the density
+        of hidden sources [1: "there may be one more"; the density is then (K + 1) / |Ω|].
+    unseen_every : int
+        Steps between refreshes of that σ [10: the recorder's snapshot interval; its two
+        grid passes cost ~0.8 ms, 0.08 ms a step amortised, and in 10 steps the team moves
+        10 cells, under a detection range of a plume of the built-ins' scale (~30)].
+    unseen_floor : float
+        That σ is dropped where it is below this many noise standard deviations [1: below
+        the noise a reading cannot see a hidden tail; with the term kept down to 0.1 noise
+        σ, `proposed` with every source found had every node within 2σ (calibration 1.0 in
+        4 of 4 runs on `paper`)].
+    """
+
+    misfit_radius: float = 3.0
+    misfit_low: float = 6.0
+    misfit_high: float = 24.0
+    misfit_min_readings: int = 20
+    growth_low: float = 0.1
+    growth_high: float = 0.5
+    stale_low: float = 0.25
+    stale_high: float = 0.5
+    stale_floor: float = 0.01
+    unseen_sigmas: float = 3.0
+    unseen_prior: float = 1.0
+    unseen_every: int = 10
+    unseen_floor: float = 1.0
+
+
+def _ramp(x: FloatArray, low: float, high: float) -> FloatArray:
+    return np.asarray(np.clip((x - low) / (high - low), 0.0, 1.0))
+
+
+def _distances(state: PlumeMapState) -> FloatArray:
+    """Squared distance of every reading to every source's centre, in widths, shape (S, n).
+
+    A plume's centre drifts with v; an emitter's field spans the segment from its release
+    point to where the wind carried its first puff, so its distance is to that segment.
+    """
+    model, hist = state.model, state.history
+    x, y, t = hist.column(0), hist.column(1), hist.column(2)
+    src = model.src
+    s2 = np.exp(2.0 * src[:, 2])[:, None] + 2.0 * model.theta * t[None, :]
+    px, py = src[:, 0:1], src[:, 1:2]
+    vx, vy = model.v
+    plume = (model.kinds == KIND_PLUME)[:, None]
+    # Plume: the point p + v t. Emitter: the nearest point of p + v [0, t].
+    speed2 = vx * vx + vy * vy
+    along = (((x[None, :] - px) * vx + (y[None, :] - py) * vy) / speed2
+             if speed2 > 0.0 else np.zeros((src.shape[0], t.size)))
+    tau = np.where(plume, t[None, :], np.clip(along, 0.0, t[None, :]))
+    dx = x[None, :] - (px + vx * tau)
+    dy = y[None, :] - (py + vy * tau)
+    return np.asarray((dx * dx + dy * dy) / s2)
+
+
+def attribute(state: PlumeMapState, radius: float) -> tuple[np.ndarray, FloatArray]:
+    """The source each reading belongs to (-1: none within ``radius`` widths).
+
+    Parameters
+    ----------
+    state : PlumeMapState
+        The model and the reading history.
+    radius : float
+        Attribution radius, in the sources' widths at the readings' times.
+
+    Returns
+    -------
+    owner : ndarray of int64, shape (n,)
+        Index of the nearest source within ``radius``, else -1.
+    d2 : ndarray, shape (S, n)
+        Squared distances in widths.
+    """
+    n = state.history.n
+    if state.model.count == 0 or n == 0:
+        return np.full(n, -1, dtype=np.int64), np.zeros((state.model.count, n))
+    d2 = _distances(state)
+    owner = np.argmin(d2, axis=0)
+    owner[d2[owner, np.arange(n)] > radius * radius] = -1
+    return owner.astype(np.int64), d2
+
+
+def source_misfit(state: PlumeMapState, radius: float,
+                  noise_std: float) -> tuple[FloatArray, np.ndarray]:
+    """Reduced χ² of each source's readings against their nominal noise.
+
+    Parameters
+    ----------
+    state : PlumeMapState
+        The model, its fit's residuals and the readings.
+    radius : float
+        Attribution radius, in widths.
+    noise_std : float
+        The readings' nominal noise σ, concentration units.
+
+    Returns
+    -------
+    chi2 : ndarray, shape (S,)
+        Mean of (residual / σ)² over the source's readings (0 where it has none).
+    count : ndarray of int64, shape (S,)
+        The readings attributed to each source.
+    """
+    count_s = state.model.count
+    res = state.fit.residuals
+    if count_s == 0 or res.size != state.history.n or res.size == 0:
+        return np.zeros(count_s), np.zeros(count_s, dtype=np.int64)
+    owner, _ = attribute(state, radius)
+    keep = owner >= 0
+    z2 = (res[keep] / noise_std) ** 2
+    count = np.bincount(owner[keep], minlength=count_s)
+    total = np.bincount(owner[keep], weights=z2, minlength=count_s)
+    return np.asarray(total / np.maximum(count, 1)), count.astype(np.int64)
+
+
+def misfit_doubt(opts: GateOptions, state: PlumeMapState, noise_std: float) -> FloatArray:
+    """Doubt per source from its readings' reduced χ², in [0, 1], shape (S,).
+
+    Parameters
+    ----------
+    opts : GateOptions
+        Radius, thresholds and the minimum count.
+    state : PlumeMapState
+        The model, its fit and the readings.
+    noise_std : float
+        The readings' nominal noise σ, concentration units.
+
+    Returns
+    -------
+    ndarray, shape (S,)
+        0 where the readings are as close as their noise, 1 where the shape is contradicted.
+    """
+    chi2, count = source_misfit(state, opts.misfit_radius, noise_std)
+    doubt = _ramp(chi2, opts.misfit_low, opts.misfit_high)
+    doubt[count < opts.misfit_min_readings] = 0.0
+    return doubt
+
+
+def growth_doubt(opts: GateOptions, state: PlumeMapState) -> FloatArray:
+    """Doubt per emitter from the mass it gained since a reading last came near, shape (S,).
+
+    Parameters
+    ----------
+    opts : GateOptions
+        Radius and thresholds.
+    state : PlumeMapState
+        The model, the readings and the time.
+
+    Returns
+    -------
+    ndarray, shape (S,)
+        0 for plumes and for emitters seen lately; rising with ``R (t − t_seen) /
+        (A + R t_seen)``, the relative mass gained since (1 for one never seen).
+    """
+    model = state.model
+    doubt = np.zeros(model.count)
+    emit = np.flatnonzero(model.kinds == KIND_EMITTER)
+    if emit.size == 0 or state.history.n == 0:
+        return doubt
+    _, d2 = attribute(state, opts.misfit_radius)
+    t = state.history.column(2)
+    near = d2[emit] <= opts.misfit_radius ** 2
+    seen = np.where(near.any(axis=1), np.max(np.where(near, t[None, :], -np.inf), axis=1),
+                    -np.inf)
+    amp, rate = model.src[emit, 3], model.src[emit, 4]
+    gained = np.where(np.isfinite(seen), rate * (state.t - np.maximum(seen, 0.0)) / np.maximum(
+        amp + rate * np.maximum(seen, 0.0), MASS_FLOOR), np.inf)
+    doubt[emit] = _ramp(gained, opts.growth_low, opts.growth_high)
+    return doubt

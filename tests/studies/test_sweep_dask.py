@@ -1,0 +1,137 @@
+"""Sweeps on Dask: a LocalCluster, and a cluster started outside the process."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("distributed")
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+from sweep_fakes import FAILING_COUNT, fake_run  # noqa: E402
+from test_sweep import SMALL, cli_main, records_by_key, table_values  # noqa: E402
+from test_sweep_hardening import env_with_src  # noqa: E402
+
+from fieldseek.studies.backends import BackendError, DaskBackend  # noqa: E402
+from fieldseek.studies.sweep import load_sweep, sweep_from_dict  # noqa: E402
+from fieldseek.studies.sweep_runs import RUNS, run_sweep  # noqa: E402
+
+DASK = Path(sys.executable).with_name("dask")
+
+
+def small_sweep(folder: Path) -> Path:
+    path = folder / "small.toml"
+    path.write_text(textwrap.dedent(f"""
+        name = "small"
+        scenario = "paper"
+        seeds = 2
+        {SMALL}
+        [axes]
+        "robots.count" = [3, 4]
+        "planner.strategy" = ["proposed", "random"]
+    """), encoding="utf-8")
+    return path
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_local_cluster_gives_the_same_table_as_in_process(tmp_path, capsys):
+    path = small_sweep(tmp_path)
+    run_sweep(load_sweep(path), tmp_path / "inproc", progress=False)
+    assert cli_main(["sweep", str(path), "--out", str(tmp_path / "dask"),
+                     "--dask-local", "2"]) == 0
+    captured = capsys.readouterr()
+    assert "dask LocalCluster (2 workers)" in captured.err
+    assert "8 of 8 runs recorded, 0 failed." in captured.out
+    assert table_values(tmp_path / "dask") == table_values(tmp_path / "inproc")
+    assert records_by_key(tmp_path / "dask") == records_by_key(tmp_path / "inproc")
+
+
+def test_local_cluster_records_failures_and_streams_many_runs(tmp_path):
+    sw = sweep_from_dict({"scenario": "paper", "seeds": 10,
+                          "axes": {"robots.count": [3, FAILING_COUNT, 4]}})
+    with DaskBackend(local=2) as backend:
+        assert backend.client.scheduler.address.startswith("tcp://127.0.0.1:")
+        assert backend.client.dashboard_link is None or "127.0.0.1" in backend.client.dashboard_link
+        outcome = run_sweep(sw, tmp_path, backend, run_fn=fake_run, progress=False)
+    assert (outcome.completed, outcome.failed) == (30, 10)
+    run_sweep(sw, tmp_path / "ref", run_fn=fake_run, progress=False)
+    strip = {"traceback"}
+    a, b = records_by_key(tmp_path), records_by_key(tmp_path / "ref")
+    assert {k: {f: v for f, v in r.items() if f not in strip} for k, r in a.items()} == \
+        {k: {f: v for f, v in r.items() if f not in strip} for k, r in b.items()}
+
+
+def test_unreachable_scheduler_is_one_clear_error():
+    with pytest.raises(BackendError, match="cannot reach tcp://127.0.0.1"):
+        DaskBackend(scheduler=f"tcp://127.0.0.1:{free_port()}", timeout=1.0)
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> None:
+    """Stop a process group we started: SIGTERM, then SIGKILL after 10 s."""
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+
+
+def test_external_cluster_via_scheduler_option(tmp_path, capsys):
+    path = small_sweep(tmp_path)
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    procs: list[subprocess.Popen[bytes]] = []
+    # They run in another folder: a relative PYTHONPATH would resolve there, and the
+    # worker would import whatever fieldseek is installed instead of the code under test.
+    env = env_with_src()
+    try:
+        with open(logs / "scheduler.log", "wb") as log:
+            procs.append(subprocess.Popen(
+                [str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                 "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT,
+                start_new_session=True, cwd=tmp_path, env=env))
+        deadline = time.monotonic() + 30
+        while True:  # wait until the scheduler listens
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            assert procs[0].poll() is None, (logs / "scheduler.log").read_text()
+            assert time.monotonic() < deadline, "the scheduler did not start"
+            time.sleep(0.1)
+        with open(logs / "worker.log", "wb") as log:
+            procs.append(subprocess.Popen(
+                [str(DASK), "worker", address, "--nworkers", "1", "--nthreads", "1",
+                 "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT,
+                start_new_session=True, cwd=tmp_path, env=env))
+        code = cli_main(["sweep", str(path), "--out", str(tmp_path / "ext"),
+                         "--scheduler", address])
+        captured = capsys.readouterr()
+        assert code == 0, captured.err
+        assert f"dask scheduler {address}" in captured.err
+        assert "8 of 8 runs recorded, 0 failed." in captured.out
+    finally:
+        for proc in reversed(procs):
+            _stop(proc)
+    assert all(proc.poll() is not None for proc in procs)
+    run_sweep(load_sweep(path), tmp_path / "inproc", progress=False)
+    assert table_values(tmp_path / "ext") == table_values(tmp_path / "inproc")
+    assert len(list((tmp_path / "ext" / RUNS).glob("*.json"))) == 8
