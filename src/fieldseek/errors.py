@@ -1,8 +1,15 @@
-"""Errors that end a run, beside :class:`fieldseek.scenario.ScenarioError` for bad input."""
+"""The errors of fieldseek: bad input (:class:`ScenarioError`) and a run that cannot go on."""
 
 from __future__ import annotations
 
-__all__ = ["EpisodeError"]
+__all__ = ["EpisodeError", "ScenarioError"]
+
+
+class ScenarioError(ValueError):
+    """A scenario key or value is invalid; the message names it.
+
+    The command line reports it in one line with exit status 2.
+    """
 
 
 class EpisodeError(RuntimeError):

@@ -1,0 +1,154 @@
+"""Value checks for scenario keys and method options: one rule, one message.
+
+A check is a pair ``(convert, rule)``: ``convert(value)`` returns the value normalised (an
+``int`` given for a float becomes a ``float``, a list of two becomes a tuple) or raises
+``TypeError`` / ``ValueError``; ``rule`` is the text of the one-line error message, e.g.
+``"must be an integer >= 3"``. The scenario's sections and every method's options
+(:mod:`fieldseek.options`) are validated with these, so a key refused in a file is refused in
+the same words from ``--set`` and from the Python API.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+__all__ = ["Check", "boolean", "choice", "fraction", "integer", "pair", "positive_list",
+           "real", "subset", "text"]
+
+#: ``(convert, rule)``: the normalising converter and the text of its error message.
+Check = tuple[Callable[[Any], Any], str]
+
+
+def _number(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError
+    return value
+
+
+def real(lo: float | None = None, *, strict: bool = False, hi: float | None = None) -> Check:
+    """A finite real number, at least (or above, with ``strict``) ``lo``, at most ``hi``.
+
+    Parameters
+    ----------
+    lo : float, optional
+        Lower bound (none by default).
+    strict : bool, optional
+        Refuse ``lo`` itself.
+    hi : float, optional
+        Upper bound, inclusive (none by default).
+
+    Returns
+    -------
+    tuple of (callable, str)
+        The check and the text of the error message.
+    """
+    def check(v: Any) -> float:
+        x = _number(v)
+        if lo is not None and (x < lo or (strict and x == lo)):
+            raise ValueError
+        if hi is not None and x > hi:
+            raise ValueError
+        return x
+    bound = "" if lo is None else f" {'>' if strict else '>='} {lo:g}"
+    if hi is not None:
+        bound += f"{' and' if bound else ''} <= {hi:g}"
+    return check, f"must be a finite number{bound}"
+
+
+def integer(lo: int, hi: int | None = None) -> Check:
+    """An integer at least ``lo`` (and at most ``hi``).
+
+    Parameters
+    ----------
+    lo : int
+        Smallest value.
+    hi : int, optional
+        Largest value (none by default).
+
+    Returns
+    -------
+    tuple of (callable, str)
+        The check and the text of the error message.
+    """
+    def check(v: Any) -> int:
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
+            raise ValueError
+        return int(v)
+    if hi is None:
+        return check, f"must be an integer >= {lo}"
+    return check, f"must be an integer >= {lo} and <= {hi}"
+
+
+def choice(*options: str) -> Check:
+    """One of the given strings (``options``)."""
+    def check(v: Any) -> str:
+        if v not in options:
+            raise ValueError
+        return str(v)
+    return check, "must be one of " + ", ".join(repr(o) for o in options)
+
+
+def pair(item: Check) -> Check:
+    """A list of two values, each passing the check ``item``."""
+    inner, rule = item
+    def check(v: Any) -> tuple[Any, Any]:
+        if not isinstance(v, list | tuple) or len(v) != 2:
+            raise ValueError
+        return (inner(v[0]), inner(v[1]))
+    return check, "must be a list of two values that each " + rule.removeprefix("must ")
+
+
+def subset(*options: str) -> Check:
+    """A list of distinct strings, each one of ``options``."""
+    def check(v: Any) -> tuple[str, ...]:
+        if not isinstance(v, list | tuple) or len(set(v)) != len(v) or any(
+                not isinstance(x, str) or x not in options for x in v):
+            raise ValueError
+        return tuple(str(x) for x in v)
+    return check, "must be a list of distinct names from " + ", ".join(repr(o) for o in options)
+
+
+def positive_list(hi: float | None = None) -> Check:
+    """A non-empty list of finite numbers > 0 (each at most ``hi``), as a tuple."""
+    def check(v: Any) -> tuple[float, ...]:
+        if not isinstance(v, list | tuple) or not v:
+            raise ValueError
+        values = tuple(_number(x) for x in v)
+        if min(values) <= 0.0 or (hi is not None and max(values) > hi):
+            raise ValueError
+        return values
+    bound = "" if hi is None else f" and <= {hi:g}"
+    return check, f"must be a non-empty list of numbers > 0{bound}"
+
+
+def boolean() -> Check:
+    """A TOML boolean."""
+    def check(v: Any) -> bool:
+        if not isinstance(v, bool):
+            raise ValueError
+        return v
+    return check, "must be true or false"
+
+
+def text() -> Check:
+    """A non-empty string."""
+    def check(v: Any) -> str:
+        if not isinstance(v, str) or not v:
+            raise ValueError
+        return v
+    return check, "must be a non-empty string"
+
+
+def fraction(*, below_one: bool = False) -> Check:
+    """A number in [0, 1] (or [0, 1) with ``below_one``)."""
+    def check(v: Any) -> float:
+        x = _number(v)
+        if x < 0.0 or x > 1.0 or (below_one and x == 1.0):
+            raise ValueError
+        return x
+    return check, f"must be a number in [0, 1{')' if below_one else ']'}"
