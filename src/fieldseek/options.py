@@ -210,8 +210,8 @@ def options_of(cls: type) -> dict[str, OptionInfo]:
                 or _INTERNAL in f.metadata):
             continue
         if _GROUP in f.metadata:
-            for key, info in options_of(f.metadata[_GROUP]).items():
-                out[key] = dataclasses.replace(info, path=(f.name, *info.path))
+            for name, info in options_of(f.metadata[_GROUP]).items():
+                out[name] = dataclasses.replace(info, path=(f.name, *info.path))
             continue
         default = (f.default if f.default is not dataclasses.MISSING
                    else f.default_factory() if f.default_factory is not dataclasses.MISSING
