@@ -31,7 +31,6 @@ from fieldseek.estimation.paper.mapper import PaperMapper
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.runner import _EpisodeLoop
 from fieldseek.planning.base import Command, Observation, PlanningContext
-from fieldseek.planning.registry import build_planner
 
 #: Per-step time of the SAM-RL reference code on this machine, seconds (quoted, see above).
 SAM_RL_SECONDS_PER_STEP = 0.05
@@ -88,7 +87,7 @@ def _per_call(fn: Callable[[], object], n: int) -> float:
 
 def part_seconds(sc: fs.Scenario, n: int = 3000) -> dict[str, float]:
     """Each part of one step alone, on the state of a fresh ``proposed`` episode."""
-    loop = _EpisodeLoop(sc, build_planner("proposed", sc.planner.options()), PaperMapper(), 0,
+    loop = _EpisodeLoop(sc, fs.build_planner("proposed"), PaperMapper(), 0,
                         sc.run.steps)
     truth, spare = loop.truth, loop.spare_truth
 
@@ -109,7 +108,7 @@ def part_seconds(sc: fs.Scenario, n: int = 3000) -> dict[str, float]:
 
 def planner_step_seconds(sc: fs.Scenario, strategy: str, repeats: int = 5) -> float:
     """The planner alone: replay one episode's observations through a fresh planner state."""
-    planner = build_planner(strategy, sc.planner.options())
+    planner = sc.with_overrides({"planner.strategy": strategy}).planner.planner
     seen: list[Observation] = []
 
     @dataclass(frozen=True)

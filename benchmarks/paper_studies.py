@@ -70,13 +70,13 @@ def finals(sc: fs.Scenario, strategy: str, seeds: Sequence[int], workers: int
 
 
 def fill(sc: fs.Scenario, seeds: Sequence[int], workers: int) -> None:
-    print("\n### View-scope fill (`estimation.fill`), `proposed` on `paper`\n")
+    print("\n### View-scope fill (`[estimation.paper] fill`), `proposed` on `paper`\n")
     print("| fill | final e_M [95% CI] | vs interpolate (paired mean difference, p) |")
     print("|---|---|---|")
-    base, _, _ = finals(sc.with_overrides({"estimation.fill": "interpolate"}), "proposed",
+    base, _, _ = finals(sc.with_overrides({"estimation.paper.fill": "interpolate"}), "proposed",
                         seeds, workers)
     for mode in ("interpolate", "local-model", "truth"):
-        err, _, _ = finals(sc.with_overrides({"estimation.fill": mode}), "proposed", seeds,
+        err, _, _ = finals(sc.with_overrides({"estimation.paper.fill": mode}), "proposed", seeds,
                            workers)
         pc = paired_comparison(err, base)
         rel = pc.mean_difference / base.mean() * 100
@@ -113,7 +113,7 @@ def lawnmower(sc: fs.Scenario, seeds: Sequence[int], workers: int) -> None:
         row = []
         for direction in ("x", "y"):
             cell = sc.with_overrides({"run.steps": steps,
-                                      "planner.lawnmower_direction": direction})
+                                      "planner.lawnmower.direction": direction})
             err, _, _ = finals(cell, "lawnmower", seeds[:1], workers)
             row.append(f"{err.mean():.0f}")
         print(f"| {steps} | {row[0]} | {row[1]} |")

@@ -91,7 +91,7 @@ class TimedMapper:
 
 def one(args: tuple[fs.Scenario, str, str, int, bool]) -> dict[str, Any]:
     sc, strategy, method, seed, timed = args
-    mapper = fs.build_mapper(method, sc.estimation.options())
+    mapper = sc.with_overrides({"estimation.method": method}).estimation.mapper
     timer = TimedMapper(mapper) if timed and method != "paper" else None
     res = fs.run_episode(sc, strategy=strategy, seed=seed,
                          mapper=timer if timer is not None else mapper)

@@ -14,6 +14,7 @@ import pytest
 from fieldseek.cli.commands import main
 from fieldseek.planning import registry
 from fieldseek.plugins import EntryPointGroup, load_plugins
+from fieldseek.registry import Registry
 
 SRC = Path(__file__).resolve().parent.parent / "src"
 
@@ -84,7 +85,8 @@ def test_entry_points_are_listed_without_import_and_loaded_on_first_build(tmp_pa
     installed_package(tmp_path / "broken", "broken_plugin", "broken", "no_such_module:f")
     monkeypatch.syspath_prepend(str(tmp_path / "site"))
     monkeypatch.syspath_prepend(str(tmp_path / "broken"))
-    reg = registry.StrategyRegistry(entry_points="fieldseek.planners")
+    reg = Registry("strategy", "strategies", "planner", registry.STRATEGIES._builtins,
+                   entry_points="fieldseek.planners")
     assert {"still", "broken", "proposed"} <= set(reg.names())
     assert "still_plugin" not in sys.modules  # listed, not imported
     assert reg.build("still", {}).name == "still"
@@ -143,8 +145,7 @@ def test_run_with_a_plugin_module_in_process(tmp_path, capsys, monkeypatch):
         '"still3", factory)\n')
     (tmp_path / "tiny.toml").write_text(TINY)
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr(registry.DEFAULT_REGISTRY, "_factories",
-                        dict(registry.DEFAULT_REGISTRY._factories))
+    monkeypatch.setattr(registry.STRATEGIES, "_methods", dict(registry.STRATEGIES._table()))
     out = tmp_path / "o"
     code = main(["run", str(tmp_path / "tiny.toml"), "--plugin", "my_run_planners",
                  "--strategy", "still3", "--no-animation", "--out", str(out)])
@@ -218,7 +219,7 @@ HALF = textwrap.dedent('''
 
 
 def test_a_mapper_entry_point_is_found_by_estimation_method(tmp_path, monkeypatch):
-    from fieldseek.estimation.mapper import MapperRegistry
+    from fieldseek.estimation.mapper import MAPPERS
 
     site = tmp_path / "site"
     (site / "half_mapper").mkdir(parents=True)
@@ -228,7 +229,8 @@ def test_a_mapper_entry_point_is_found_by_estimation_method(tmp_path, monkeypatc
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: half_mapper\nVersion: 0.1\n")
     (info / "entry_points.txt").write_text("[fieldseek.mappers]\nhalf = half_mapper:factory\n")
     monkeypatch.syspath_prepend(str(site))
-    reg = MapperRegistry(entry_points="fieldseek.mappers")
+    reg = Registry("estimation method", "methods", "estimation", MAPPERS._builtins,
+                   entry_points="fieldseek.mappers")
     assert {"half", "paper"} <= set(reg.names())
     assert "half_mapper" not in sys.modules  # listed, not imported
     assert reg.build("half", {}).name == "half"

@@ -5,24 +5,32 @@ A check is a pair ``(convert, rule)``: ``convert(value)`` returns the value norm
 ``TypeError`` / ``ValueError``; ``rule`` is the text of the one-line error message, e.g.
 ``"must be an integer >= 3"``. The scenario's sections and every method's options
 (:mod:`fieldseek.options`) are validated with these, so a key refused in a file is refused in
-the same words from ``--set`` and from the Python API.
+the same words from ``--set`` and from the Python API. numpy scalars and arrays pass as the
+Python numbers and lists they hold.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["Check", "boolean", "choice", "fraction", "integer", "pair", "positive_list",
-           "real", "subset", "text"]
+import numpy as np
+
+__all__ = ["Check", "between", "boolean", "choice", "fraction", "integer", "pair",
+           "positive_list", "real", "subset", "text"]
 
 #: ``(convert, rule)``: the normalising converter and the text of its error message.
 Check = tuple[Callable[[Any], Any], str]
 
 
+def _is_bool(value: Any) -> bool:
+    return isinstance(value, bool | np.bool_)
+
+
 def _number(value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    if _is_bool(value) or not isinstance(value, numbers.Real):
         raise TypeError
     value = float(value)
     if not math.isfinite(value):
@@ -60,6 +68,27 @@ def real(lo: float | None = None, *, strict: bool = False, hi: float | None = No
     return check, f"must be a finite number{bound}"
 
 
+def between(lo: float, hi: float) -> Check:
+    """A finite real number strictly between ``lo`` and ``hi``.
+
+    Parameters
+    ----------
+    lo, hi : float
+        The open interval's ends.
+
+    Returns
+    -------
+    tuple of (callable, str)
+        The check and the text of the error message.
+    """
+    def check(v: Any) -> float:
+        x = _number(v)
+        if not lo < x < hi:
+            raise ValueError
+        return x
+    return check, f"must be a finite number > {lo:g} and < {hi:g}"
+
+
 def integer(lo: int, hi: int | None = None) -> Check:
     """An integer at least ``lo`` (and at most ``hi``).
 
@@ -76,9 +105,12 @@ def integer(lo: int, hi: int | None = None) -> Check:
         The check and the text of the error message.
     """
     def check(v: Any) -> int:
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
+        if _is_bool(v) or not isinstance(v, numbers.Integral):
             raise ValueError
-        return int(v)
+        n = int(v)
+        if n < lo or (hi is not None and n > hi):
+            raise ValueError
+        return n
     if hi is None:
         return check, f"must be an integer >= {lo}"
     return check, f"must be an integer >= {lo} and <= {hi}"
@@ -97,6 +129,8 @@ def pair(item: Check) -> Check:
     """A list of two values, each passing the check ``item``."""
     inner, rule = item
     def check(v: Any) -> tuple[Any, Any]:
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
         if not isinstance(v, list | tuple) or len(v) != 2:
             raise ValueError
         return (inner(v[0]), inner(v[1]))
@@ -116,6 +150,8 @@ def subset(*options: str) -> Check:
 def positive_list(hi: float | None = None) -> Check:
     """A non-empty list of finite numbers > 0 (each at most ``hi``), as a tuple."""
     def check(v: Any) -> tuple[float, ...]:
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
         if not isinstance(v, list | tuple) or not v:
             raise ValueError
         values = tuple(_number(x) for x in v)
@@ -129,9 +165,9 @@ def positive_list(hi: float | None = None) -> Check:
 def boolean() -> Check:
     """A TOML boolean."""
     def check(v: Any) -> bool:
-        if not isinstance(v, bool):
+        if not _is_bool(v):
             raise ValueError
-        return v
+        return bool(v)
     return check, "must be true or false"
 
 

@@ -42,7 +42,7 @@ from typing import Any
 from fieldseek.checks import Check, boolean, integer, pair, positive_list, real, text
 from fieldseek.errors import ScenarioError
 
-__all__ = ["OptionInfo", "build_options", "check_fields", "group", "internal", "option",
+__all__ = ["OptionInfo", "build_options", "check_fields", "checked", "group", "internal", "option",
            "option_rows", "options_of", "shared", "shared_fields", "validated"]
 
 _OPTION = "fieldseek.option"
@@ -241,6 +241,33 @@ def _convert(info: OptionInfo, value: Any, where: str) -> Any:
         return convert(value)
     except (TypeError, ValueError, OverflowError):
         raise ScenarioError(f"{where}.{info.key} = {value!r}: {rule}") from None
+
+
+def checked(cls: type, key: str, value: Any, where: str) -> Any:
+    """One option of ``cls`` checked and normalised, as its table's key would be.
+
+    Parameters
+    ----------
+    cls : type
+        The class that declares the option.
+    key : str
+        Its key.
+    value : object
+        The value given.
+    where : str
+        The table's dotted name for messages (``"run"``).
+
+    Returns
+    -------
+    object
+        The normalised value.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``where.key`` when the check refuses the value.
+    """
+    return _convert(options_of(cls)[key], value, where)
 
 
 def validated(cls: type, table: Mapping[str, Any], where: str) -> dict[str, Any]:

@@ -37,6 +37,8 @@ class Registry:
     ----------
     kind : str
         What a name names, for messages (``"strategy"``, ``"estimation method"``).
+    plural : str
+        Its plural, for messages (``"strategies"``).
     section : str
         The scenario section whose subtables hold the methods' options (``"planner"``).
     builtins : callable
@@ -45,11 +47,12 @@ class Registry:
         An entry-point group of installed plugins (method name = ``module:object``).
     """
 
-    def __init__(self, kind: str, section: str, builtins: Callable[[], Mapping[str, Any]],
+    def __init__(self, kind: str, plural: str, section: str,
+                 builtins: Callable[[], Mapping[str, Any]],
                  entry_points: str | None = None) -> None:
         from fieldseek.plugins import EntryPointGroup
 
-        self.kind, self.section = kind, section
+        self.kind, self.plural, self.section = kind, plural, section
         self._builtins = builtins
         self._methods: dict[str, Any] | None = None
         self._plugins = None if entry_points is None else EntryPointGroup(entry_points)
@@ -120,7 +123,8 @@ class Registry:
                                      f"{self._plugins.group!r} is not a class or a factory")
                 table[name] = loaded
         if name not in table:
-            raise ValueError(f"unknown {self.kind} {name!r}; known: {', '.join(self.names())}")
+            raise ValueError(f"unknown {self.kind} {name!r}; known {self.plural}: "
+                             f"{', '.join(self.names())}")
         return table[name]
 
     def options(self, name: str) -> dict[str, OptionInfo]:

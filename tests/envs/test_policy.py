@@ -58,8 +58,7 @@ def test_a_registered_policy_is_judged_by_compare(monkeypatch):
     from fieldseek.planning import registry
 
     # register in a copy of the table, so no other test sees the name
-    monkeypatch.setattr(registry.DEFAULT_REGISTRY, "_factories",
-                        dict(registry.DEFAULT_REGISTRY._factories))
+    monkeypatch.setattr(registry.STRATEGIES, "_methods", dict(registry.STRATEGIES._table()))
     sc = fs.load_scenario("paper").with_overrides(small_overrides(15))
     register_policy("east", lambda obs: np.array([1.0, 0.0]), sc)
     doc = compare_strategies(sc, ["east", "random"], [0, 1])
@@ -74,8 +73,7 @@ def test_a_registered_policy_runs_in_a_sweep(monkeypatch, tmp_path):
     from fieldseek.studies.sweep import sweep_from_dict
     from fieldseek.studies.sweep_runs import iter_records, run_sweep
 
-    monkeypatch.setattr(registry.DEFAULT_REGISTRY, "_factories",
-                        dict(registry.DEFAULT_REGISTRY._factories))
+    monkeypatch.setattr(registry.STRATEGIES, "_methods", dict(registry.STRATEGIES._table()))
     sc = fs.load_scenario("paper").with_overrides(small_overrides(10))
     register_policy("north", lambda obs: np.array([0.0, 1.0]), sc)
     sweep = sweep_from_dict({"scenario": "paper", "seeds": 2,

@@ -3,7 +3,6 @@ import pytest
 
 import fieldseek as fs
 from fieldseek.experiment.session import EpisodeSession, TruthTrajectory
-from fieldseek.planning.registry import build_planner
 
 
 def drive(session, planner, seed):
@@ -23,7 +22,7 @@ def drive(session, planner, seed):
 @pytest.mark.parametrize("extra", [{}, {"robots.failure_step": 9, "robots.dropout": 0.2}])
 def test_a_session_driven_by_a_planner_is_the_runners_episode(small, strategy, extra):
     sc = small.with_overrides(extra) if extra else small
-    planner = build_planner(strategy, sc.planner.options())
+    planner = sc.with_overrides({"planner.strategy": strategy}).planner.planner
     ref = fs.run_episode(sc, strategy=strategy, seed=5)
     s = EpisodeSession(sc)
     for _ in range(2):  # the second episode reads the cached truth

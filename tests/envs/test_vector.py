@@ -100,9 +100,14 @@ def test_make_vec_builds_the_native_batched_env():
 
 
 def test_a_mapper_without_the_compiled_path_falls_back_to_single_envs(monkeypatch):
-    class OtherPaper(PaperMapper):  # not exactly PaperMapper: no fast path
+    class OtherPaper(PaperMapper):  # its own update: the compiled fill is not its numerics
+        def update(self, state, readings, ctx):
+            return super().update(state, readings, ctx)
+
+    class SamePaper(PaperMapper):  # the paper's update and forecast: the fast path holds
         pass
 
+    assert OtherPaper().fused_fill() is None and SamePaper().fused_fill() is not None
     fs.register_mapper("other-paper", lambda options: OtherPaper())
     over = small_overrides(6)
     fast = FieldSeekVectorEnv(2, "paper", overrides=over)

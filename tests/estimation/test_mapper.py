@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import fieldseek as fs
+from fieldseek.estimation.enkf.mapper import EnKFMapper
 from fieldseek.estimation.mapper import (
     MappingContext,
     Readings,
@@ -28,18 +29,19 @@ class ReadablePaper(PaperMapper):
 
 @pytest.mark.parametrize("overrides", [
     {},
-    {"estimation.fill": "interpolate", "robots.dropout": 0.3},
-    {"estimation.fill": "truth", "domain.boundary": "neumann", "field.advection": [0.1, 0.05]},
+    {"estimation.paper.fill": "interpolate", "robots.dropout": 0.3},
+    {"estimation.paper.fill": "truth", "domain.boundary": "neumann",
+     "field.advection": [0.1, 0.05]},
     {"robots.failure_step": 20, "robots.count": 5},
     {"robots.sensing": "camera", "robots.camera_half_width": 2.5, "robots.dropout": 0.2},
-    {"robots.sensing": "camera", "robots.camera_half_width": 2.0, "estimation.fill":
+    {"robots.sensing": "camera", "robots.camera_half_width": 2.0, "estimation.paper.fill":
      "interpolate", "robots.outlier_rate": 0.05, "robots.stuck_step": 15},
 ])
 def test_paper_fast_path_equals_its_readable_path(small_scenario, overrides):
     sc = small_scenario.with_overrides(overrides) if overrides else small_scenario
     fast = fs.run_episode(sc, strategy="proposed", seed=2)
     slow = fs.run_episode(sc, strategy="proposed", seed=2,
-                          mapper=ReadablePaper(fill=sc.estimation.fill))
+                          mapper=ReadablePaper(fill=sc.estimation.mapper.fill))
     assert slow.estimation_method == "readable-paper" and fast.estimation_method == "paper"
     np.testing.assert_allclose(slow.mapping_error, fast.mapping_error, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(slow.estimate_snapshots, fast.estimate_snapshots, rtol=1e-12,
@@ -113,6 +115,9 @@ def test_unknown_method_and_bad_estimation_keys_are_refused_naming_the_key(small
         small_scenario.with_overrides({"estimation.prior_diffusion": 0.0})
     with pytest.raises(ValueError, match="unknown estimation method"):
         build_mapper("nope", {})
+    with pytest.raises(fs.ScenarioError, match=r"estimation\.paper\.ensemble: unknown key "
+                                               r"\(known: fill\)"):
+        small_scenario.with_overrides({"estimation.paper.ensemble": 8})
 
 
 def test_the_paper_mapper_has_no_uncertainty_and_no_sources(small_scenario):
@@ -258,28 +263,38 @@ def test_an_episode_that_ends_early_says_why(small_scenario):
 
 def test_a_methods_own_keys_reach_its_factory_and_are_checked(small_scenario):
     sc = small_scenario.with_overrides({"estimation.method": "enkf",
-                                        "estimation.prior_length": 7.0,
-                                        "estimation.parameter_weight": 0.5})
-    mapper = build_mapper("enkf", sc.estimation.options())
+                                        "estimation.enkf.prior_length": 7.0,
+                                        "estimation.enkf.parameter_weight": 0.5})
+    mapper = sc.estimation.mapper
     assert mapper.prior_length == 7.0 and mapper.parameter_weight == 0.5
-    assert "prior_length" not in small_scenario.estimation.options()  # the method's default
-    with pytest.raises(fs.ScenarioError, match="estimation.parameter_weight"):
-        small_scenario.with_overrides({"estimation.parameter_weight": 2.0})
-    with pytest.raises(fs.ScenarioError, match="estimation.ensemble"):
-        small_scenario.with_overrides({"estimation.ensemble": 10**6})
+    assert build_mapper("enkf").prior_length == EnKFMapper.prior_length  # the class's default
+    with pytest.raises(fs.ScenarioError, match=r"estimation\.enkf\.parameter_weight = 2\.0"):
+        small_scenario.with_overrides({"estimation.enkf.parameter_weight": 2.0})
+    with pytest.raises(fs.ScenarioError, match=r"estimation\.enkf\.ensemble = 1000000"):
+        small_scenario.with_overrides({"estimation.enkf.ensemble": 10**6})
+    # a table of a method not chosen is checked too, and an old flat key names its new place
+    with pytest.raises(fs.ScenarioError, match=r"estimation\.enkf\.ensemble = 1: must be"):
+        small_scenario.with_overrides({"estimation.enkf.ensemble": 1})
+    with pytest.raises(fs.ScenarioError, match=r"estimation\.ensemble: moved to "
+                                               r"\[estimation\.enkf\] ensemble"):
+        small_scenario.with_overrides({"estimation.ensemble": 8})
 
 
 def test_the_plume_keys_reach_its_factory_and_are_checked(small_scenario):
-    sc = small_scenario.with_overrides({"estimation.plume_max_sources": 2,
-                                        "estimation.plume_discrepancy_power": 0.5})
-    mapper = build_mapper("plume", sc.estimation.options())
+    sc = small_scenario.with_overrides({"estimation.method": "plume",
+                                        "estimation.plume.max_sources": 2,
+                                        "estimation.plume.discrepancy_power": 0.5})
+    mapper = sc.estimation.mapper
     assert mapper.max_sources == 2 and mapper.discrepancy_power == 0.5
-    with pytest.raises(fs.ScenarioError, match="estimation.plume_discrepancy_power"):
-        small_scenario.with_overrides({"estimation.plume_discrepancy_power": 0.0})
+    with pytest.raises(fs.ScenarioError, match=r"estimation\.plume\.discrepancy_power = 0\.0"):
+        small_scenario.with_overrides({"estimation.plume.discrepancy_power": 0.0})
+    with pytest.raises(fs.ScenarioError, match=r"estimation\.plume_max_sources: moved to "
+                                               r"\[estimation\.plume\] max_sources"):
+        small_scenario.with_overrides({"estimation.plume_max_sources": 2})
 
 
 def test_identification_needs_a_learning_mapper_and_stable_priors(small_scenario):
-    with pytest.raises(fs.ScenarioError, match="estimation.identify .* the paper mapper"):
+    with pytest.raises(fs.ScenarioError, match="estimation.identify .* the 'paper' mapper"):
         small_scenario.with_overrides({"estimation.identify": ["diffusion"]})  # paper fixture
     with pytest.raises(fs.ScenarioError, match="estimation.prior_diffusion: dt = 1 needs"):
         small_scenario.with_overrides({"estimation.method": "plume",

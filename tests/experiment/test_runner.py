@@ -204,8 +204,9 @@ from fieldseek.experiment.runner import load_step_kernels
 def loaded():
     return {o.py_func.__qualname__: len(o.signatures) for o in gc.get_objects()
             if isinstance(o, numba.core.registry.CPUDispatcher)}
+load_step_kernels()
 for method in ("paper", "plume", "enkf"):
-    load_step_kernels(method)
+    load_step_kernels(fs.build_mapper(method))
 before = loaded()
 for method in ("paper", "plume", "enkf"):
     for strategy in ("proposed", "gradient", "lawnmower", "random"):

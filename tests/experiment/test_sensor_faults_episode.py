@@ -41,7 +41,7 @@ def test_a_stuck_sensor_is_excluded_and_recorded(small_scenario, tmp_path):
 
 def test_outliers_are_rejected_counted_and_kept_out_of_the_map(small_scenario):
     clean = fs.run_episode(small_scenario, strategy="lawnmower", seed=4)
-    sc = small_scenario.with_overrides({"robots.outlier_rate": 0.1, "estimation.fill":
+    sc = small_scenario.with_overrides({"robots.outlier_rate": 0.1, "estimation.paper.fill":
                                         "interpolate"})
     res = fs.run_episode(sc, strategy="lawnmower", seed=4)
     readings = (res.steps + 1) * sc.robots.count

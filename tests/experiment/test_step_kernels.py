@@ -16,7 +16,6 @@ from fieldseek.experiment.runner import MIN_FILTER_NOISE_STD
 from fieldseek.field.grid import polygon_mask, sample_bilinear
 from fieldseek.field.pde import make_stepper
 from fieldseek.planning.base import Observation, PlanningContext
-from fieldseek.planning.registry import build_planner
 from fieldseek.planning.visited import VisitedMap
 from fieldseek.robots.dynamics import FirstOrderDynamics
 from fieldseek.robots.formation import FormationController, formation_offsets, reform_offsets
@@ -58,10 +57,11 @@ def readable_episode(sc: fs.Scenario, strategy: str, seed: int) -> dict[str, np.
                               model_error=kalman.CAMERA_MODEL_ERROR if camera else 0.0)
     per = sensor.slots_per_robot(grid.spacing)
     fault_state, health = sensor.fault_state(grid.spacing), SensorHealth(r.count, per, r.noise_std)
-    fill, visited = ViewScopeFill(sc.estimation.fill), VisitedMap(grid)
+    fill, visited = ViewScopeFill(sc.estimation.mapper.fill), VisitedMap(grid)
     controller = FormationController(r.formation_gain, r.speed * r.max_speed_ratio)
     dynamics = FirstOrderDynamics(r.speed * r.max_speed_ratio)
-    planner, ctx = build_planner(strategy, sc.planner.options()), _context(sc)
+    planner = sc.with_overrides({"planner.strategy": strategy}).planner.planner
+    ctx = _context(sc)
     state = kalman.init(kf, positions.mean(axis=0))
     plan_state = planner.init(ctx, planner_rng)
     out: dict[str, list] = {"mapping_error": [], "center": [], "robots": [], "mode": [],
@@ -123,8 +123,8 @@ CASES = [
     ("lawnmower", {"field.advection": [0.1, 0.05]}),
     ("random", {"robots.dropout": 0.2, "robots.failure_step": 30}),
     ("proposed", {"robots.sensing": "footprint", "robots.footprint_half_width": 2.0}),
-    ("proposed", {"estimation.fill": "interpolate", "robots.dropout": 0.3}),
-    ("random", {"estimation.fill": "truth", "domain.boundary": "neumann"}),
+    ("proposed", {"estimation.paper.fill": "interpolate", "robots.dropout": 0.3}),
+    ("random", {"estimation.paper.fill": "truth", "domain.boundary": "neumann"}),
     ("gradient", {"robots.count": 6, "field.dt": 4.0}),  # 6 robots; dt needs substeps
     ("proposed", {"field.sources": [  # an emitting source: the truth has a source term
         {"position": [15.0, 18.0], "amplitude": 4.0, "width": 5.0, "emission": 0.5},
@@ -136,7 +136,7 @@ CASES = [
     # Sensors as they are in the field (issue 14).
     ("proposed", {"robots.sensing": "camera", "robots.camera_half_width": 3.0}),
     ("random", {"robots.sensing": "camera", "robots.camera_half_width": 2.0,
-                "robots.dropout": 0.2, "estimation.fill": "interpolate",
+                "robots.dropout": 0.2, "estimation.paper.fill": "interpolate",
                 "robots.failure_step": 30}),
     ("proposed", {"robots.outlier_rate": 0.1, "robots.dropout": 0.1}),
     ("proposed", {"robots.stuck_step": 20, "robots.burst_dropout": 0.2,

@@ -3,6 +3,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import fieldseek as fs
 from fieldseek.field.grid import Grid
 from fieldseek.planning.base import Observation, PlanningContext
 from fieldseek.planning.baselines import (
@@ -93,22 +94,31 @@ def test_random_waypoints_are_reproducible_and_inside():
 
 def test_registry():
     assert {"proposed", "gradient", "lawnmower", "random"} <= set(available_strategies())
-    p = build_planner("proposed", {"strategy": "proposed", "destination_distance": 20,
-                                   "candidates": 12, "temperature": 0.5, "similarity": "printed",
-                                   "stop_at_declared": False, "lawnmower_direction": "y"})
+    sc = fs.load_scenario("paper").with_overrides({
+        "planner.destination_distance": 20, "planner.candidates": 12,
+        "planner.temperature": 0.5, "planner.similarity": "printed",
+        "planner.stop_at_declared": False, "planner.lawnmower.direction": "y"})
+    p = sc.planner.planner
     assert p.name == "proposed"
     assert p.destination.distance == 20.0 and p.destination.candidates == 12  # type: ignore
     assert p.seek.stop_at_declared is False  # type: ignore[attr-defined]
-    lm = build_planner("lawnmower", {"lawnmower_direction": "y", "candidates": 3})
+    # the shared keys reach every seeking strategy; a strategy's own table only its own
+    lm = sc.with_overrides({"planner.strategy": "lawnmower"}).planner.planner
     assert lm.direction == "y"  # type: ignore[attr-defined]
+    assert build_planner("lawnmower", {"direction": "y"}) == lm
     known = "gradient, informative, lawnmower, proposed, random"
     with pytest.raises(ValueError, match=rf"'spiral'.*{known}"):
         build_planner("spiral", {})
-    with pytest.raises(ValueError, match="candidates"):
-        build_planner("proposed", {"candidates": 2.5})
-    with pytest.raises(ValueError, match="stop_at_declared"):
-        build_planner("proposed", {"stop_at_declared": "yes"})
-    with pytest.raises(ValueError, match="lawnmower_direction"):
-        build_planner("lawnmower", {"lawnmower_direction": "z"})
+    with pytest.raises(fs.ScenarioError, match=r"planner\.candidates = 2\.5: must be an int"):
+        sc.with_overrides({"planner.candidates": 2.5})
+    with pytest.raises(fs.ScenarioError, match=r"planner\.stop_at_declared = 'yes'"):
+        sc.with_overrides({"planner.stop_at_declared": "yes"})
+    with pytest.raises(fs.ScenarioError, match=r"planner\.lawnmower\.direction = 'z'"):
+        build_planner("lawnmower", {"direction": "z"})
+    with pytest.raises(fs.ScenarioError, match=r"planner\.lawnmower\.candidates: unknown key "
+                                               r"\(known: direction, repeat\)"):
+        build_planner("lawnmower", {"candidates": 3})
+    with pytest.raises(fs.ScenarioError, match=r"moved to \[planner\.lawnmower\] direction"):
+        sc.with_overrides({"planner.lawnmower_direction": "y"})
     register_strategy("test-hold", lambda options: RandomPlanner())
     assert "test-hold" in available_strategies()

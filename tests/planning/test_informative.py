@@ -75,15 +75,17 @@ def test_without_a_sigma_map_it_is_proposed(small_scenario):
 
 
 def test_options_are_read_and_checked():
-    p = build_planner("informative", {"informative_radii": [0.3, 1.0],
-                                      "informative_candidates": 8,
-                                      "informative_temperature": 0.5})
+    p = build_planner("informative", {"radii": [0.3, 1.0], "candidates": 8,
+                                      "temperature": 0.5})
     assert isinstance(p, InformativePlanner)
     assert p.informative == InformativeParams(radii=(0.3, 1.0), candidates=8, temperature=0.5)
-    with pytest.raises(ValueError, match="informative_radii"):
-        build_planner("informative", {"informative_radii": 3})
-    with pytest.raises(fs.ScenarioError, match="planner.informative_radii"):
-        fs.load_scenario("paper").with_overrides({"planner.informative_radii": [0.0]})
+    with pytest.raises(ValueError, match=r"planner\.informative\.radii = 3"):
+        build_planner("informative", {"radii": 3})
+    with pytest.raises(fs.ScenarioError, match=r"planner\.informative\.radii = \[0\.0\]"):
+        fs.load_scenario("paper").with_overrides({"planner.informative.radii": [0.0]})
+    with pytest.raises(fs.ScenarioError, match=r"planner\.informative_radii: moved to "
+                                               r"\[planner\.informative\] radii"):
+        fs.load_scenario("paper").with_overrides({"planner.informative_radii": [1.0]})
 
 
 def test_confidence_ends_the_episode_when_the_map_expects_a_small_error(small_scenario):
@@ -178,7 +180,7 @@ def test_the_mappers_share_for_unfound_sources_is_removed_not_counted_twice(smal
     assert known_std(Plain(total), total) is total
     # The plume mapper splits its σ so: the share is part of σ and never above it.
     sc = small_scenario.with_overrides({"run.steps": 20})
-    mapper = fs.build_mapper("plume", sc.estimation.options())
+    mapper = fs.build_mapper("plume")
     seen = []
 
     class Probe:

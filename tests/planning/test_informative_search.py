@@ -205,15 +205,13 @@ def test_a_new_plume_noticed_on_the_way_ends_the_explore_leg():
 def test_the_search_keys_are_read_and_checked():
     from fieldseek.planning.registry import build_planner
 
-    p = build_planner("informative", {"informative_detection": 15.0, "informative_prior": 2.0,
-                                      "informative_wall": 0.0, "informative_lookahead": 0,
-                                      "informative_adopt": False, "informative_settle": 3,
-                                      "informative_interrupt": False,
-                                      "informative_patience": 12})
+    p = build_planner("informative", {"detection": 15.0, "prior": 2.0, "wall": 0.0,
+                                      "lookahead": 0, "adopt": False, "settle": 3,
+                                      "interrupt": False, "patience": 12})
     assert p.informative == InformativeParams(detection=15.0, prior=2.0, wall=0.0, lookahead=0,
                                               adopt=False, settle=3, interrupt=False,
                                               patience=12)
-    with pytest.raises(fs.ScenarioError, match="planner.informative_detection"):
-        fs.load_scenario("paper").with_overrides({"planner.informative_detection": 0.0})
-    with pytest.raises(ValueError, match="informative_settle"):
+    with pytest.raises(fs.ScenarioError, match=r"planner\.informative\.detection = 0\.0"):
+        fs.load_scenario("paper").with_overrides({"planner.informative.detection": 0.0})
+    with pytest.raises(ValueError, match=r"InformativeParams\.settle = 0: must be an integer"):
         InformativeParams(settle=0)

@@ -17,6 +17,7 @@ from fieldseek.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_FAILURE,
     RunFailure,
+    cli_scenario,
     default_output,
     failure,
     load_cli_plugins,
@@ -25,11 +26,10 @@ from fieldseek.cli.common import (
     override_option,
     plugin_option,
     prepare_output,
-    with_cli_overrides,
 )
 from fieldseek.experiment.limits import MAX_COMPARE_SEEDS, MAX_SEED
 from fieldseek.experiment.metrics import ERROR_TARGETS
-from fieldseek.scenario import Scenario, ScenarioError, load_scenario
+from fieldseek.scenario import ScenarioError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_INTERRUPTED", "cli", "entry_point", "main"]
 
@@ -37,10 +37,6 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILURE", "EXIT_INTERRUPTED", "cli", "entry_p
 EXIT_INTERRUPTED = 130
 #: Environment variable that, when set, lets an unexpected error end in its traceback.
 TRACEBACK_ENV = "FIELDSEEK_TRACEBACK"
-
-
-def _scenario(name: str) -> Scenario:
-    return load_scenario(name)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -51,10 +47,10 @@ def cli() -> None:
 
 @cli.command()
 @click.argument("scenario", default="paper")
-@click.option("--steps", type=click.IntRange(min=0), default=None,
-              help="Steps of dt to simulate (default: the scenario's run.steps).")
+@click.option("--steps", type=click.IntRange(min=1), default=None,
+              help="Steps of dt to simulate (run.steps; default: the scenario's).")
 @click.option("--every", "record_every", type=click.IntRange(min=1), default=None,
-              help="Snapshot interval in steps (default: the scenario's run.record_every).")
+              help="Snapshot interval in steps (run.record_every; default: the scenario's).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder (default: runs/<scenario>-simulate).")
 @override_option
@@ -66,9 +62,8 @@ def simulate(scenario: str, steps: int | None, record_every: int | None,
     from fieldseek.plotting import save_snapshot_strip
     from fieldseek.truth import make_truth_stepper, simulate_field, snapshot_steps
 
-    sc = with_cli_overrides(_scenario(scenario), overrides)
-    steps = sc.run.steps if steps is None else steps
-    every = sc.run.record_every if record_every is None else record_every
+    sc = cli_scenario(scenario, overrides, {"run.steps": steps, "run.record_every": record_every})
+    steps, every = sc.run.steps, sc.run.record_every
     check_memory(simulation_bytes(sc, steps, every),
                  f"simulate: {steps} steps every {every} on domain.size = {list(sc.grid.shape)}",
                  hint="fewer --steps, a larger --every or a smaller domain.size")
@@ -185,12 +180,12 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
     from fieldseek.plotting import save_run_figures
 
     load_cli_plugins(plugins)
-    sc = with_cli_overrides(_scenario(scenario), overrides)
-    strategy = sc.planner.strategy if strategy is None else _strategy_name(strategy)
-    if method is not None:
-        (method,) = _method_names(method, "--method")
-    seed = sc.run.seed if seed is None else seed
-    budget = sc.run.steps if steps is None else steps
+    flags = {"planner.strategy": None if strategy is None else _strategy_name(strategy),
+             "estimation.method": None if method is None else _method_names(method,
+                                                                             "--method")[0],
+             "run.seed": seed, "run.steps": steps}
+    sc = cli_scenario(scenario, overrides, flags)
+    strategy, seed, budget = sc.planner.strategy, sc.run.seed, sc.run.steps
     budget_name = f"run.steps = {budget}" if steps is None else f"--steps {budget}"
     check_episode(sc, budget, what=f"run: {budget_name} on domain.size = "
                   f"{list(sc.grid.shape)} with run.record_every = {sc.run.record_every}")
@@ -198,8 +193,7 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
                                         (str(seed), "--seed")))
     try:
         with _progress_bar(budget, "episode") as bar:
-            res = run_episode(sc, strategy=strategy, seed=seed, steps=budget, method=method,
-                              progress=lambda done, total: bar.update(1))
+            res = run_episode(sc, progress=lambda done, total: bar.update(1))
     except ScenarioError:
         raise
     except Exception as err:  # noqa: BLE001 - a failing episode is one line, exit 1
@@ -263,12 +257,13 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
     from fieldseek.experiment.io import write_json
     from fieldseek.experiment.limits import check_memory, comparison_bytes, worker_count
     from fieldseek.plotting import plot_mapping_error, plot_paired_differences
-    from fieldseek.studies.compare import compare_strategies
+    from fieldseek.studies.compare import arm_scenarios, compare_strategies
 
     load_cli_plugins(plugins)
-    sc = with_cli_overrides(_scenario(scenario), overrides)
+    sc = cli_scenario(scenario, overrides)
     strategy_list = _strategy_names(strategies)
     method_list = None if methods is None else _method_names(methods)
+    variants = arm_scenarios(sc, strategy_list, method_list)  # bad input: before any output
     seed_list = list(range(seeds))
     arms = len(strategy_list) * (1 if method_list is None else len(method_list))
     runs = arms * seeds
@@ -290,7 +285,8 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
         with _progress_bar(runs, "episodes") as bar:
             doc = compare_strategies(sc, strategy_list, seed_list, workers,
                                      on_outcome=lambda _: bar.update(1), methods=method_list,
-                                     plugins=plugins, error_targets=(error_target,))
+                                     plugins=plugins, error_targets=(error_target,),
+                                     variants=variants)
     except ScenarioError:
         raise
     except Exception as err:  # noqa: BLE001 - a failing episode or a lost worker: exit 1

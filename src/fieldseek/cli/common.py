@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
 import click
 
-from fieldseek.scenario import Scenario, ScenarioError
+from fieldseek.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = [
     "EXIT_BAD_INPUT",
@@ -28,7 +28,7 @@ __all__ = [
     "override_option",
     "plugin_option",
     "prepare_output",
-    "with_cli_overrides",
+    "cli_scenario",
 ]
 
 #: Exit status for bad input (as argparse and click use).
@@ -210,28 +210,36 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def with_cli_overrides(sc: Scenario, overrides: tuple[str, ...]) -> Scenario:
-    """``sc`` with the ``--set`` overrides applied and validated like a file.
+def cli_scenario(name: str, overrides: tuple[str, ...],
+                 flags: Mapping[str, Any] | None = None) -> Scenario:
+    """The scenario ``name`` with the ``--set`` overrides and the flags, read and checked once.
+
+    Every flag that sets a scenario key (``--strategy`` → ``planner.strategy``, ``--method``
+    → ``estimation.method``, ``--seed`` → ``run.seed``, ``--steps`` → ``run.steps``) is an
+    override like ``--set``, so one value is checked in one place whichever route it took.
 
     Parameters
     ----------
-    sc : Scenario
-        The loaded scenario.
+    name : str
+        A built-in name or a scenario file's path.
     overrides : tuple of str
         The ``--set`` arguments, applied in order (a later one wins).
+    flags : mapping, optional
+        Dotted key → value of the flags given (None: the flag was not given); applied after
+        ``--set``, so a flag wins over ``--set`` of the same key.
 
     Returns
     -------
     Scenario
-        ``sc`` itself without overrides, else a new scenario.
+        The validated scenario, its planner and mapper built.
 
     Raises
     ------
     click.BadParameter
-        A malformed argument.
+        A malformed ``--set`` argument.
     ScenarioError
         A key the scenario does not have or a value it refuses (naming the key).
     """
-    if not overrides:
-        return sc
-    return sc.with_overrides(dict(parse_override(text) for text in overrides))
+    pairs = dict(parse_override(text) for text in overrides)
+    pairs.update({key: value for key, value in (flags or {}).items() if value is not None})
+    return load_scenario(name, pairs)

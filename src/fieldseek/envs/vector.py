@@ -54,7 +54,7 @@ from fieldseek.agent.features import (
 )
 from fieldseek.envs._common import FrameDrawer, action_space, make_scenario, observation_space
 from fieldseek.envs.single import FieldSeekEnv
-from fieldseek.estimation.paper.mapper import PaperMapper
+from fieldseek.estimation.mapper import fused_fill
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession, TruthTrajectory
 from fieldseek.field.grid import BoolArray, FloatArray
@@ -358,7 +358,7 @@ class FieldSeekVectorEnv(VectorEnv):
         r = self.scenario.robots
         plain_sensors = (r.sensing != "camera" and r.outlier_rate == 0.0 and r.stuck_step == 0
                          and r.burst_dropout == 0.0)  # their state is per episode, not batched
-        self.compiled = (type(self._sessions[0].mapper) is PaperMapper
+        self.compiled = (fused_fill(self._sessions[0].mapper) is not None
                          and self._truth.cacheable and plain_sensors)
         self._envs: list[FieldSeekEnv] = []
         if self.compiled:

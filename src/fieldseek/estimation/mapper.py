@@ -24,7 +24,7 @@ Built-in mappers, by ``estimation.method``:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -32,19 +32,22 @@ import numpy as np
 
 from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.field.pde import FieldStepper, make_stepper
+from fieldseek.registry import Registry
 
 __all__ = [
     "IDENTIFIABLE",
+    "MAPPERS",
     "MapState",
     "Mapper",
-    "MapperFactory",
-    "MapperRegistry",
     "MappingContext",
     "Readings",
     "available_mappers",
     "build_mapper",
+    "compiled",
     "expected_error_terms",
+    "fused_fill",
     "known_std",
+    "needs_truth",
     "register_mapper",
 ]
 
@@ -210,7 +213,13 @@ class MapState(Protocol):
 
 
 class Mapper(Protocol):
-    """A field reconstruction method (functional: state passed explicitly)."""
+    """A field reconstruction method (functional: state passed explicitly).
+
+    Besides these, a mapper may declare capabilities the runner asks for instead of testing
+    its type: ``identifies`` (the parameters of :data:`IDENTIFIABLE` it can learn; absent:
+    all), ``compiled`` (its steps call compiled kernels; :func:`compiled`), ``needs_truth``
+    (an oracle; :func:`needs_truth`) and ``fused_fill()`` (:func:`fused_fill`).
+    """
 
     @property
     def name(self) -> str:
@@ -245,102 +254,50 @@ class Mapper(Protocol):
         ...
 
 
-#: ``factory(options) -> Mapper``; ``options`` is the scenario's ``[estimation]`` table.
-MapperFactory = Callable[[Mapping[str, Any]], Mapper]
+def _builtins() -> dict[str, type]:
+    # imported on first use: the method modules import this one
+    from fieldseek.estimation.enkf import EnKFMapper
+    from fieldseek.estimation.paper import PaperMapper
+    from fieldseek.estimation.plume import PlumeMapper
+
+    return {"paper": PaperMapper, "plume": PlumeMapper, "enkf": EnKFMapper}
 
 
-class MapperRegistry:
-    """A name → mapper-factory table (the counterpart of the planners' registry).
-
-    Parameters
-    ----------
-    entry_points : str, optional
-        An entry-point group whose entries (method name = ``module:factory``) are listed by
-        :meth:`names` and loaded the first time :meth:`build` needs them (see
-        :mod:`fieldseek.plugins`); a factory registered under the same name wins.
-    """
-
-    def __init__(self, entry_points: str | None = None) -> None:
-        from fieldseek.plugins import EntryPointGroup
-
-        self._factories: dict[str, MapperFactory] = {}
-        self._plugins = None if entry_points is None else EntryPointGroup(entry_points)
-
-    def register(self, name: str, factory: MapperFactory) -> None:
-        """Register (or replace) the factory of method ``name``."""
-        if not name:
-            raise ValueError("mapper name must be a non-empty string")
-        self._factories[name] = factory
-
-    def names(self) -> list[str]:
-        """Return the registered method names and those of the entry points, sorted."""
-        _register_builtins(self)
-        plugins = [] if self._plugins is None else self._plugins.names()
-        return sorted({*self._factories, *plugins})
-
-    def build(self, name: str, options: Mapping[str, Any]) -> Mapper:
-        """Build method ``name`` from ``options``; ``ValueError`` for an unknown name."""
-        _register_builtins(self)
-        if name not in self._factories and self._plugins is not None:
-            from fieldseek.plugins import PluginError
-
-            try:
-                loaded = self._plugins.load(name)
-            except PluginError as err:
-                raise ValueError(f"estimation method {name!r}: {err}") from None
-            if loaded is not None:
-                if not callable(loaded):
-                    raise ValueError(f"estimation method {name!r}: entry point of group "
-                                     f"{self._plugins.group!r} is not a factory (callable)")
-                self._factories[name] = loaded
-        if name not in self._factories:
-            raise ValueError(f"unknown estimation method {name!r}; known methods: "
-                             f"{', '.join(self.names())}")
-        return self._factories[name](options)
+MAPPERS = Registry("estimation method", "methods", "estimation", _builtins,
+                   entry_points="fieldseek.mappers")
+"""The process-wide registry of mappers (registration is a process-wide act by design)."""
 
 
-def _register_builtins(registry: MapperRegistry) -> None:
-    # Imported on first use: the method modules import this one.
-    if "paper" in registry._factories:
-        return
-    from fieldseek.estimation import builtin_mappers
-
-    for name, factory in builtin_mappers().items():
-        registry._factories.setdefault(name, factory)
-
-
-DEFAULT_MAPPERS = MapperRegistry(entry_points="fieldseek.mappers")
-"""The process-wide registry behind the module-level functions."""
-
-
-def register_mapper(name: str, factory: MapperFactory) -> None:
-    """Register a mapper factory under ``name`` in the default registry.
+def register_mapper(name: str, mapper: Any) -> None:
+    """Register a mapper under ``name``.
 
     Parameters
     ----------
     name : str
         Method name, as used in ``[estimation] method`` and ``--methods``.
-    factory : callable
-        ``factory(options) -> Mapper``; ``options`` is the scenario's ``[estimation]`` table
-        and the factory must ignore the keys it does not know.
+    mapper : type or callable
+        A mapper class (a frozen dataclass whose fields are its options, read from
+        ``[estimation.<name>]``), or a factory ``factory(options: dict) -> Mapper`` handed
+        that table as a plain dict.
     """
-    DEFAULT_MAPPERS.register(name, factory)
+    MAPPERS.register(name, mapper)
 
 
 def available_mappers() -> list[str]:
     """Return the names of the registered mappers, sorted."""
-    return DEFAULT_MAPPERS.names()
+    return MAPPERS.names()
 
 
-def build_mapper(name: str, options: Mapping[str, Any]) -> Mapper:
-    """Build the mapper of method ``name``.
+def build_mapper(name: str, options: Mapping[str, Any] | None = None) -> Mapper:
+    """Build the mapper of method ``name`` from its own options.
 
     Parameters
     ----------
     name : str
         A registered method name.
-    options : mapping
-        The scenario's ``[estimation]`` table.
+    options : mapping, optional
+        The method's own table (``[estimation.<name>]``), key → value; its defaults when
+        absent.
 
     Returns
     -------
@@ -349,10 +306,56 @@ def build_mapper(name: str, options: Mapping[str, Any]) -> Mapper:
 
     Raises
     ------
-    ValueError
-        For an unknown name (the message lists the known ones).
+    ScenarioError
+        For an unknown name (the message lists the known ones), an unknown key or a bad
+        value (the message names the key).
     """
-    return DEFAULT_MAPPERS.build(name, options)
+    mapper: Mapper = MAPPERS.build(name, options or {})
+    return mapper
+
+
+def fused_fill(mapper: object) -> int | None:
+    """The fill code the runner's compiled step may run in place of the mapper, or None.
+
+    A mapper whose whole ``update``/``forecast`` is the paper's view-scope fill and a PDE
+    step says so by a method ``fused_fill() -> int | None``
+    (:class:`~fieldseek.estimation.paper.mapper.PaperMapper`); the runner then fuses it into
+    its compiled observe call instead of calling the mapper each step.
+
+    Parameters
+    ----------
+    mapper : Mapper
+        Any mapper.
+
+    Returns
+    -------
+    int or None
+        A code of :data:`~fieldseek.estimation.paper.fill.FILL_CODES`; None to drive the
+        mapper through ``update`` and ``forecast``.
+    """
+    method = getattr(mapper, "fused_fill", None)
+    return None if method is None else method()
+
+
+def needs_truth(mapper: object) -> bool:
+    """Whether the mapper is an oracle that reads the true field (attribute ``needs_truth``)."""
+    return bool(getattr(mapper, "needs_truth", False))
+
+
+def compiled(mapper: object) -> bool:
+    """Whether the mapper's steps call compiled kernels worth loading before the clock starts.
+
+    Parameters
+    ----------
+    mapper : Mapper
+        Any mapper; its optional attribute ``compiled`` says so (the built-ins do).
+
+    Returns
+    -------
+    bool
+        False for a mapper that does not say.
+    """
+    return bool(getattr(mapper, "compiled", False))
 
 
 def known_std(state: object, std: FloatArray) -> FloatArray:

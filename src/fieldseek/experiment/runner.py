@@ -19,6 +19,7 @@ way round), and switching a fault on leaves the noise and dropouts of a seed as 
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 import time
@@ -28,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from fieldseek.errors import EpisodeError
-from fieldseek.estimation.enkf.mapper import EnKFMapper
 from fieldseek.estimation.kalman import CAMERA_MODEL_ERROR, CooperativeKF
 from fieldseek.estimation.kalman import init as kf_init
 from fieldseek.estimation.mapper import (
@@ -36,22 +36,23 @@ from fieldseek.estimation.mapper import (
     MappingContext,
     Readings,
     build_mapper,
+    compiled,
     expected_error_terms,
+    fused_fill,
+    needs_truth,
 )
 from fieldseek.estimation.paper.fill import NO_FILL
-from fieldseek.estimation.paper.mapper import PaperMapper
-from fieldseek.estimation.plume.mapper import PlumeMapper
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.limits import check_episode
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.field.grid import FloatArray
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
-from fieldseek.planning.registry import build_planner
 from fieldseek.planning.visited import VisitedMap
 from fieldseek.robots.formation import formation_offsets, reform_offsets
 from fieldseek.robots.sensor_health import FROZEN_RATIO, MIN_TRUSTED, SensorHealth
 from fieldseek.robots.sensors import SensingMode, SensorFaults, SensorModel, camera_patch_side
 from fieldseek.scenario import Scenario, load_scenario
+from fieldseek.scenario.schema import checked_run_value
 from fieldseek.truth import initial_field, make_truth_stepper, snapshot_steps
 
 #: Smallest measurement standard deviation given to the filter (a noiseless scenario would
@@ -128,37 +129,57 @@ _WARM_UP_OVERRIDES = {
 }
 
 
-#: The built-in mappers' classes, whose kernels :func:`load_step_kernels` can warm up.
-_BUILTIN_MAPPER_TYPES = (PaperMapper, PlumeMapper, EnKFMapper)
-
-
 @functools.cache
-def load_step_kernels(method: str = "paper") -> float:
-    """Load the compiled step kernels (and a built-in mapper's) now, outside any episode clock.
+def _warm_up_scenario() -> Scenario:
+    """The tiny scenario of :func:`load_step_kernels` (parsed once per process)."""
+    return load_scenario("paper").with_overrides(_WARM_UP_OVERRIDES)
+
+
+#: The mapper classes whose kernels this process has loaded (as ``functools.cache`` keeps).
+_warmed_up: set[type] = set()
+
+
+def load_step_kernels(mapper: Mapper | None = None) -> float:
+    """Load the compiled step kernels (and a mapper's) now, outside any episode clock.
 
     numba loads a kernel from its on-disk cache (or compiles it, the first time after an
     install) at its first call in a process: ~0.4 s for the step kernels, ~17 s to compile
-    them. :func:`run_episode` calls this first, once per process and method, so that
-    ``wall_seconds`` and ``steps_per_second`` measure the episode and not the loading. It
-    runs a 32-step ``proposed`` episode on a 16² copy of the ``paper`` scenario with the
-    method's mapper (a few ms once loaded).
+    them. :func:`run_episode` calls this first, so that ``wall_seconds`` and
+    ``steps_per_second`` measure the episode and not the loading. It runs a 32-step
+    ``proposed`` episode on a 16² copy of the ``paper`` scenario (a few ms once loaded) with
+    a copy of the caller's mapper when that mapper says its steps are compiled
+    (:func:`~fieldseek.estimation.mapper.compiled`), once per process and mapper class.
 
     Parameters
     ----------
-    method : str, optional
-        A built-in reconstruction method (``paper``, ``plume``, ``enkf``).
+    mapper : Mapper, optional
+        The mapper to warm up (default: the tiny scenario's own, the paper's fill and step).
 
     Returns
     -------
     float
-        Seconds it took (on the first call; later calls return the same value).
+        Seconds it took (0 when nothing was left to load).
     """
+    tiny = _warm_up_scenario()
+    if mapper is None:
+        mapper = build_mapper("paper")
+    if type(mapper) in _warmed_up or not compiled(mapper):
+        return 0.0
     start = time.perf_counter()
-    tiny = load_scenario("paper").with_overrides(_WARM_UP_OVERRIDES)
-    planner = build_planner("proposed", tiny.planner.options())
-    mapper = build_mapper(method, tiny.estimation.options())
-    _EpisodeLoop(tiny, planner, mapper, 0, tiny.run.steps).run(None)
+    # a copy: the caller's class and options, without touching the caller's object
+    _EpisodeLoop(tiny, tiny.planner.planner, copy.deepcopy(mapper), 0, tiny.run.steps).run(None)
+    _warmed_up.add(type(mapper))
     return time.perf_counter() - start
+
+
+def _overridden(scenario: Scenario, strategy: str | None, method: str | None) -> Scenario:
+    """The scenario with ``planner.strategy`` / ``estimation.method`` replaced, re-validated."""
+    overrides = {}
+    if strategy is not None and strategy != scenario.planner.strategy:
+        overrides["planner.strategy"] = strategy
+    if method is not None and method != scenario.estimation.method:
+        overrides["estimation.method"] = method
+    return scenario.with_overrides(overrides) if overrides else scenario
 
 
 def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | None = None,
@@ -167,10 +188,15 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
                 progress: ProgressCallback | None = None) -> EpisodeResult:
     """Run one closed-loop episode: seek, explore, reconstruct.
 
+    ``strategy``, ``method``, ``seed`` and ``steps`` are overrides of the scenario's keys
+    (``planner.strategy``, ``estimation.method``, ``run.seed``, ``run.steps``), checked as a
+    file's or ``--set``'s are: ``method="paper"`` with ``estimation.identify`` is refused as
+    ``--set estimation.method=paper`` is.
+
     Parameters
     ----------
     scenario : Scenario
-        The scenario.
+        The scenario; its planner and mapper were built when it was read.
     strategy : str, optional
         A registered strategy name (default: ``planner.strategy`` of the scenario).
     seed : int, optional
@@ -178,13 +204,13 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
     steps : int, optional
         Step budget K (default: ``run.steps``).
     planner : Planner, optional
-        A planner object to use instead of building ``strategy`` from the registry (its
-        ``name`` is recorded as the strategy).
+        A planner object to use instead of the scenario's (its ``name`` is recorded as the
+        strategy).
     method : str, optional
         A registered reconstruction method (default: ``estimation.method``).
     mapper : Mapper, optional
-        A mapper object to use instead of building ``method`` from the registry (its
-        ``name`` is recorded as the method).
+        A mapper object to use instead of the scenario's (its ``name`` is recorded as the
+        method).
     progress : callable, optional
         ``progress(done, total)`` after every step.
 
@@ -196,31 +222,28 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
 
     Raises
     ------
+    ScenarioError
+        For an override the scenario refuses (naming the key).
     EpisodeError
         When the true field or the map becomes non-finite, or the planner breaks its
         protocol; the message names the cause and the step.
     ResourceLimitError
         When the episode's preallocated arrays would not fit in memory (before any run).
     """
-    strategy = scenario.planner.strategy if strategy is None else strategy
-    seed = scenario.run.seed if seed is None else int(seed)
-    budget = scenario.run.steps if steps is None else int(steps)
-    if planner is None:
-        planner = build_planner(strategy, scenario.planner.options())
-    else:
-        strategy = planner.name
-    if mapper is None:
-        est = scenario.estimation
-        mapper = build_mapper(est.method if method is None else method, est.options())
+    scenario = _overridden(scenario, None if planner is not None else strategy,
+                           None if mapper is not None else method)
+    seed = scenario.run.seed if seed is None else checked_run_value("seed", seed)
+    budget = scenario.run.steps if steps is None else checked_run_value("steps", steps)
+    planner = scenario.planner.planner if planner is None else planner
+    mapper = scenario.estimation.mapper if mapper is None else mapper
     check_episode(scenario, budget)  # refuses, in one line, what would not fit in memory
     load_step_kernels()
-    if type(mapper) in _BUILTIN_MAPPER_TYPES:
-        load_step_kernels(mapper.name)
+    load_step_kernels(mapper)
     loop = _EpisodeLoop(scenario, planner, mapper, seed, budget)
     start = time.perf_counter()
     last = loop.run(progress)
     wall = time.perf_counter() - start
-    return loop.result(strategy, seed, last, wall)
+    return loop.result(planner.name, seed, last, wall)
 
 
 class _EpisodeLoop:
@@ -275,13 +298,13 @@ class _EpisodeLoop:
             identify=est.identify, prior_diffusion=est.prior_diffusion,
             prior_advection=np.asarray(est.prior_advection, dtype=np.float64))
         self.map_state = self.mapper.init(self.map_ctx, self.mapper_rng)
-        # Exactly the built-in class: a subclass may override update/forecast.
-        self.paper_fast_path = type(self.mapper) is PaperMapper
-        fill = self.mapper.fill_code if isinstance(self.mapper, PaperMapper) else NO_FILL
-        self.ints[sk.FILL_MODE] = fill if self.paper_fast_path else NO_FILL
+        # The mapper says whether the compiled step may run its fill in its place.
+        fill = fused_fill(self.mapper)
+        self.paper_fast_path = fill is not None
+        self.ints[sk.FILL_MODE] = NO_FILL if fill is None else fill
         self.nan_std = np.full(sc.grid.shape, np.nan)
-        # Only the paper's "truth" fill (an oracle for studies) is handed the true field.
-        self.wants_oracle = isinstance(self.mapper, PaperMapper) and self.mapper.fill == "truth"
+        # Only an oracle (the paper's "truth" fill, for studies) is handed the true field.
+        self.wants_oracle = needs_truth(self.mapper)
 
     def _build_team(self) -> None:
         """Robots in formation, their sensors, filter and the kernels' settings and buffers."""

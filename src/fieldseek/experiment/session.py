@@ -26,7 +26,7 @@ import numba
 import numpy as np
 
 from fieldseek.estimation.kalman import predict_in_place
-from fieldseek.estimation.mapper import Mapper, build_mapper
+from fieldseek.estimation.mapper import Mapper
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.experiment.runner import _EpisodeLoop, load_step_kernels
@@ -35,6 +35,7 @@ from fieldseek.planning.base import Command, Observation, PlanningContext
 from fieldseek.robots.dynamics import euler_kernel
 from fieldseek.robots.formation import control_kernel
 from fieldseek.scenario import Scenario
+from fieldseek.scenario.schema import checked_run_value
 from fieldseek.truth import initial_field, make_truth_stepper
 
 __all__ = ["TRUTH_CACHE_BYTES", "EpisodeSession", "TruthTrajectory", "robots_move_kernel"]
@@ -237,20 +238,18 @@ class EpisodeSession:
     def __init__(self, scenario: Scenario, *, steps: int | None = None,
                  method: str | None = None, mapper: Mapper | None = None,
                  name: str = "agent", truth: TruthTrajectory | None = None) -> None:
+        if mapper is None and method is not None and method != scenario.estimation.method:
+            scenario = scenario.with_overrides({"estimation.method": method})
         self.scenario = scenario
-        self.budget = scenario.run.steps if steps is None else int(steps)
-        if self.budget < 1:
-            raise ValueError(f"steps = {self.budget}: must be >= 1")
-        if mapper is None:
-            est = scenario.estimation
-            mapper = build_mapper(est.method if method is None else method, est.options())
-        self.mapper = mapper
+        self.budget = scenario.run.steps if steps is None else checked_run_value("steps", steps)
+        self.mapper = scenario.estimation.mapper if mapper is None else mapper
         self.name = name
         self._seat = _Seat(name)
         if truth is None or truth.steps < self.budget:
             truth = TruthTrajectory(scenario, self.budget)
         self.truth = truth
         load_step_kernels()
+        load_step_kernels(self.mapper)
         self._loop: _EpisodeLoop | None = None
         self._finished = False
         self._k = 0

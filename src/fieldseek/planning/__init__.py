@@ -1,8 +1,8 @@
 """Path planning for the formation centre: source seeking, Algorithm 1 and baselines.
 
-A planner is a frozen dataclass of hyperparameters with ``init(ctx, rng) -> state`` and
-``step(state, obs, ctx, rng) -> (state, Command)``; build one by name with
-:func:`build_planner`.
+A planner is a frozen dataclass whose fields are its options, with ``init(ctx, rng) ->
+state`` and ``step(state, obs, ctx, rng) -> (state, Command)``; build one by name with
+:func:`build_planner`, or construct its class.
 """
 
 from fieldseek.planning.base import (
@@ -24,7 +24,7 @@ from fieldseek.planning.destination import (
 )
 from fieldseek.planning.proposed import GradientPlanner, ProposedPlanner
 from fieldseek.planning.registry import (
-    StrategyRegistry,
+    STRATEGIES,
     available_strategies,
     build_planner,
     register_strategy,
@@ -45,7 +45,7 @@ __all__ = [
     "ProposedPlanner",
     "RandomPlanner",
     "SeekParams",
-    "StrategyRegistry",
+    "STRATEGIES",
     "VisitedMap",
     "available_strategies",
     "build_planner",

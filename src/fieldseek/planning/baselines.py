@@ -16,7 +16,9 @@ from typing import Literal
 
 import numpy as np
 
+from fieldseek.checks import boolean, choice
 from fieldseek.field.grid import FloatArray
+from fieldseek.options import check_fields, option
 from fieldseek.planning.base import Command, Observation, PlanningContext, clamp_velocity
 
 __all__ = [
@@ -142,19 +144,18 @@ class LawnmowerPlanner:
     Parameters
     ----------
     direction : {"x", "y"}
-        Axis the lanes run along (option ``lawnmower_direction``).
+        Axis the lanes run along (``[planner.lawnmower] direction``).
     repeat : bool
         When the sweep is complete: False holds there with ``done=True``; True retraces it
-        backwards, and so on forever (option ``lawnmower_repeat``).
+        backwards, and so on forever (``[planner.lawnmower] repeat``).
     """
 
-    direction: Literal["x", "y"] = "x"
-    repeat: bool = False
+    direction: Literal["x", "y"] = option("x", choice("x", "y"), "axis the lanes run along")
+    repeat: bool = option(False, boolean(), "retrace the sweep instead of ending")
     name: str = "lawnmower"
 
     def __post_init__(self) -> None:
-        if self.direction not in ("x", "y"):
-            raise ValueError(f"lawnmower_direction must be 'x' or 'y', got {self.direction!r}")
+        check_fields(self)
 
     def init(self, ctx: PlanningContext, rng: np.random.Generator) -> LawnmowerState:
         """Build the sweep; ``rng`` is not used."""

@@ -28,7 +28,9 @@ from typing import Literal
 import numba
 import numpy as np
 
+from fieldseek.checks import choice, integer, real
 from fieldseek.field.grid import BoolArray, FloatArray
+from fieldseek.options import check_fields, option
 from fieldseek.planning.visited import VisitedMap
 
 __all__ = [
@@ -47,6 +49,10 @@ Fallback = Literal["none", "grown", "nearest", "exhausted"]
 
 _NOT_FOUND = -1.0
 """Ray parameter reported when a segment crosses no visited cell."""
+
+
+#: Most Algorithm 1 candidates (their cost per step is in Python).
+MAX_CANDIDATES = 10_000
 
 
 @dataclass(frozen=True)
@@ -72,23 +78,18 @@ class DestinationParams:
         Factor by which d grows while no candidate is left (> 1).
     """
 
-    distance: float = 30.0
-    candidates: int = 36
-    temperature: float = 1.0
-    similarity: Similarity = "centre"
-    growth: float = 1.5
+    distance: float = option(30.0, real(0.0, strict=True), "d of Algorithm 1, length",
+                             key="destination_distance")
+    candidates: int = option(36, integer(1, MAX_CANDIDATES), "K, candidates on the circle")
+    temperature: float = option(1.0, real(0.0, strict=True),
+                                "T of Eq. (8), length (1 is the paper)")
+    similarity: Similarity = option("centre", choice("centre", "printed"),
+                                    "angle at r_c, or Eq. (6) as printed (at C_u)")
+    growth: float = option(1.5, real(1.0, strict=True),
+                           "growth of d while no candidate is left", key="distance_growth")
 
     def __post_init__(self) -> None:
-        if not self.distance > 0:
-            raise ValueError(f"destination_distance must be > 0, got {self.distance}")
-        if self.candidates < 1:
-            raise ValueError(f"candidates must be >= 1, got {self.candidates}")
-        if not self.temperature > 0:
-            raise ValueError(f"temperature must be > 0, got {self.temperature}")
-        if self.similarity not in ("printed", "centre"):
-            raise ValueError(f"similarity must be 'printed' or 'centre', got {self.similarity!r}")
-        if not self.growth > 1:
-            raise ValueError(f"distance_growth must be > 1, got {self.growth}")
+        check_fields(self)
 
 
 @dataclass(frozen=True)

@@ -49,8 +49,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fieldseek.checks import boolean, integer, positive_list, real
 from fieldseek.estimation.mapper import known_std
 from fieldseek.field.grid import FloatArray, sample_bilinear
+from fieldseek.options import check_fields, group, option
 from fieldseek.planning.base import (
     Command,
     DeclaredSource,
@@ -98,6 +100,11 @@ LOOKAHEAD_POOL = 12
 ABS_PER_SIGMA = math.sqrt(2.0 / math.pi)
 
 
+#: Most candidates per ring and second-leg directions (each costs per decision, in Python).
+MAX_RING_CANDIDATES = 10_000
+MAX_LOOKAHEAD = 360
+
+
 @dataclass(frozen=True)
 class InformativeParams:
     """Hyperparameters of the uncertainty-driven destination choice.
@@ -143,36 +150,22 @@ class InformativeParams:
         place, where the paper's stall rule waits ``window`` = 12).
     """
 
-    radii: tuple[float, ...] = (0.5, 1.0, 1.5)
-    candidates: int = 36
-    temperature: float = 0.0
-    unseen: float = 0.0
-    detection: float = 20.0
-    prior: float = 1.0
-    wall: float = 1.0
-    lookahead: int = 12
-    adopt: bool = True
-    interrupt: bool = True
-    settle: int = 5
-    patience: int = 2
+    radii: tuple[float, ...] = option((0.5, 1.0, 1.5), positive_list(),
+                                      "candidate rings, fractions of d")
+    candidates: int = option(36, integer(1, MAX_RING_CANDIDATES), "candidates per ring")
+    temperature: float = option(0.0, real(0.0), "0 takes the best candidate; > 0 draws")
+    unseen: float = option(0.0, real(0.0), "σ floor off Γ's trail, × peak |ẑ|")
+    detection: float = option(20.0, real(0.0, strict=True), "detection radius R, length")
+    prior: float = option(1.0, real(0.0), "sources not yet found expected in Ω")
+    wall: float = option(1.0, real(0.0), "prior taper at the walls, × R")
+    lookahead: int = option(12, integer(0, MAX_LOOKAHEAD), "second-leg directions (0: one leg)")
+    adopt: bool = option(True, boolean(), "declare the mapper's settled sources")
+    interrupt: bool = option(True, boolean(), "a new plume's gradient ends an EXPLORE leg")
+    settle: int = option(5, integer(1), "steps a mapped source must stay put")
+    patience: int = option(2, integer(0), "steps to wait for a gradient on arrival")
 
     def __post_init__(self) -> None:
-        if not self.radii or min(self.radii) <= 0.0:
-            raise ValueError(f"informative radii must be positive, got {self.radii}")
-        if self.candidates < 1:
-            raise ValueError(f"informative_candidates must be >= 1, got {self.candidates}")
-        if self.temperature < 0.0:
-            raise ValueError(f"informative_temperature must be >= 0, got {self.temperature}")
-        if not self.detection > 0.0:
-            raise ValueError(f"informative_detection must be > 0, got {self.detection}")
-        if self.prior < 0.0:
-            raise ValueError(f"informative_prior must be >= 0, got {self.prior}")
-        if self.lookahead < 0:
-            raise ValueError(f"informative_lookahead must be >= 0, got {self.lookahead}")
-        if self.settle < 1:
-            raise ValueError(f"informative_settle must be >= 1, got {self.settle}")
-        if self.patience < 0:
-            raise ValueError(f"informative_patience must be >= 0, got {self.patience}")
+        check_fields(self)
 
 
 @dataclass(frozen=True)
@@ -327,7 +320,7 @@ class InformativePlanner(ProposedPlanner):
         Candidate rings, the discovery model and the draw.
     """
 
-    informative: InformativeParams = field(default_factory=InformativeParams)
+    informative: InformativeParams = group(InformativeParams)
     name: str = "informative"
 
     def init(self, ctx: PlanningContext, rng: np.random.Generator) -> InformativeState:  # type: ignore[override]

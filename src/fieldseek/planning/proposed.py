@@ -25,6 +25,7 @@ from typing import Literal
 import numpy as np
 
 from fieldseek.field.grid import FloatArray
+from fieldseek.options import shared
 from fieldseek.planning.base import (
     Command,
     DeclaredSource,
@@ -123,8 +124,8 @@ class ProposedPlanner:
         Algorithm 1 hyperparameters.
     """
 
-    seek: SeekParams = field(default_factory=SeekParams)
-    destination: DestinationParams = field(default_factory=DestinationParams)
+    seek: SeekParams = shared(SeekParams)
+    destination: DestinationParams = shared(DestinationParams)
     name: str = "proposed"
 
     def init(self, ctx: PlanningContext, rng: np.random.Generator) -> ProposedState:
@@ -239,7 +240,7 @@ class GradientPlanner:
         Controller and source-test hyperparameters (``stop_at_declared`` is irrelevant).
     """
 
-    seek: SeekParams = field(default_factory=SeekParams)
+    seek: SeekParams = shared(SeekParams)
     name: str = "gradient"
 
     def init(self, ctx: PlanningContext, rng: np.random.Generator) -> GradientState:

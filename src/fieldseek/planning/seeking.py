@@ -44,7 +44,9 @@ from typing import Literal
 import numba
 import numpy as np
 
+from fieldseek.checks import between, boolean, integer, real
 from fieldseek.field.grid import FloatArray
+from fieldseek.options import check_fields, option
 from fieldseek.planning.base import DeclaredSource, Observation, PlanningContext, clamp_velocity
 
 __all__ = [
@@ -68,6 +70,10 @@ DUPLICATE_SCOPE_WIDTHS = 2.0
 
 #: Relative regularisation of a gradient covariance before inverting it.
 _EPS = float(np.finfo(np.float64).eps)
+
+
+#: Longest seek window, steps (the test keeps that many steps of history).
+MAX_WINDOW = 100_000
 
 
 @dataclass(frozen=True)
@@ -97,28 +103,21 @@ class SeekParams:
         ``DUPLICATE_SCOPE_WIDTHS`` times the scope width.
     """
 
-    gradient_significance: float = 3.0
-    window: int = 12
-    oscillation_ratio: float = 0.35
-    rise_tolerance: float = 0.02
-    stop_at_declared: bool = True
-    revisit_angle: float = 20.0
-    revisit_slope: float = 0.05
-    duplicate_radius: float | None = None
+    gradient_significance: float = option(3.0, real(0.0),
+                                          "Mahalanobis norm of ∇ẑ needed to trust it")
+    window: int = option(12, integer(4, MAX_WINDOW), "steps of the source test and stall rule")
+    oscillation_ratio: float = option(0.35, between(0.0, 1.0),
+                                      "net / path length that counts as oscillating")
+    rise_tolerance: float = option(0.02, real(0.0), "relative rise of ẑ that is not rising")
+    stop_at_declared: bool = option(True, boolean(), "abandon an ascent to a declared source")
+    revisit_angle: float = option(20.0, between(0.0, 180.0), "angle tolerance of that, degrees")
+    revisit_slope: float = option(0.05, real(0.0), "relative rise per step that rule needs")
+    duplicate_radius: float | None = option(None, real(0.0, strict=True),
+                                            "a maximum this near is the same source, length "
+                                            "(absent: 2 scope widths)")
 
     def __post_init__(self) -> None:
-        checks = {
-            "gradient_significance": self.gradient_significance >= 0,
-            "window": self.window >= 4,
-            "oscillation_ratio": 0 < self.oscillation_ratio < 1,
-            "rise_tolerance": self.rise_tolerance >= 0,
-            "revisit_angle": 0 < self.revisit_angle < 180,
-            "revisit_slope": self.revisit_slope >= 0,
-            "duplicate_radius": self.duplicate_radius is None or self.duplicate_radius > 0,
-        }
-        for key, ok in checks.items():
-            if not ok:
-                raise ValueError(f"planner option {key} out of range: {getattr(self, key)!r}")
+        check_fields(self)
 
     def radius(self, ctx: PlanningContext) -> float:
         """Return the duplicate radius for this episode, domain units."""

@@ -95,9 +95,51 @@ def _arms(strategies: Sequence[str],
     return [(s, m) for s in strategies for m in methods]
 
 
+def _variant(scenario: Scenario, strategy: str, method: str | None) -> Scenario:
+    """The scenario of one arm: its strategy and method as overrides of the file's keys."""
+    overrides: dict[str, str] = {}
+    if strategy != scenario.planner.strategy:
+        overrides["planner.strategy"] = strategy
+    if method is not None and method != scenario.estimation.method:
+        overrides["estimation.method"] = method
+    return scenario.with_overrides(overrides) if overrides else scenario
+
+
+Arms = dict[tuple[str, str | None], Scenario]
+"""The scenario of each arm, by (strategy, method or None)."""
+
+
+def arm_scenarios(scenario: Scenario, strategies: Sequence[str],
+                  methods: Sequence[str] | None = None) -> Arms:
+    """The scenario of every arm, each read and checked once (a bad arm is refused first).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    strategies : sequence of str
+        Registered strategy names.
+    methods : sequence of str, optional
+        Reconstruction methods crossed with the strategies (default: the scenario's).
+
+    Returns
+    -------
+    dict
+        (strategy, method or None) → the scenario with ``planner.strategy`` and
+        ``estimation.method`` overridden.
+
+    Raises
+    ------
+    ScenarioError
+        For an arm the scenario refuses (``method = "paper"`` with ``estimation.identify``).
+    """
+    return {arm: _variant(scenario, *arm) for arm in _arms(strategies, methods)}
+
+
 def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Sequence[int],
                      workers: int = 1, methods: Sequence[str] | None = None,
-                     plugins: Sequence[str] = ()) -> Iterator[EpisodeOutcome]:
+                     plugins: Sequence[str] = (),
+                     variants: Arms | None = None) -> Iterator[EpisodeOutcome]:
     """Yield the outcome of every (arm, seed) pair as it completes.
 
     Parameters
@@ -115,23 +157,29 @@ def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Seque
         Reconstruction methods; every strategy runs with each (default: the scenario's).
     plugins : sequence of str, optional
         Plugin modules every worker imports before its episodes.
+    variants : dict, optional
+        The arms' scenarios (:func:`arm_scenarios`), when the caller built them already.
 
     Yields
     ------
     EpisodeOutcome
         In completion order.
     """
-    runs = [(s, m, seed) for s, m in _arms(strategies, methods) for seed in seeds]
+    arms = _arms(strategies, methods)
+    if variants is None:
+        variants = arm_scenarios(scenario, strategies, methods)
+    runs = [(s, m, seed) for s, m in arms for seed in seeds]
     plugins = tuple(plugins)
     workers = min(workers, len(runs))
     if workers <= 1:
         for s, m, seed in runs:
-            yield run_one(scenario, s, seed, m, plugins)
+            yield run_one(variants[s, m], s, seed, m, plugins)
         return
     context = multiprocessing.get_context("forkserver")
     with ProcessPoolExecutor(max_workers=workers, mp_context=context,
                              initializer=worker_setup, initargs=(plugins, os.getpid())) as pool:
-        futures = [pool.submit(run_one, scenario, s, seed, m, plugins) for s, m, seed in runs]
+        futures = [pool.submit(run_one, variants[s, m], s, seed, m, plugins)
+                   for s, m, seed in runs]
         try:
             for future in as_completed(futures):
                 yield future.result()
@@ -245,7 +293,8 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
                        on_outcome: Callable[[EpisodeOutcome], None] | None = None,
                        methods: Sequence[str] | None = None,
                        plugins: Sequence[str] = (),
-                       error_targets: Sequence[float] = ()) -> dict[str, Any]:
+                       error_targets: Sequence[float] = (),
+                       variants: Arms | None = None) -> dict[str, Any]:
     """Run and aggregate a comparison; see :func:`aggregate` for the document returned.
 
     Parameters
@@ -266,6 +315,8 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
         Plugin modules the workers import (``--plugin``).
     error_targets : sequence of float, optional
         Normalised errors to report steps to besides ``ERROR_TARGETS`` (``--error-target``).
+    variants : dict, optional
+        The arms' scenarios (:func:`arm_scenarios`), when the caller built them already.
 
     Returns
     -------
@@ -273,7 +324,8 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
         The ``comparison.json`` document.
     """
     outcomes = []
-    for outcome in iterate_outcomes(scenario, strategies, seeds, workers, methods, plugins):
+    for outcome in iterate_outcomes(scenario, strategies, seeds, workers, methods, plugins,
+                                    variants):
         outcomes.append(outcome)
         if on_outcome is not None:
             on_outcome(outcome)

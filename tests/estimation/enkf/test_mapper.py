@@ -8,7 +8,7 @@ import pytest
 
 import fieldseek as fs
 from fieldseek.estimation.enkf import kernels as ek
-from fieldseek.estimation.enkf.mapper import EnKFMapper, enkf_factory
+from fieldseek.estimation.enkf.mapper import EnKFMapper
 from fieldseek.estimation.mapper import MappingContext, Readings, build_mapper
 from fieldseek.field.grid import Grid, sample_bilinear
 from fieldseek.field.pde import make_stepper
@@ -304,12 +304,13 @@ def test_same_seed_same_episode_other_seed_other_prior(small_scenario):
 
 
 def test_factory_reads_the_estimation_table_and_refuses_bad_values(small_scenario):
-    sc = small_scenario.with_overrides({"estimation.method": "enkf", "estimation.ensemble": 8,
-                                        "estimation.localization": 5.0})
-    mapper = build_mapper("enkf", sc.estimation.options())
+    sc = small_scenario.with_overrides({"estimation.method": "enkf",
+                                        "estimation.enkf.ensemble": 8,
+                                        "estimation.enkf.localization": 5.0})
+    mapper = sc.estimation.mapper
     assert isinstance(mapper, EnKFMapper)
     assert (mapper.ensemble, mapper.localization) == (8, 5.0)
-    assert enkf_factory({"prior_length": 3.0}).prior_length == 3.0
+    assert build_mapper("enkf", {"prior_length": 3.0}).prior_length == 3.0
     with pytest.raises(ValueError, match="ensemble"):
         EnKFMapper(ensemble=1)
     with pytest.raises(ValueError, match="localization"):
@@ -320,7 +321,7 @@ def test_factory_reads_the_estimation_table_and_refuses_bad_values(small_scenari
         EnKFMapper(parameter_weight=1.5)
     with pytest.raises(ValueError, match="parameter_update"):
         EnKFMapper(parameter_update="batch")
-    assert enkf_factory({"parameter_update": "ensemble"}).parameter_update == "ensemble"
+    assert build_mapper("enkf", {"parameter_update": "ensemble"}).parameter_update == "ensemble"
 
 
 def test_closed_loop_beats_the_paper_mapper_with_a_sensible_spread(small_scenario):

@@ -76,7 +76,7 @@ def test_truth_fill_copies_the_truth_and_needs_it():
     np.testing.assert_array_equal(est[box][mask], truth[box][mask])
     with pytest.raises(ValueError, match="truth"):
         ViewScopeFill("truth").apply(est, GRID, pos, np.zeros(4), np.zeros(6), pos.mean(0))
-    with pytest.raises(ValueError, match="estimation.fill"):
+    with pytest.raises(ValueError, match="fill must be one of"):
         ViewScopeFill("spline")
 
 

@@ -3,6 +3,6 @@
 Modules: ``mapper`` (the method and its state), ``kernels`` (its compiled kernels).
 """
 
-from fieldseek.estimation.enkf.mapper import EnKFMapper, EnKFState, enkf_factory
+from fieldseek.estimation.enkf.mapper import EnKFMapper, EnKFState
 
-__all__ = ["EnKFMapper", "EnKFState", "enkf_factory"]
+__all__ = ["EnKFMapper", "EnKFState"]

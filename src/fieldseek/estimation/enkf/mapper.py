@@ -38,21 +38,22 @@ Identification
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import ClassVar
 
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
+from fieldseek.checks import choice, fraction, integer, real
 from fieldseek.estimation.enkf import kernels as ek
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.field.pde import STABILITY_SAFETY
 from fieldseek.field.stencil import interior_stencil, resolve_scheme, stable_dt
+from fieldseek.options import check_fields, option
 
 __all__ = ["ADVECTION_RANGE", "DIFFUSION_RANGE", "PARAMETER_UPDATES", "TANGENT_STEP",
-           "EnKFMapper", "EnKFState", "enkf_factory"]
+           "MAX_ENSEMBLE", "EnKFMapper", "EnKFState"]
 
 #: Identified θ_n are kept within [prior / this, prior × this]: wide enough for a prior off by
 #: a factor of two or three, narrow enough that two substeps stay stable on the built-ins.
@@ -63,6 +64,10 @@ ADVECTION_RANGE = 0.5
 
 #: How the identified parameters are updated (``parameter_update``).
 PARAMETER_UPDATES = ("ensemble", "tangent")
+#: Most members (each is a grid-sized array stepped every step).
+MAX_ENSEMBLE = 4096
+#: Largest prior std of log θ (e⁵ ≈ 150: a wider prior draws θ the stepper cannot step).
+MAX_LOG_SPREAD = 5.0
 #: Step of the finite difference that propagates the sensitivities, in the parameters' own
 #: units (log θ, and v in domain units per unit time): the stencil is linear in θ and
 #: quadratic in v, so the truncation error is O(this) relative, the rounding error
@@ -157,9 +162,9 @@ class EnKFMapper:
     Parameters
     ----------
     ensemble : int
-        Number of members N (``estimation.ensemble``).
+        Number of members N.
     localization : float
-        Gaspari–Cohn length c, domain units (``estimation.localization``): the weight is
+        Gaspari–Cohn length c, domain units: the weight is
         0.21 at c and zero from 2c on, so a reading updates the nodes within 2c of it.
     prior_length : float
         Correlation length ℓ of the prior fields, domain units: about the autocorrelation
@@ -195,31 +200,28 @@ class EnKFMapper:
         Method name.
     """
 
-    ensemble: int = 32
-    localization: float = 15.0
-    prior_length: float = 10.0
-    prior_amplitude: float = 1.0
-    diffusion_spread: float = 0.3
-    advection_spread: float = 0.05
-    parameter_weight: float = 1.0
-    parameter_update: str = "tangent"
+    ensemble: int = option(32, integer(2, MAX_ENSEMBLE), "members N")
+    localization: float = option(15.0, real(0.0, strict=True),
+                                 "Gaspari-Cohn length c, length (zero weight from 2c)")
+    prior_length: float = option(10.0, real(0.0, strict=True),
+                                 "correlation length of the prior fields, length")
+    prior_amplitude: float = option(1.0, real(0.0, strict=True),
+                                    "pointwise prior std, concentration")
+    diffusion_spread: float = option(0.3, real(0.0, hi=MAX_LOG_SPREAD),
+                                     "prior std of log θ when θ is identified")
+    advection_spread: float = option(0.05, real(0.0), "prior std of each wind component "
+                                                      "when v is identified, length per time")
+    parameter_weight: float = option(1.0, fraction(), "weight of the parameters' update")
+    parameter_update: str = option("tangent", choice(*PARAMETER_UPDATES),
+                                   "how identified parameters learn")
     name: str = "enkf"
+    #: What it can learn from the readings.
+    identifies: ClassVar[tuple[str, ...]] = ("diffusion", "advection")
+    #: Its analysis and forecast are compiled kernels.
+    compiled: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
-        if self.ensemble < 2:
-            raise ValueError(f"estimation.ensemble = {self.ensemble}: needs at least 2 members")
-        for key in ("localization", "prior_length", "prior_amplitude"):
-            if not getattr(self, key) > 0.0:
-                raise ValueError(f"estimation.{key} = {getattr(self, key)}: must be > 0")
-        for key in ("diffusion_spread", "advection_spread"):
-            if not getattr(self, key) >= 0.0:
-                raise ValueError(f"estimation.{key} = {getattr(self, key)}: must be >= 0")
-        if self.parameter_update not in PARAMETER_UPDATES:
-            raise ValueError(f"estimation.parameter_update = {self.parameter_update!r}: "
-                             f"one of {PARAMETER_UPDATES}")
-        if not 0.0 <= self.parameter_weight <= 1.0:
-            raise ValueError(f"estimation.parameter_weight = {self.parameter_weight}: "
-                             "must be in [0, 1]")
+        check_fields(self)
 
     def prior_ensemble(self, grid: Grid, boundary: str, rng: np.random.Generator) -> FloatArray:
         """Draw the prior members: smooth zero-mean Gaussian random fields.
@@ -482,28 +484,3 @@ class EnKFMapper:
         state._spread_fresh = False
         return state
 
-
-def enkf_factory(options: Mapping[str, Any]) -> EnKFMapper:
-    """Build the ``enkf`` mapper from the ``[estimation]`` table.
-
-    Parameters
-    ----------
-    options : mapping
-        Reads ``ensemble`` and ``localization``, and (keys the scenario schema does not know
-        yet) ``prior_length``, ``prior_amplitude``, ``diffusion_spread``,
-        ``advection_spread``, ``parameter_weight`` and ``parameter_update``; ignores the
-        rest.
-
-    Returns
-    -------
-    EnKFMapper
-        The mapper (defaults of :class:`EnKFMapper` for absent keys).
-    """
-    defaults = EnKFMapper()
-    kw: dict[str, Any] = {"ensemble": int(options.get("ensemble", defaults.ensemble)),
-                          "parameter_update": str(options.get("parameter_update",
-                                                              defaults.parameter_update))}
-    for key in ("localization", "prior_length", "prior_amplitude", "diffusion_spread",
-                "advection_spread", "parameter_weight"):
-        kw[key] = float(options.get(key, getattr(defaults, key)))
-    return EnKFMapper(**kw)

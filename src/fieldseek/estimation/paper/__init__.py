@@ -4,6 +4,6 @@ Modules: ``mapper`` (the method and its state), ``fill`` (filling Γ(k) with the
 estimates, with its compiled kernel).
 """
 
-from fieldseek.estimation.paper.mapper import PaperMapper, PaperMapState, paper_factory
+from fieldseek.estimation.paper.mapper import PaperMapper, PaperMapState
 
-__all__ = ["PaperMapState", "PaperMapper", "paper_factory"]
+__all__ = ["PaperMapState", "PaperMapper"]

@@ -6,7 +6,7 @@ the nodes inside the current view-scope Γ(k), the polygon of the robots' positi
 overwritten with values derived from the robots' measurements. Only Γ's bounding box is
 touched by the fill.
 
-Fill modes (``estimation.fill``)
+Fill modes (``[estimation.paper] fill``)
 --------------------------------
 ``"local-model"`` (default)
     The filter's local quadratic model ẑ_c + ∇ẑ_c·d + ½ dᵀĤd (d = r − r_c): smoother than
@@ -220,7 +220,7 @@ class ViewScopeFill:
 
     def __post_init__(self) -> None:
         if self.mode not in FILL_MODES:
-            raise ValueError(f"estimation.fill must be one of {FILL_MODES}, got {self.mode!r}")
+            raise ValueError(f"fill must be one of {FILL_MODES}, got {self.mode!r}")
 
     def apply(self, estimate: FloatArray, grid: Grid, positions: FloatArray,
               readings: FloatArray, filter_mean: FloatArray, centre: FloatArray,

@@ -14,16 +14,17 @@ the same numerics; a test checks that the two give the same episode.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import ClassVar
 
 import numpy as np
 
+from fieldseek.checks import choice
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.paper.fill import FILL_CODES, ViewScopeFill, overwrite_nodes_kernel
 from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.field.pde import FieldStepper
+from fieldseek.options import check_fields, option
 
 __all__ = ["PaperMapState", "PaperMapper"]
 
@@ -73,15 +74,38 @@ class PaperMapper:
     Parameters
     ----------
     fill : {"local-model", "interpolate", "truth"}
-        How Γ is filled (``estimation.fill``; see
-        :mod:`fieldseek.estimation.paper.fill`).
+        How Γ is filled (``[estimation.paper] fill``; see
+        :mod:`fieldseek.estimation.paper.fill`); ``"truth"`` is an oracle for studies.
     """
 
-    fill: str = "local-model"
+    fill: str = option("local-model", choice(*FILL_CODES), "how Γ is filled from the readings")
     name: str = "paper"
+    #: It learns neither θ nor v: it propagates with the scenario's.
+    identifies: ClassVar[tuple[str, ...]] = ()
+    #: Its fill and propagation are compiled kernels.
+    compiled: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
+        check_fields(self)
         ViewScopeFill(self.fill)  # validates the mode
+
+    @property
+    def needs_truth(self) -> bool:
+        """Whether the fill is the oracle that reads the true field (``"truth"``)."""
+        return self.fill == "truth"
+
+    def fused_fill(self) -> int | None:
+        """The fill code for the runner's compiled step, or None for a subclass.
+
+        Returns
+        -------
+        int or None
+            :attr:`fill_code` when ``update`` and ``forecast`` are this class's own (the
+            numerics the compiled step reproduces); None when a subclass overrides either.
+        """
+        cls = type(self)
+        own = cls.update is PaperMapper.update and cls.forecast is PaperMapper.forecast
+        return self.fill_code if own else None
 
     @property
     def fill_code(self) -> int:
@@ -161,7 +185,3 @@ class PaperMapper:
         state.mean, state.spare = state.stepper.advance_into(state.mean, state.spare)
         return state
 
-
-def paper_factory(options: Mapping[str, Any]) -> PaperMapper:
-    """Build the paper mapper from the ``[estimation]`` table (reads ``fill``)."""
-    return PaperMapper(fill=str(options.get("fill", "local-model")))

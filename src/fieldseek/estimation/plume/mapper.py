@@ -32,7 +32,7 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -62,6 +62,7 @@ from fieldseek.estimation.plume.search import brightest, search
 from fieldseek.field.grid import FloatArray, bilinear_kernel
 from fieldseek.field.pde import STABILITY_SAFETY, FieldStepper
 from fieldseek.field.stencil import coefficients, resolve_scheme
+from fieldseek.options import group
 
 __all__ = ["PlumeMapState", "PlumeMapper", "plume_factory"]
 
@@ -314,8 +315,12 @@ class PlumeMapper:
     discrepancy_power: float = 0.8
     wall_discrepancy: float = 0.0
     max_wind: float = 1.0
-    checks: GateOptions = GateOptions()
+    checks: GateOptions = group(GateOptions)
     name: str = "plume"
+    #: What it can learn from the readings.
+    identifies: ClassVar[tuple[str, ...]] = ("diffusion", "advection")
+    #: Its fit and maps call compiled kernels.
+    compiled: ClassVar[bool] = True
 
     # -- episode setup -----------------------------------------------------------------------
     def init(self, ctx: MappingContext, rng: np.random.Generator) -> PlumeMapState:

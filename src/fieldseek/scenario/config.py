@@ -1,0 +1,295 @@
+"""The typed configuration: one frozen dataclass per section, each field an option.
+
+Every key of ``[domain]``, ``[field]``, ``[[field.sources]]``, ``[robots]`` and ``[run]``, and
+the keys ``[planner]`` and ``[estimation]`` share across methods, is a field here with its
+default, its check and a one-line doc (:func:`fieldseek.options.option`); the options of one
+method are the fields of that method's class (``[planner.informative]``,
+``[estimation.plume]``, …, see :mod:`fieldseek.options`). Nothing else declares a key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fieldseek.checks import choice, fraction, integer, pair, real, subset, text
+from fieldseek.errors import ScenarioError
+from fieldseek.field.grid import FloatArray, Grid
+from fieldseek.field.pde import FieldStepper
+from fieldseek.field.simulation import (
+    InitialFieldError,
+    initial_field_from,
+    load_initial_array,
+    truth_stepper_from,
+)
+from fieldseek.options import internal, option, shared
+from fieldseek.planning.destination import DestinationParams
+from fieldseek.planning.seeking import SeekParams
+
+__all__ = ["MAX_AXIS_NODES", "MAX_MAGNITUDE", "MAX_NODES", "MAX_NOISE_STD", "MAX_ROBOTS",
+           "MAX_SEED", "MAX_SPACING", "MIN_ACTIVE_ROBOTS", "DomainConfig", "EstimationConfig",
+           "FieldConfig", "PlannerConfig", "RobotsConfig", "RunConfig", "Scenario", "SourceConfig"]
+
+#: The filter needs this many robots reporting: ``robots.failure_step`` stops one robot only
+#: while more than this many are active, so it needs ``robots.count`` above it.
+MIN_ACTIVE_ROBOTS = 3
+#: Largest seed (``run.seed``, ``--seed``, sweep seeds): stored as a netCDF int64 attribute.
+MAX_SEED = 2**63 - 1
+#: Largest node count per axis and in all of ``domain.size`` (validation alone allocates a
+#: few grids; the memory an episode needs is checked by :mod:`fieldseek.experiment.limits`).
+MAX_AXIS_NODES = 100_000
+MAX_NODES = 100_000_000
+#: Largest source amplitude and emission, and sensor noise std: far above any physical use,
+#: low enough that squares and sums over the grid stay finite in float64.
+MAX_MAGNITUDE = 1e12
+MAX_NOISE_STD = 1e6
+#: Largest node spacing (its square and the grid's extent must stay finite).
+MAX_SPACING = 1e6
+#: Largest team (its cost per step is in Python).
+MAX_ROBOTS = 10_000
+
+
+@dataclasses.dataclass(frozen=True)
+class SourceConfig:
+    """One source (``[[field.sources]]``): an initial Gaussian plume and an optional release."""
+
+    position: tuple[float, float] = option((0.0, 0.0), pair(real()), "centre [x, y], length")
+    amplitude: float = option(10.0, real(0.0, hi=MAX_MAGNITUDE),
+                              "peak of the initial Gaussian, concentration")
+    width: float = option(8.0, real(0.0, strict=True), "its standard deviation, length")
+    emission: float = option(0.0, real(0.0, hi=MAX_MAGNITUDE),
+                             "continuous release, mass per unit time (0: the plume only)")
+
+
+@dataclasses.dataclass(frozen=True)
+class DomainConfig:
+    """The node grid and its boundary condition (``[domain]``)."""
+
+    size: tuple[int, int] = option((100, 100), pair(integer(3, MAX_AXIS_NODES)),
+                                   "nodes [nx, ny]")
+    spacing: float = option(1.0, real(0.0, strict=True, hi=MAX_SPACING),
+                            "node spacing Δr, length")
+    boundary: str = option("dirichlet", choice("dirichlet", "neumann", "outflow"),
+                           "walls: z = 0 (the paper's (3)), zero flux, or open downwind")
+
+    @functools.cached_property
+    def grid(self) -> Grid:
+        """The :class:`~fieldseek.field.grid.Grid` of this domain (built once)."""
+        return Grid(self.size[0], self.size[1], self.spacing)
+
+
+@dataclasses.dataclass(frozen=True)
+class FieldConfig:
+    """The PDE's coefficients, its time step, the initial field and the sources (``[field]``)."""
+
+    diffusion: float = option(0.1, real(0.0), "θ, length² per unit time")
+    advection: tuple[float, float] = option((0.0, 0.0), pair(real()),
+                                            "wind v [vx, vy] (the plume drifts with it), "
+                                            "length per unit time")
+    dt: float = option(1.0, real(0.0, strict=True), "sampling interval t_s of (10), time")
+    scheme: str = option("auto", choice("auto", "upwind", "central", "lax-wendroff"),
+                         "advection scheme of the stepper")
+    initial: str = option("sources", text(),
+                          "'sources', or a .npy / .nc file of shape (nx, ny)")
+    sources: tuple[SourceConfig, ...] = internal(())
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotsConfig:
+    """The team: count, start, formation, speed, sensing and faults (``[robots]``).
+
+    ``speed`` is the formation centre's v_c; each robot may go ``max_speed_ratio`` times
+    faster, so that the shape can be corrected while the centre moves. Sensors as they are in
+    the field (:mod:`fieldseek.robots.sensors`): a camera reads every node within
+    ``camera_half_width`` of a robot; outliers, a stuck sensor and bursts of missing
+    readings are the fault models.
+    """
+
+    count: int = option(4, integer(3, MAX_ROBOTS), "robots N")
+    start: tuple[float, float] = option((10.0, 10.0), pair(real()),
+                                        "initial formation centre [x, y], length")
+    formation_radius: float = option(3.0, real(0.0, strict=True),
+                                     "robots' distance from the centre, length")
+    speed: float = option(1.0, real(0.0, strict=True), "v_c of (5), length per unit time")
+    noise_std: float = option(0.05, real(0.0, hi=MAX_NOISE_STD),
+                              "std of the readings' noise n_i of (4), concentration")
+    sensing: str = option("point", choice("point", "footprint", "camera"),
+                          "a point, a square footprint's mean, or a camera patch")
+    footprint_half_width: float = option(0.0, real(0.0), "half side of a footprint, length")
+    formation_gain: float = option(0.5, real(0.0, strict=True),
+                                   "formation controller's gain, per unit time")
+    max_speed_ratio: float = option(2.0, real(1.0, strict=True),
+                                    "a robot's top speed over v_c")
+    dropout: float = option(0.0, fraction(below_one=True),
+                            "probability that a reading is missing")
+    failure_step: int = option(0, integer(0), "step at which the last robot fails (0: never)")
+    camera_half_width: float = option(0.0, real(0.0),
+                                      "a camera reads the nodes within this, length")
+    outlier_rate: float = option(0.0, fraction(), "probability of a spike per reading")
+    outlier_scale: float = option(50.0, real(0.0), "spike size, × noise_std")
+    stuck_step: int = option(0, integer(0),
+                             "step from which the first robot's reading freezes (0: never)")
+    burst_dropout: float = option(0.0, fraction(below_one=True),
+                                  "fraction of steps with every reading missing")
+    burst_length: float = option(10.0, real(1.0), "mean length of those bursts, steps")
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerConfig:
+    """The strategy and the options every seeking strategy shares (``[planner]``).
+
+    A strategy's own options are the fields of its class, read from ``[planner.<strategy>]``;
+    ``planner`` is that object, built once when the scenario is read.
+    """
+
+    strategy: str = option("proposed", text(), "the strategy, a registered name")
+    source_limit: int = option(0, integer(0), "end the episode after this many sources "
+                                              "are declared (0: never)")
+    confidence: float = option(0.0, real(0.0), "end the episode once the map's expected "
+                                               "normalised e_M is below this (0: never)")
+    seek: SeekParams = shared(SeekParams)
+    destination: DestinationParams = shared(DestinationParams)
+    planner: Any = internal()
+    tables: tuple[tuple[str, Any], ...] = internal(())
+
+
+#: What the mapper may learn from the readings.
+IDENTIFIABLE = ("diffusion", "advection")
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimationConfig:
+    """The mapper and what it learns (``[estimation]``).
+
+    ``identify`` lists the field parameters learned from the readings, starting from the
+    priors; the others are taken from ``[field]``, as the paper does. A method's own options
+    are the fields of its class, read from ``[estimation.<method>]``; ``mapper`` is that
+    object, built once when the scenario is read.
+    """
+
+    method: str = option("plume", text(), "the reconstruction method, a registered name")
+    identify: tuple[str, ...] = option((), subset(*IDENTIFIABLE),
+                                       "parameters learned from the readings")
+    prior_diffusion: float = option(0.05, real(0.0, strict=True),
+                                    "θ a learning mapper starts from, length² per unit time")
+    prior_advection: tuple[float, float] = option((0.0, 0.0), pair(real()),
+                                                  "v it starts from, length per unit time")
+    mapper: Any = internal()
+    tables: tuple[tuple[str, Any], ...] = internal(())
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """Step budget, seed and recording interval (``[run]``)."""
+
+    steps: int = option(300, integer(1), "step budget K")
+    seed: int = option(0, integer(0, MAX_SEED), "seed of the episode's randomness")
+    record_every: int = option(10, integer(1), "snapshot interval, steps")
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A whole validated scenario.
+
+    Attributes
+    ----------
+    name : str
+        Scenario name.
+    domain, field, robots, planner, estimation, run
+        The sections.
+    raw : dict
+        The normalised key tree it was built from (for overrides and provenance).
+    base_dir : Path or None
+        Folder that relative paths in the file (``field.initial``) are resolved against.
+    """
+
+    name: str
+    domain: DomainConfig
+    field: FieldConfig
+    robots: RobotsConfig
+    planner: PlannerConfig
+    estimation: EstimationConfig
+    run: RunConfig
+    raw: dict[str, Any] = dataclasses.field(repr=False, compare=False, default_factory=dict)
+    base_dir: Path | None = dataclasses.field(repr=False, compare=False, default=None)
+
+    @property
+    def grid(self) -> Grid:
+        """The node grid of the domain."""
+        return self.domain.grid
+
+    def source_positions(self) -> FloatArray:
+        """Source centres, shape (S, 2), domain units."""
+        return np.array([s.position for s in self.field.sources], dtype=np.float64).reshape(-1, 2)
+
+    def initial_field(self) -> FloatArray:
+        """The true field at step 0: the plumes, or ``field.initial``'s array.
+
+        Returns
+        -------
+        ndarray, shape (nx, ny)
+            The field, zero on Dirichlet walls.
+
+        Raises
+        ------
+        ScenarioError
+            Naming ``field.initial`` when its file cannot be used.
+        """
+        srcs, spec = self.field.sources, self.field.initial
+        array = None
+        if spec != "sources":
+            path = Path(spec)
+            if not path.is_absolute() and self.base_dir is not None:
+                path = self.base_dir / path
+            try:
+                array = load_initial_array(path, self.grid.shape)
+            except InitialFieldError as err:
+                raise ScenarioError(f"field.initial = {spec!r}: {err}") from None
+        return initial_field_from(self.grid, self.domain.boundary, self.source_positions(),
+                                  np.array([s.amplitude for s in srcs]),
+                                  np.array([s.width for s in srcs]), array)
+
+    def truth_stepper(self) -> FieldStepper:
+        """The stepper of the true field (diffusion, wind, walls, the sources' release).
+
+        Returns
+        -------
+        FieldStepper
+            Substepping where ``field.dt`` exceeds the stability limit.
+
+        Raises
+        ------
+        ScenarioError
+            Naming ``field.scheme`` and ``field.dt`` when no stable step exists.
+        """
+        f, srcs = self.field, self.field.sources
+        try:
+            return truth_stepper_from(self.grid, f.diffusion, f.advection, f.dt,
+                                      self.domain.boundary, f.scheme, self.source_positions(),
+                                      np.array([s.emission for s in srcs]),
+                                      np.array([s.width for s in srcs]))
+        except ValueError as err:
+            raise ScenarioError(f"field.scheme = {f.scheme!r}, field.dt = {f.dt:g}: "
+                                f"{err}") from None
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A new scenario with some keys replaced, validated like a file.
+
+        Parameters
+        ----------
+        overrides : mapping
+            Dotted key paths to new values, e.g. ``{"robots.count": 6, "run.seed": 3}``.
+
+        Returns
+        -------
+        Scenario
+            The new scenario.
+        """
+        from fieldseek.scenario.schema import apply_overrides, scenario_from_dict
+
+        return scenario_from_dict(apply_overrides(self.raw, overrides), base_dir=self.base_dir)

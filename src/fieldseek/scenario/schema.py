@@ -1,0 +1,331 @@
+"""Reading a key tree into a :class:`~fieldseek.scenario.config.Scenario`, checked once.
+
+Each section is built from its dataclass (:mod:`fieldseek.scenario.config`) by
+:func:`fieldseek.options.build_options`, so the check and the message of every key come from
+the field that declares it. ``[planner]`` and ``[estimation]`` hold the keys their methods
+share; each subtable is one method's options (``[planner.informative]``,
+``[estimation.plume]``), checked against that method's class in its registry, and the chosen
+method is built here, once. A key that moved to its method's table is refused naming its new
+place (:data:`MOVED`). Last come the checks that span sections (the formation inside Ω, a
+stable step, the camera patch, …).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fieldseek.errors import ScenarioError
+from fieldseek.field.pde import make_stepper
+from fieldseek.options import build_options, checked, options_of, shared_fields
+from fieldseek.registry import Registry
+from fieldseek.scenario.config import (
+    MAX_NODES,
+    MIN_ACTIVE_ROBOTS,
+    DomainConfig,
+    EstimationConfig,
+    FieldConfig,
+    PlannerConfig,
+    RobotsConfig,
+    RunConfig,
+    Scenario,
+    SourceConfig,
+)
+
+__all__ = ["MAX_CAMERA_SIDE", "MOVED", "SECTIONS", "apply_overrides", "checked_run_value",
+           "scenario_from_dict"]
+
+SECTIONS: dict[str, type] = {
+    "domain": DomainConfig, "field": FieldConfig, "robots": RobotsConfig,
+    "planner": PlannerConfig, "estimation": EstimationConfig, "run": RunConfig,
+}
+
+_INFORMATIVE_MOVED = ("radii", "candidates", "temperature", "unseen", "detection", "prior",
+                      "wall", "lookahead", "adopt", "interrupt", "settle", "patience")
+_ENKF_MOVED = ("ensemble", "localization", "prior_length", "prior_amplitude",
+               "diffusion_spread", "advection_spread", "parameter_weight", "parameter_update")
+_PLUME_MOVED = ("max_sources", "search_every", "iterations", "add_iterations", "discrepancy",
+                "discrepancy_power", "wall_discrepancy")
+#: Flat keys of earlier versions → the table and key they moved to.
+MOVED: dict[str, dict[str, tuple[str, str]]] = {
+    "planner": {
+        "lawnmower_direction": ("planner.lawnmower", "direction"),
+        "lawnmower_repeat": ("planner.lawnmower", "repeat"),
+        **{f"informative_{k}": ("planner.informative", k) for k in _INFORMATIVE_MOVED},
+    },
+    "estimation": {
+        "fill": ("estimation.paper", "fill"),
+        **{k: ("estimation.enkf", k) for k in _ENKF_MOVED},
+        **{f"plume_{k}": ("estimation.plume", k) for k in _PLUME_MOVED},
+    },
+}
+
+#: Largest camera patch side in nodes (the patch buffers are preallocated at this size).
+MAX_CAMERA_SIDE = 31
+
+
+def _registry(section: str) -> Registry:
+    # imported on use: the registries import the methods, which may read scenario constants
+    if section == "planner":
+        from fieldseek.planning.registry import STRATEGIES
+        return STRATEGIES
+    from fieldseek.estimation.mapper import MAPPERS
+    return MAPPERS
+
+
+def _table(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{where}: must be a table")
+    return dict(value)
+
+
+def _refuse_moved(section: str, key: str) -> None:
+    if key in MOVED.get(section, {}):
+        table, new = MOVED[section][key]
+        also = (" (and [estimation.plume] fill for the plume mapper's inner map)"
+                if key == "fill" else "")
+        raise ScenarioError(f"{section}.{key}: moved to [{table}] {new}{also}; on the command "
+                            f"line --set {table}.{new}=...")
+
+
+def _sources(raw: Any) -> tuple[SourceConfig, ...]:
+    if not isinstance(raw, list):
+        raise ScenarioError("field.sources: must be an array of tables ([[field.sources]])")
+    found = []
+    for n, item in enumerate(raw):
+        where = f"field.sources[{n}]"
+        item = _table(item, where)
+        if "position" not in item:
+            raise ScenarioError(f"{where}.position: missing")
+        found.append(build_options(SourceConfig, item, where))
+    return tuple(found)
+
+
+def _method_section(section: str, table: dict[str, Any]) -> Any:
+    """``[planner]`` or ``[estimation]``: shared keys, then each method's own table."""
+    cls = SECTIONS[section]
+    subtables = {k: v for k, v in table.items() if isinstance(v, dict)}
+    flat = {k: v for k, v in table.items() if k not in subtables}
+    groups = {kind: options_of(kind) for kind in shared_fields(cls).values()}
+    own = options_of(cls)
+    for key in flat:
+        _refuse_moved(section, key)
+        if key not in own and not any(key in g for g in groups.values()):
+            known = ", ".join([*own, *(k for g in groups.values() for k in g)])
+            raise ScenarioError(f"{section}.{key}: unknown key (known: {known}; a method's own "
+                                f"options go in its table, [{section}.<name>])")
+    shared_values = {kind: build_options(kind, {k: v for k, v in flat.items() if k in keys},
+                                         section)
+                     for kind, keys in groups.items()}
+    config = build_options(cls, {k: v for k, v in flat.items() if k in own}, section,
+                           shared_values)
+    registry = _registry(section)
+    chosen = config.strategy if section == "planner" else config.method
+    key = "strategy" if section == "planner" else "method"
+    try:
+        registry.get(chosen)
+    except ValueError as err:
+        raise ScenarioError(f"{section}.{key} = {chosen!r}: {err}") from None
+    for name in sorted(subtables):  # every table given is checked, chosen or not
+        registry.build(name, subtables[name], shared_values)
+    method = registry.build(chosen, subtables.get(chosen, {}), shared_values)
+    return dataclasses.replace(config, **{"planner" if section == "planner" else "mapper":
+                                          method},
+                               tables=tuple(sorted(subtables.items())))
+
+
+def _section(section: str, value: Any) -> Any:
+    table = _table(value, section)
+    if section in ("planner", "estimation"):
+        return _method_section(section, table)
+    sources = table.pop("sources", []) if section == "field" else None
+    config = build_options(SECTIONS[section], table, section)
+    if sources is not None:
+        config = dataclasses.replace(config, sources=_sources(sources))
+    return config
+
+
+def _check_size(sc: Scenario) -> None:
+    nx, ny = sc.domain.size
+    if nx * ny > MAX_NODES:
+        raise ScenarioError(f"domain.size = [{nx}, {ny}]: {nx * ny:,} nodes, more than the "
+                            f"{MAX_NODES:,} allowed")
+    extent = max(sc.grid.extent)
+    if sc.robots.footprint_half_width > extent:
+        raise ScenarioError(f"robots.footprint_half_width = {sc.robots.footprint_half_width:g}: "
+                            f"larger than the domain ({extent:g})")
+
+
+def _check_geometry(sc: Scenario) -> None:
+    grid = sc.grid
+    lx, ly = grid.extent
+    for n, src in enumerate(sc.field.sources):
+        if not grid.contains(np.array(src.position)):
+            raise ScenarioError(
+                f"field.sources[{n}].position = {list(src.position)}: outside the domain "
+                f"[0, {lx:g}] x [0, {ly:g}]")
+    margin = sc.robots.formation_radius
+    if not grid.contains(np.array(sc.robots.start), margin):
+        raise ScenarioError(
+            f"robots.start = {list(sc.robots.start)}: the formation (radius {margin:g}) must fit "
+            f"inside the domain [0, {lx:g}] x [0, {ly:g}]")
+    if 2.0 * margin >= min(lx, ly):
+        raise ScenarioError(
+            f"robots.formation_radius = {margin:g}: the formation does not fit in the domain")
+    if sc.robots.failure_step > 0 and sc.robots.count <= MIN_ACTIVE_ROBOTS:
+        raise ScenarioError(
+            f"robots.failure_step = {sc.robots.failure_step}: needs robots.count > "
+            f"{MIN_ACTIVE_ROBOTS} (a robot fails only while more than {MIN_ACTIVE_ROBOTS} are "
+            f"active; robots.count = {sc.robots.count})")
+    if sc.field.initial == "sources" and not sc.field.sources:
+        raise ScenarioError("field.sources: initial = 'sources' needs at least one source")
+
+
+def _check_sensors(sc: Scenario) -> None:
+    """The camera and fault keys that depend on each other or on the grid."""
+    r, spacing = sc.robots, sc.grid.spacing
+    if r.sensing == "camera":
+        side = math.floor(2.0 * r.camera_half_width / spacing + 2e-9) + 1
+        if r.camera_half_width < 0.5 * spacing:
+            raise ScenarioError(
+                f"robots.camera_half_width = {r.camera_half_width:g}: must be at least half "
+                f"the grid spacing ({0.5 * spacing:g}) with sensing = 'camera' (else a patch "
+                "can hold no node)")
+        if side > MAX_CAMERA_SIDE:
+            raise ScenarioError(
+                f"robots.camera_half_width = {r.camera_half_width:g}: a patch of {side}x{side} "
+                f"nodes is above the limit of {MAX_CAMERA_SIDE}x{MAX_CAMERA_SIDE}")
+    if r.stuck_step > 0 and r.count <= MIN_ACTIVE_ROBOTS:
+        raise ScenarioError(
+            f"robots.stuck_step = {r.stuck_step}: needs robots.count > {MIN_ACTIVE_ROBOTS} (the "
+            f"stuck robot is excluded only while more than {MIN_ACTIVE_ROBOTS} remain; "
+            f"robots.count = {r.count})")
+    if r.burst_dropout > 0.0 and r.burst_dropout / (1.0 - r.burst_dropout) > r.burst_length:
+        raise ScenarioError(
+            f"robots.burst_dropout = {r.burst_dropout:g}: a fraction that high needs "
+            f"robots.burst_length >= {r.burst_dropout / (1.0 - r.burst_dropout):g} "
+            f"(got {r.burst_length:g})")
+
+
+def _check_identification(sc: Scenario) -> None:
+    """What the mapper is asked to learn it can learn, and its priors have a stable step."""
+    est = sc.estimation
+    if not est.identify:
+        return
+    learns = getattr(est.mapper, "identifies", tuple(est.identify))
+    missing = [p for p in est.identify if p not in learns]
+    if missing:
+        raise ScenarioError(f"estimation.identify = {list(est.identify)}: the {est.method!r} "
+                            f"mapper cannot learn {', '.join(missing)} (it propagates with the "
+                            "scenario's θ and v); choose estimation.method = 'plume' or 'enkf'")
+    f = sc.field
+    theta = est.prior_diffusion if "diffusion" in est.identify else f.diffusion
+    wind = est.prior_advection if "advection" in est.identify else f.advection
+    try:  # the map starts from the priors: they need a stable step too
+        make_stepper(sc.grid, theta, wind, f.dt, sc.domain.boundary, f.scheme)
+    except ValueError as err:
+        keys = " and ".join(f"estimation.prior_{p}" for p in est.identify)
+        raise ScenarioError(f"{keys}: {err}") from None
+
+
+def apply_overrides(tree: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of a key tree with dotted keys replaced (``{"robots.count": 6}``).
+
+    Parameters
+    ----------
+    tree : mapping
+        A scenario's key tree.
+    overrides : mapping
+        Dotted key → value, applied in order; ``planner.informative.detection`` reaches into
+        the method's table.
+
+    Returns
+    -------
+    dict
+        The new tree (``tree`` is not modified).
+
+    Raises
+    ------
+    ScenarioError
+        When a dotted key runs through a value that is not a table.
+    """
+    out = copy.deepcopy(dict(tree))
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        node = out
+        for n, part in enumerate(parts[:-1]):
+            if not isinstance(node.get(part, {}), dict):
+                where = ".".join(parts[:n + 1])
+                raise ScenarioError(f"{dotted}: {where} is not a table")
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return out
+
+
+def checked_run_value(key: str, value: Any) -> Any:
+    """A ``[run]`` value given outside the file (``--seed``, ``run_episode(seed=...)``), checked.
+
+    Parameters
+    ----------
+    key : str
+        ``"seed"``, ``"steps"`` or ``"record_every"``.
+    value : object
+        The value given.
+
+    Returns
+    -------
+    object
+        The value as ``run.<key>`` would hold it.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``run.<key>`` when its check refuses the value.
+    """
+    return checked(RunConfig, key, value, "run")
+
+
+def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None) -> Scenario:
+    """Validate a key tree (as parsed from TOML) into a :class:`Scenario`.
+
+    Parameters
+    ----------
+    tree : mapping
+        Top-level ``name`` and the section tables.
+    base_dir : Path, optional
+        Folder for relative paths in the tree.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario, its planner and mapper built.
+
+    Raises
+    ------
+    ScenarioError
+        On the first bad key or value, naming it.
+    """
+    tree = dict(tree)
+    unknown = set(tree) - set(SECTIONS) - {"name"}
+    if unknown:
+        key = sorted(unknown)[0]
+        raise ScenarioError(f"{key}: unknown key (known: {', '.join(['name', *SECTIONS])})")
+    name = tree.get("name", "unnamed")
+    if not isinstance(name, str) or not name:
+        raise ScenarioError(f"name = {name!r}: must be a non-empty string")
+    sections = {section: _section(section, tree.get(section, {})) for section in SECTIONS}
+    sc = Scenario(name=name, raw=copy.deepcopy(tree), base_dir=base_dir, **sections)
+    _check_size(sc)
+    _check_geometry(sc)
+    _check_sensors(sc)
+    sc.truth_stepper()  # raises ScenarioError when no stable step exists
+    _check_identification(sc)
+    if sc.field.initial != "sources":
+        sc.initial_field()  # raises ScenarioError naming field.initial when the array is bad
+    return sc
