@@ -37,7 +37,8 @@ def _builtins() -> dict[str, type]:
             "random": RandomPlanner}
 
 
-STRATEGIES = Registry("strategy", "strategies", "planner", _builtins, entry_points="fieldseek.planners")
+STRATEGIES = Registry("strategy", "strategies", "planner", _builtins,
+                      entry_points="fieldseek.planners")
 """The process-wide registry of strategies (registration is a process-wide act by design)."""
 
 
