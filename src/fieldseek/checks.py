@@ -89,13 +89,13 @@ def between(lo: float, hi: float) -> Check:
     return check, f"must be a finite number > {lo:g} and < {hi:g}"
 
 
-def integer(lo: int, hi: int | None = None) -> Check:
+def integer(lo: int | None, hi: int | None = None) -> Check:
     """An integer at least ``lo`` (and at most ``hi``).
 
     Parameters
     ----------
-    lo : int
-        Smallest value.
+    lo : int or None
+        Smallest value (None: any, down to the int64 range).
     hi : int, optional
         Largest value (none by default).
 
@@ -108,9 +108,13 @@ def integer(lo: int, hi: int | None = None) -> Check:
         if _is_bool(v) or not isinstance(v, numbers.Integral):
             raise ValueError
         n = int(v)
-        if n < lo or (hi is not None and n > hi):
+        if n < least or n > most:
             raise ValueError
         return n
+    least = -(2**63) if lo is None else lo
+    most = 2**63 - 1 if hi is None else hi
+    if lo is None:
+        return check, "must be an integer" + ("" if hi is None else f" <= {hi}")
     if hi is None:
         return check, f"must be an integer >= {lo}"
     return check, f"must be an integer >= {lo} and <= {hi}"
@@ -134,7 +138,7 @@ def pair(item: Check) -> Check:
         if not isinstance(v, list | tuple) or len(v) != 2:
             raise ValueError
         return (inner(v[0]), inner(v[1]))
-    return check, "must be a list of two values that each " + rule.removeprefix("must ")
+    return check, "must be a list of two values, each " + rule.removeprefix("must be ")
 
 
 def subset(*options: str) -> Check:

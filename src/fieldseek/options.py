@@ -160,7 +160,7 @@ def _inferred(annotation: Any) -> Check | None:
     if annotation is bool:
         return boolean()
     if annotation is int:
-        return integer(-(2**63), 2**63 - 1)
+        return integer(None)
     if annotation is float:
         return real()
     if annotation is str:

@@ -87,7 +87,11 @@ def simulate(scenario: str, steps: int | None, record_every: int | None,
 
 @cli.command()
 @click.argument("name", required=False)
-def scenarios(name: str | None) -> None:
+@click.option("--keys", is_flag=True,
+              help="List every scenario key: its table, default, valid values and meaning "
+                   "(the strategies' and mappers' own tables too, plugins included).")
+@plugin_option
+def scenarios(name: str | None, keys: bool, plugins: tuple[str, ...]) -> None:
     """List the built-in scenarios, or print NAME's file as a template to start from.
 
     A file of your own can build on one with a top-level ``base = "paper"`` line and change
@@ -95,6 +99,12 @@ def scenarios(name: str | None) -> None:
     """
     from fieldseek.scenario import builtin_scenarios, scenario_summary, scenario_template
 
+    load_cli_plugins(plugins)
+    if keys:
+        from fieldseek.scenario.keys import text_listing
+
+        click.echo(text_listing(), nl=False)
+        return
     if name is not None:
         click.echo(scenario_template(name), nl=False)
         return

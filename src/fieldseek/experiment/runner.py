@@ -35,7 +35,6 @@ from fieldseek.estimation.mapper import (
     Mapper,
     MappingContext,
     Readings,
-    build_mapper,
     compiled,
     expected_error_terms,
     fused_fill,
@@ -125,6 +124,7 @@ _WARM_UP_OVERRIDES = {
     "robots.start": [8.0, 8.0],
     "robots.formation_radius": 2.0,
     "planner.destination_distance": 5.0,
+    "estimation.method": "paper",
     "run.steps": 32,
 }
 
@@ -132,7 +132,7 @@ _WARM_UP_OVERRIDES = {
 @functools.cache
 def _warm_up_scenario() -> Scenario:
     """The tiny scenario of :func:`load_step_kernels` (parsed once per process)."""
-    return load_scenario("paper").with_overrides(_WARM_UP_OVERRIDES)
+    return load_scenario("paper", _WARM_UP_OVERRIDES)
 
 
 #: The mapper classes whose kernels this process has loaded (as ``functools.cache`` keeps).
@@ -153,7 +153,7 @@ def load_step_kernels(mapper: Mapper | None = None) -> float:
     Parameters
     ----------
     mapper : Mapper, optional
-        The mapper to warm up (default: the tiny scenario's own, the paper's fill and step).
+        The mapper to warm up (default: the paper's, whose fill and step the runner fuses).
 
     Returns
     -------
@@ -162,7 +162,7 @@ def load_step_kernels(mapper: Mapper | None = None) -> float:
     """
     tiny = _warm_up_scenario()
     if mapper is None:
-        mapper = build_mapper("paper")
+        mapper = tiny.estimation.mapper
     if type(mapper) in _warmed_up or not compiled(mapper):
         return 0.0
     start = time.perf_counter()
