@@ -46,8 +46,9 @@ def test_every_listed_key_takes_its_default_and_refuses_a_wrong_type():
         moved = sc.with_overrides({dotted: value})
         assert moved.raw is not sc.raw
         bad = "text" if not isinstance(value, str) else 12345
-        with pytest.raises(fs.ScenarioError, match=rf"^{dotted.replace('.', '[.]')} = "):
+        with pytest.raises(fs.ScenarioError) as refused:
             sc.with_overrides({dotted: bad})
+        assert str(refused.value) == f"{dotted} = {bad!r}: must be {rule}"
 
 
 def test_the_command_prints_the_same_keys(capsys):
