@@ -9,8 +9,8 @@ import pytest
 import fieldseek as fs
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.plume.fit import Bounds, History, Model, lm_fit
+from fieldseek.estimation.plume.geometry import model_field
 from fieldseek.estimation.plume.mapper import PlumeMapper, plume_factory
-from fieldseek.estimation.plume.misfit import GateOptions
 from fieldseek.estimation.plume.model import (
     KIND_EMITTER,
     KIND_PLUME,
@@ -19,6 +19,7 @@ from fieldseek.estimation.plume.model import (
     predict_kernel,
     quadrature,
 )
+from fieldseek.estimation.plume.options import GateOptions
 from fieldseek.estimation.plume.search import propose_wind
 from fieldseek.field.grid import Grid, sample_bilinear
 from fieldseek.field.pde import make_stepper
@@ -330,7 +331,7 @@ def test_uncertainty_follows_the_error_into_the_far_field(small_scenario):
     # not yet found, which covers the corners no reading came near) is as small as the
     # error there.
     res = fs.run_episode(small_scenario, strategy="proposed", seed=3, mapper=PlumeMapper(
-        checks=GateOptions(unseen_floor=np.inf)))
+        checks=GateOptions(unseen_floor=1e9)))
     err = np.abs(res.truth_final - res.estimate_final)
     sd = res.estimate_std_final
     z = np.abs(res.truth_final)
@@ -459,7 +460,7 @@ def test_the_carried_map_of_an_emitter_stays_the_models_beside_a_wall(boundary, 
     steps = 40
     for _ in range(steps):
         state = mapper.forecast(state, ctx)
-    model = mapper.model_field(state.model, ctx, steps * ctx.dt, state.quad, h)
+    model = model_field(state.model, ctx, steps * ctx.dt, state.quad, h)
     if boundary == "dirichlet":
         model[0, :] = model[-1, :] = model[:, 0] = model[:, -1] = 0.0
     err = np.abs(state.model_map - model).sum() / np.abs(model).sum()

@@ -8,14 +8,11 @@ import pytest
 import fieldseek as fs
 from fieldseek.estimation.mapper import MappingContext
 from fieldseek.estimation.plume.fit import Model
+from fieldseek.estimation.plume.geometry import model_field
 from fieldseek.estimation.plume.mapper import PlumeMapper
-from fieldseek.estimation.plume.misfit import (
-    GateOptions,
-    growth_doubt,
-    misfit_doubt,
-    source_misfit,
-)
+from fieldseek.estimation.plume.misfit import growth_doubt, misfit_doubt, source_misfit
 from fieldseek.estimation.plume.model import KIND_EMITTER, KIND_PLUME
+from fieldseek.estimation.plume.options import GateOptions
 from fieldseek.estimation.plume.unseen import unseen_std
 from fieldseek.field.grid import Grid
 
@@ -153,7 +150,7 @@ def test_mass_the_model_does_not_explain_hands_the_map_to_the_paper():
                   0.1, np.zeros(2))
     mapper, state, ctx = _state(grid, model, 10.0)
     h = ctx.dt / state.stepper.substeps
-    state.model_map[:] = mapper.model_field(model, ctx, state.t, state.quad, h)
+    state.model_map[:] = model_field(model, ctx, state.t, state.quad, h)
     assert not stale_weight(mapper, state, ctx, state.quad, h).any()  # M = F: trusted
     state.model_map[30:36, 30:36] += 2.0  # a history the fit no longer stands behind
     g = stale_weight(mapper, state, ctx, state.quad, h)

@@ -1,115 +1,39 @@
 """Misfit tests of the ``plume`` mapper: do the readings contradict a source's shape.
 
-The covariance gate of :mod:`.plume_gate` asks whether a source's parameters are well
-determined *within* the model; these tests ask whether the model itself holds there.
+The covariance gate of :mod:`.gate` asks whether a source's parameters are well determined
+*within* the model; these tests ask whether the model itself holds there.
 
 Shape
     Each reading is attributed to the source whose centre (at the reading's time, in that
     source's current widths) is nearest, when it lies within ``misfit_radius`` widths. A
     source's reduced χ² is the mean squared residual of its readings over the readings'
     *nominal* noise (the fit's own scale grows with the misfit and would hide it). Under the
-    model it is ≈ 1 (measured 0.75–1.03 per source on the built-ins, seeds 0–2, `proposed`
-    and `random`); a Gaussian fitted to a ring, a plateau or a streak leaves 2–100, and to
-    footprint readings (h = 1.5 on width-5 plumes) 9.9.
+    model it is ≈ 1; a shape the model cannot express (a ring, a plateau, a streak,
+    footprint readings taken as point readings) leaves it well above (values measured:
+    ``docs/plume.md``).
 Growth
     An emitter's mass grows by its release; the model extrapolates that growth from the last
     time a reading came near it. Its doubt is the mass it gained since, relative to its mass
     then: a plume the fit turned into an emitter, seen only early, invents mass where no
     reading can refute it.
 
-Both give a doubt in [0, 1] per source that :func:`~.plume_gate.source_doubt` combines with
-its own (the largest wins).
+Both give a doubt in [0, 1] per source that :func:`~.gate.source_doubt` combines with its
+own (the largest wins). The thresholds are :class:`~.options.GateOptions`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from fieldseek.estimation.plume.model import KIND_EMITTER, KIND_PLUME
+from fieldseek.estimation.plume.options import GateOptions
+from fieldseek.estimation.plume.state import PlumeMapState
 from fieldseek.field.grid import FloatArray
 
-if TYPE_CHECKING:
-    from fieldseek.estimation.plume.mapper import PlumeMapState
-
-__all__ = ["GateOptions", "attribute", "growth_doubt", "misfit_doubt", "source_misfit"]
+__all__ = ["attribute", "growth_doubt", "misfit_doubt", "source_misfit"]
 
 #: Floor of an emitter's mass when it was last seen (a division guard, mass units / w²).
 MASS_FLOOR = 1e-300
-
-
-@dataclass(frozen=True)
-class GateOptions:
-    """Thresholds of the misfit tests and of the σ of sources not yet found.
-
-    Defaults in brackets, with why.
-
-    Parameters
-    ----------
-    misfit_radius : float
-        A reading belongs to a source within this many of its widths of its centre [3: the
-        readings that see a plume of peak 10 above the noise 0.05 lie within 3.3 widths].
-    misfit_low, misfit_high : float
-        Reduced χ² of a source's readings (nominal noise) at which doubt starts and is
-        full [6, 24: the built-ins' sources measured 0.75–1.03, far below 6 for a χ² mean
-        of 20 or more readings under the model. On 50² misfit fields (80 steps, seeds 0–3):
-        (2, 4) gave up the model's whole gain on a plateau (e_M 0.13–0.26 × the paper's
-        became 1.0 ×); (8, 64) let a streak's fit make `gradient` 1.5–1.65 × worse than the
-        paper; (4, 16) doubted footprint readings (h = 1.5 on width-5 plumes, χ² 9.9: an
-        averaged Gaussian is no Gaussian) until the map lost its gain (0.27 × the paper's);
-        (6, 24) keeps 0.13–0.24 × on the plateau, ≤ 1.001 × on every field, 0.15 × with the
-        footprint].
-    misfit_min_readings : int
-        Readings a source needs before its χ² is judged [20: a mean of 20 squared normal
-        residuals exceeds 6 with probability below 1e-12].
-    growth_low, growth_high : float
-        Relative mass an emitter gained since a reading last came within ``misfit_radius``
-        of its widths, at which doubt starts and is full [0.1, 0.5: one tenth is the
-        largest error the built-ins tolerate at 0.01 normalised e_M over a plume that is a
-        tenth of the field's mass; at one half the emitter's invented mass can exceed what
-        the paper's map misses].
-    stale_low, stale_high : float
-        Relative difference of the map and the analytic model, ``|M − F| / max(|M|, |F|)``,
-        at which the paper's map starts to replace the model and does fully [0.25, 0.5:
-        with images the two agree within 0.2 % (``tests/estimation/plume/test_mapper.py``); a
-        half ring's fit (random path, seed 7) left 3122 of the map's 5010 unexplained, the
-        map 1.26 × worse than the paper's].
-    stale_floor : float
-        Floor of that ratio's denominator, relative to the map's peak [0.01: tails below a
-        hundredth of the peak are not judged].
-    unseen_sigmas : float
-        A plume is detected by a reading where it exceeds this many noise standard
-        deviations [3: the planner's and the fit's detections sit at 3–6 σ; 3 keeps the
-        range where a plume would pass unseen a little larger, the cautious side].
-    unseen_prior : float
-        Expected number of sources in Ω beyond the trusted ones, a priori, for the density
-        of hidden sources [1: "there may be one more"; the density is then (K + 1) / |Ω|].
-    unseen_every : int
-        Steps between refreshes of that σ [10: the recorder's snapshot interval; its two
-        grid passes cost ~0.8 ms, 0.08 ms a step amortised, and in 10 steps the team moves
-        10 cells, under a detection range of a plume of the built-ins' scale (~30)].
-    unseen_floor : float
-        That σ is dropped where it is below this many noise standard deviations [1: below
-        the noise a reading cannot see a hidden tail; with the term kept down to 0.1 noise
-        σ, `proposed` with every source found had every node within 2σ (calibration 1.0 in
-        4 of 4 runs on `paper`)].
-    """
-
-    misfit_radius: float = 3.0
-    misfit_low: float = 6.0
-    misfit_high: float = 24.0
-    misfit_min_readings: int = 20
-    growth_low: float = 0.1
-    growth_high: float = 0.5
-    stale_low: float = 0.25
-    stale_high: float = 0.5
-    stale_floor: float = 0.01
-    unseen_sigmas: float = 3.0
-    unseen_prior: float = 1.0
-    unseen_every: int = 10
-    unseen_floor: float = 1.0
 
 
 def _ramp(x: FloatArray, low: float, high: float) -> FloatArray:

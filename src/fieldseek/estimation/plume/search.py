@@ -30,17 +30,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.plume.fit import Bounds, Model, lm_fit
 from fieldseek.estimation.plume.model import KIND_EMITTER, KIND_PLUME
+from fieldseek.estimation.plume.options import PlumeOptions
+from fieldseek.estimation.plume.state import PlumeMapState
 from fieldseek.field.grid import FloatArray
-
-if TYPE_CHECKING:
-    from fieldseek.estimation.plume.mapper import PlumeMapper, PlumeMapState
 
 __all__ = ["brightest", "calm_candidates", "propose_add", "propose_calm", "propose_drop",
            "propose_emit", "propose_wind", "search", "track_drift", "undeclared"]
@@ -57,14 +55,14 @@ def brightest(model: Model) -> int:
     return int(np.argmax(model.src[:, 3] * np.exp(2.0 * model.src[:, 2])))
 
 
-def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: MappingContext,
+def search(opts: PlumeOptions, state: PlumeMapState, readings: Readings, ctx: MappingContext,
            bounds: Bounds, geom: FloatArray, quad: tuple[FloatArray, FloatArray]) -> None:
     """Try one structural move and keep it when it lowers the BIC enough.
 
     Parameters
     ----------
-    cfg : PlumeMapper
-        The hyperparameters.
+    opts : PlumeOptions
+        The mapper's options.
     state : PlumeMapState
         Its model and fit are replaced when the move is kept.
     readings : Readings
@@ -81,14 +79,14 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     model, res = state.model, state.fit.residuals
     # The readings' own noise, not the fit's scale: a model that merges two plumes into one
     # wide one inflates that scale until no residual stands out (the misfit test's reason).
-    misfit = res.size > 0 and float(res.max()) > cfg.add_threshold * readings.noise_std
-    wants_add = model.count < cfg.max_sources and (
+    misfit = res.size > 0 and float(res.max()) > opts.add_threshold * readings.noise_std
+    wants_add = model.count < opts.max_sources and (
         misfit or undeclared(state, readings) is not None)
     wind = "advection" in state.identify
-    toggle = calm_candidates(state, ctx, cfg.bic_margin) if wind else []
+    toggle = calm_candidates(state, ctx, opts.bic_margin) if wind else []
     others = (["emit", "drop"] + (["wind"] if wind and model.wind_free.any() else [])
               + (["calm"] if toggle else []) if model.count else [])
-    turn = state.step // cfg.search_every
+    turn = state.step // opts.search_every
     if wants_add and (turn % 2 == 0 or not others):
         move = "add"  # every other search while the readings show something unexplained
     elif others:
@@ -100,14 +98,14 @@ def search(cfg: PlumeMapper, state: PlumeMapState, readings: Readings, ctx: Mapp
     if move == "calm":
         trial = propose_calm(state, toggle[(pick // len(others)) % len(toggle)])
     else:
-        trial = PROPOSALS[move](cfg, state, readings, ctx)
+        trial = PROPOSALS[move](opts, state, readings, ctx)
     if trial is None:
         return
-    iterations = cfg.add_iterations if move == "add" else cfg.search_iterations
+    iterations = opts.add_iterations if move == "add" else opts.search_iterations
     fit = lm_fit(trial, state.history, state.noise, state.identify, bounds, geom,
                  quad, iterations)
     simpler = fit.free.size < state.fit.free.size
-    if fit.bic < state.fit.bic - (0.0 if simpler else cfg.bic_margin):
+    if fit.bic < state.fit.bic - (0.0 if simpler else opts.bic_margin):
         state.model.src, state.model.kinds = trial.src, trial.kinds
         state.model.theta, state.model.v[:] = trial.theta, trial.v
         state.model.damping, state.model.wind_free = trial.damping, trial.wind_free
@@ -140,14 +138,14 @@ def undeclared(state: PlumeMapState, readings: Readings) -> FloatArray | None:
     return None
 
 
-def propose_add(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
+def propose_add(opts: PlumeOptions, state: PlumeMapState, readings: Readings,
                 ctx: MappingContext) -> Model | None:
     """Add a plume at an undeclared source or at the worst-explained reading.
 
     Parameters
     ----------
-    cfg : PlumeMapper
-        The hyperparameters.
+    opts : PlumeOptions
+        The mapper's options.
     state : PlumeMapState
         The current model, fit, history and track (not modified).
     readings : Readings
@@ -161,7 +159,7 @@ def propose_add(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
         The proposed model, None when the move does not apply.
     """
     model, hist = state.model, state.history
-    if model.count >= cfg.max_sources or hist.n == 0:
+    if model.count >= opts.max_sources or hist.n == 0:
         return None
     pos, value, t_seen = None, 0.0, state.t
     declared = undeclared(state, readings)
@@ -174,7 +172,7 @@ def propose_add(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
         pos = np.array([hist.data[0, worst], hist.data[1, worst]])
         value, t_seen = float(res[worst]), float(hist.data[2, worst])
     pos = pos - t_seen * model.v
-    w0 = cfg.initial_width
+    w0 = opts.initial_width
     amp = max(value, 0.0) * (w0 * w0 + 2.0 * model.theta * t_seen) / (w0 * w0)
     trial = model.copy()
     trial.src = np.vstack([model.src, [pos[0], pos[1], math.log(w0), amp, 0.0]])
@@ -183,14 +181,14 @@ def propose_add(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
     return trial
 
 
-def propose_emit(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
+def propose_emit(opts: PlumeOptions, state: PlumeMapState, readings: Readings,
                  ctx: MappingContext) -> Model | None:
     """Turn a plume into an emitter, or an emitter whose release vanished into a plume.
 
     Parameters
     ----------
-    cfg : PlumeMapper
-        The hyperparameters.
+    opts : PlumeOptions
+        The mapper's options.
     state : PlumeMapState
         The current model, fit, history and track (not modified).
     readings : Readings
@@ -204,7 +202,7 @@ def propose_emit(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
         The proposed model, None when the move does not apply.
     """
     model = state.model
-    s = (state.step // cfg.search_every) % model.count
+    s = (state.step // opts.search_every) % model.count
     trial = model.copy()
     if model.kinds[s] == KIND_EMITTER:
         trial.kinds[s] = KIND_PLUME
@@ -219,14 +217,14 @@ def propose_emit(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
     return trial
 
 
-def propose_drop(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
+def propose_drop(opts: PlumeOptions, state: PlumeMapState, readings: Readings,
                  ctx: MappingContext) -> Model | None:
     """Remove the source of the least mass.
 
     Parameters
     ----------
-    cfg : PlumeMapper
-        The hyperparameters.
+    opts : PlumeOptions
+        The mapper's options.
     state : PlumeMapState
         The current model, fit, history and track (not modified).
     readings : Readings
@@ -251,14 +249,14 @@ def propose_drop(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
     return trial
 
 
-def propose_wind(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
+def propose_wind(opts: PlumeOptions, state: PlumeMapState, readings: Readings,
                  ctx: MappingContext) -> Model | None:
     """Restart v from the drift of the brightest source's tracked centre.
 
     Parameters
     ----------
-    cfg : PlumeMapper
-        The hyperparameters.
+    opts : PlumeOptions
+        The mapper's options.
     state : PlumeMapState
         The current model, fit, history and track (not modified).
     readings : Readings
@@ -278,7 +276,7 @@ def propose_wind(cfg: PlumeMapper, state: PlumeMapState, readings: Readings,
     trial = model.copy()
     # The fitted centre follows the readings whatever v is: its drift is the wind (on the
     # axes whose wind is fitted; a held component stays zero).
-    trial.v = np.where(model.wind_free, np.clip(drift, -cfg.max_wind, cfg.max_wind), 0.0)
+    trial.v = np.where(model.wind_free, np.clip(drift, -opts.max_wind, opts.max_wind), 0.0)
     plume = trial.kinds == KIND_PLUME
     # Keep each plume where it is now (p + v t unchanged); the tracked one where its
     # track's line puts it now.
@@ -385,6 +383,6 @@ def propose_calm(state: PlumeMapState, axis: int) -> Model:
 
 
 #: The moves by name.
-PROPOSALS: dict[str, Callable[[PlumeMapper, PlumeMapState, Readings, MappingContext],
+PROPOSALS: dict[str, Callable[[PlumeOptions, PlumeMapState, Readings, MappingContext],
                               Model | None]] = {
     "add": propose_add, "emit": propose_emit, "drop": propose_drop, "wind": propose_wind}

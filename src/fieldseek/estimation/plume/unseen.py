@@ -34,27 +34,26 @@ this share (:func:`unseen_std` returns both).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
 
 from fieldseek.estimation.mapper import MappingContext
 from fieldseek.estimation.plume.model import KIND_PLUME
+from fieldseek.estimation.plume.options import PlumeOptions
+from fieldseek.estimation.plume.state import PlumeMapState
 from fieldseek.field.grid import FloatArray
-
-if TYPE_CHECKING:
-    from fieldseek.estimation.plume.mapper import PlumeMapper, PlumeMapState
 
 __all__ = ["scale_plume", "unseen_std"]
 
 
-def scale_plume(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> tuple[float, float]:
+def scale_plume(opts: PlumeOptions, state: PlumeMapState,
+                ctx: MappingContext) -> tuple[float, float]:
     """Peak and width of the plume a hidden source is assumed to be.
 
     Parameters
     ----------
-    cfg : PlumeMapper
+    opts : PlumeOptions
         ``initial_width`` and the detection threshold ``checks.unseen_sigmas``.
     state : PlumeMapState
         The map, the model and which sources are trusted.
@@ -70,7 +69,7 @@ def scale_plume(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> 
         diffusion to the map's time.
     """
     model = state.model
-    floor = cfg.checks.unseen_sigmas * ctx.noise_std
+    floor = opts.checks.unseen_sigmas * ctx.noise_std
     peak = max(float(np.max(np.abs(state.mean))), floor)
     w2 = np.exp(2.0 * model.src[:, 2])
     age = np.where(model.kinds == KIND_PLUME, state.t, 0.0)
@@ -79,17 +78,17 @@ def scale_plume(cfg: PlumeMapper, state: PlumeMapState, ctx: MappingContext) -> 
     if trusted.any():
         width = float(now[trusted].max())
     else:
-        width = math.sqrt(cfg.initial_width ** 2 + 2.0 * model.theta * state.t)
+        width = math.sqrt(opts.initial_width ** 2 + 2.0 * model.theta * state.t)
     return peak, width
 
 
-def unseen_std(cfg: PlumeMapper, state: PlumeMapState,
+def unseen_std(opts: PlumeOptions, state: PlumeMapState,
                ctx: MappingContext) -> tuple[FloatArray, FloatArray]:
     """The σ and the mean of sources not yet found, per node, each of shape (nx, ny).
 
     Parameters
     ----------
-    cfg : PlumeMapper
+    opts : PlumeOptions
         ``checks.unseen_sigmas``, ``checks.unseen_prior``, ``initial_width``.
     state : PlumeMapState
         The reading history, the fit's residuals, the model's wind, the map.
@@ -104,9 +103,9 @@ def unseen_std(cfg: PlumeMapper, state: PlumeMapState,
     mean : ndarray, shape (nx, ny)
         Concentration units: their expected concentration (zero where ``std`` is dropped).
     """
-    opts, grid = cfg.checks, ctx.grid
-    peak, width = scale_plume(cfg, state, ctx)
-    k_noise = opts.unseen_sigmas * ctx.noise_std
+    gate, grid = opts.checks, ctx.grid
+    peak, width = scale_plume(opts, state, ctx)
+    k_noise = gate.unseen_sigmas * ctx.noise_std
     detect = width * math.sqrt(2.0 * math.log(peak / k_noise)) if peak > k_noise else 0.0
     hist = state.history
     hit = np.zeros(grid.shape, dtype=bool)
@@ -129,7 +128,7 @@ def unseen_std(cfg: PlumeMapper, state: PlumeMapState,
         return np.zeros(grid.shape), np.zeros(grid.shape)
     trusted = int(np.count_nonzero(state.trusted))
     area = float(grid.extent[0] * grid.extent[1])
-    density = (trusted + opts.unseen_prior) / area
+    density = (trusted + gate.unseen_prior) / area
     reach = ndimage.gaussian_filter(open_.astype(np.float64),
                                     sigma=width / (math.sqrt(2.0) * grid.spacing),
                                     mode="constant", cval=0.0)
@@ -139,7 +138,7 @@ def unseen_std(cfg: PlumeMapper, state: PlumeMapState,
     mean = density * peak * 2.0 * math.pi * width * width * np.maximum(spread, 0.0)
     # Below the readings' noise a hidden plume's share is nothing the map can be held to
     # (nor the readings refute); there the model's own σ speaks.
-    faint = std < opts.unseen_floor * ctx.noise_std
+    faint = std < gate.unseen_floor * ctx.noise_std
     std[faint] = 0.0
     mean[faint] = 0.0
     return np.asarray(std), np.asarray(mean)
