@@ -76,6 +76,27 @@ def search(opts: PlumeOptions, state: PlumeMapState, readings: Readings, ctx: Ma
     quad : tuple of ndarray
         Quadrature of [0, 1] for the emitters.
     """
+    move, trial = _proposal(opts, state, readings, ctx)
+    if trial is None:
+        return
+    iterations = opts.add_iterations if move == "add" else opts.search_iterations
+    fit = lm_fit(trial, state.history, state.noise, state.identify, bounds, geom,
+                 quad, iterations)
+    simpler = fit.free.size < state.fit.free.size
+    if fit.bic < state.fit.bic - (0.0 if simpler else opts.bic_margin):
+        state.model.src, state.model.kinds = trial.src, trial.kinds
+        state.model.theta, state.model.v[:] = trial.theta, trial.v
+        state.model.damping, state.model.wind_free = trial.damping, trial.wind_free
+        state.fit = fit
+
+
+def _proposal(opts: PlumeOptions, state: PlumeMapState, readings: Readings,
+              ctx: MappingContext) -> tuple[str, Model | None]:
+    """The move of this search and its proposed model (``("", None)`` when none applies).
+
+    While the readings show something unexplained every other search is an *add*; the
+    other moves take the remaining turns in order.
+    """
     model, res = state.model, state.fit.residuals
     # The readings' own noise, not the fit's scale: a model that merges two plumes into one
     # wide one inflates that scale until no residual stands out (the misfit test's reason).
@@ -88,28 +109,14 @@ def search(opts: PlumeOptions, state: PlumeMapState, readings: Readings, ctx: Ma
               + (["calm"] if toggle else []) if model.count else [])
     turn = state.step // opts.search_every
     if wants_add and (turn % 2 == 0 or not others):
-        move = "add"  # every other search while the readings show something unexplained
-    elif others:
-        pick = turn // 2 if wants_add else turn
-        move = others[pick % len(others)]
-    else:
-        return
-    trial: Model | None
+        return "add", propose_add(opts, state, readings, ctx)
+    if not others:
+        return "", None
+    pick = turn // 2 if wants_add else turn
+    move = others[pick % len(others)]
     if move == "calm":
-        trial = propose_calm(state, toggle[(pick // len(others)) % len(toggle)])
-    else:
-        trial = PROPOSALS[move](opts, state, readings, ctx)
-    if trial is None:
-        return
-    iterations = opts.add_iterations if move == "add" else opts.search_iterations
-    fit = lm_fit(trial, state.history, state.noise, state.identify, bounds, geom,
-                 quad, iterations)
-    simpler = fit.free.size < state.fit.free.size
-    if fit.bic < state.fit.bic - (0.0 if simpler else opts.bic_margin):
-        state.model.src, state.model.kinds = trial.src, trial.kinds
-        state.model.theta, state.model.v[:] = trial.theta, trial.v
-        state.model.damping, state.model.wind_free = trial.damping, trial.wind_free
-        state.fit = fit
+        return move, propose_calm(state, toggle[(pick // len(others)) % len(toggle)])
+    return move, PROPOSALS[move](opts, state, readings, ctx)
 
 
 def undeclared(state: PlumeMapState, readings: Readings) -> FloatArray | None:
