@@ -122,3 +122,11 @@ def test_a_cycle_is_found_wherever_its_imports_hide(tmp_path):
 def test_a_method_package_has_no_import_cycle(package):
     cycle = find_cycle(within(import_graph(), package))
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_the_whole_package_has_no_import_cycle():
+    # Registries sit above the methods they list (estimation/registry.py,
+    # planning/registry.py) and the scenario's sections below the scenario that reads them,
+    # so not even a function-level import closes a circle.
+    cycle = find_cycle(import_graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])

@@ -219,7 +219,7 @@ HALF = textwrap.dedent('''
 
 
 def test_a_mapper_entry_point_is_found_by_estimation_method(tmp_path, monkeypatch):
-    from fieldseek.estimation.mapper import MAPPERS
+    from fieldseek.estimation.registry import MAPPERS
 
     site = tmp_path / "site"
     (site / "half_mapper").mkdir(parents=True)

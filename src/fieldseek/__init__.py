@@ -11,7 +11,7 @@ The public API::
 
 from fieldseek._version import __version__
 from fieldseek.errors import EpisodeError
-from fieldseek.estimation.mapper import available_mappers, build_mapper, register_mapper
+from fieldseek.estimation.registry import available_mappers, build_mapper, register_mapper
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.experiment.runner import run_episode
 from fieldseek.planning.registry import available_strategies, build_planner, register_strategy

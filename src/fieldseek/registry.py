@@ -9,7 +9,7 @@ needed, in whatever process needs them.
 
 The two registries of the package are :data:`fieldseek.planning.registry.STRATEGIES`
 (``[planner] strategy``, group ``fieldseek.planners``) and
-:data:`fieldseek.estimation.mapper.MAPPERS` (``[estimation] method``, group
+:data:`fieldseek.estimation.registry.MAPPERS` (``[estimation] method``, group
 ``fieldseek.mappers``).
 """
 

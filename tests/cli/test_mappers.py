@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import pytest
 
 from fieldseek.cli.commands import EXIT_BAD_INPUT, EXIT_FAILURE, main
-from fieldseek.estimation.mapper import register_mapper
 from fieldseek.estimation.paper.mapper import PaperMapper
+from fieldseek.estimation.registry import register_mapper
 
 
 @dataclass(frozen=True)

@@ -8,14 +8,9 @@ import pytest
 
 import fieldseek as fs
 from fieldseek.estimation.enkf.mapper import EnKFMapper
-from fieldseek.estimation.mapper import (
-    MappingContext,
-    Readings,
-    available_mappers,
-    build_mapper,
-    register_mapper,
-)
+from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.paper.mapper import PaperMapper
+from fieldseek.estimation.registry import available_mappers, build_mapper, register_mapper
 from fieldseek.experiment.runner import EpisodeError
 from fieldseek.planning.base import Command
 

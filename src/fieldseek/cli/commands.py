@@ -142,7 +142,7 @@ def _strategy_names(text: str, option: str = "--strategies") -> list[str]:
 
 
 def _method_names(text: str, option: str = "--methods") -> list[str]:
-    from fieldseek.estimation.mapper import available_mappers
+    from fieldseek.estimation.registry import available_mappers
 
     names = [n.strip() for n in text.split(",") if n.strip()]
     known = available_mappers()

@@ -24,7 +24,6 @@ Built-in mappers, by ``estimation.method``:
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -32,23 +31,18 @@ import numpy as np
 
 from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.field.pde import FieldStepper, make_stepper
-from fieldseek.registry import Registry
 
 __all__ = [
     "IDENTIFIABLE",
-    "MAPPERS",
     "MapState",
     "Mapper",
     "MappingContext",
     "Readings",
-    "available_mappers",
-    "build_mapper",
     "compiled",
     "expected_error_terms",
     "fused_fill",
     "known_std",
     "needs_truth",
-    "register_mapper",
 ]
 
 #: Field parameters a mapper can be asked to learn from the readings (``estimation.identify``).
@@ -252,66 +246,6 @@ class Mapper(Protocol):
     def forecast(self, state: Any, ctx: MappingContext) -> Any:
         """Carry the map across one step ``dt`` of the field's evolution; return the state."""
         ...
-
-
-def _builtins() -> dict[str, type]:
-    # imported on first use: the method modules import this one
-    from fieldseek.estimation.enkf import EnKFMapper
-    from fieldseek.estimation.paper import PaperMapper
-    from fieldseek.estimation.plume import PlumeMapper
-
-    return {"paper": PaperMapper, "plume": PlumeMapper, "enkf": EnKFMapper}
-
-
-MAPPERS = Registry("estimation method", "methods", "estimation", _builtins,
-                   entry_points="fieldseek.mappers")
-"""The process-wide registry of mappers (registration is a process-wide act by design)."""
-
-
-def register_mapper(name: str, mapper: Any) -> None:
-    """Register a mapper under ``name``.
-
-    Parameters
-    ----------
-    name : str
-        Method name, as used in ``[estimation] method`` and ``--methods``.
-    mapper : type or callable
-        A mapper class (a frozen dataclass whose fields are its options, read from
-        ``[estimation.<name>]``), or a factory ``factory(options: dict) -> Mapper`` handed
-        that table as a plain dict.
-    """
-    MAPPERS.register(name, mapper)
-
-
-def available_mappers() -> list[str]:
-    """Return the names of the registered mappers, sorted."""
-    return MAPPERS.names()
-
-
-def build_mapper(name: str, options: Mapping[str, Any] | None = None) -> Mapper:
-    """Build the mapper of method ``name`` from its own options.
-
-    Parameters
-    ----------
-    name : str
-        A registered method name.
-    options : mapping, optional
-        The method's own table (``[estimation.<name>]``), key → value; its defaults when
-        absent.
-
-    Returns
-    -------
-    Mapper
-        A frozen mapper object.
-
-    Raises
-    ------
-    ScenarioError
-        For an unknown name (the message lists the known ones), an unknown key or a bad
-        value (the message names the key).
-    """
-    mapper: Mapper = MAPPERS.build(name, options or {})
-    return mapper
 
 
 def fused_fill(mapper: object) -> int | None:

@@ -7,8 +7,8 @@ Every key has a type, a default and a valid range declared once, as a field of t
 that uses it (:mod:`fieldseek.options`); a bad key or value raises :class:`ScenarioError`
 with one line naming it, e.g. ``robots.count = 2: must be an integer >= 3 and <= 10000``.
 
-Modules: ``config`` (the sections' dataclasses and :class:`Scenario`), ``schema`` (a key
-tree into a scenario, checked once), ``files`` (built-ins, files and the ``base`` chain),
+Modules: ``config`` (the sections' dataclasses), ``schema`` (:class:`Scenario`, and a key
+tree into one, checked once), ``files`` (built-ins, files and the ``base`` chain),
 ``keys`` (the key listing generated from the classes).
 """
 
@@ -22,7 +22,6 @@ from fieldseek.scenario.config import (
     PlannerConfig,
     RobotsConfig,
     RunConfig,
-    Scenario,
     SourceConfig,
 )
 from fieldseek.scenario.files import (
@@ -31,7 +30,7 @@ from fieldseek.scenario.files import (
     scenario_summary,
     scenario_template,
 )
-from fieldseek.scenario.schema import MOVED, scenario_from_dict
+from fieldseek.scenario.schema import MOVED, Scenario, scenario_from_dict
 
 __all__ = ["MAX_SEED", "MIN_ACTIVE_ROBOTS", "MOVED", "DomainConfig", "EstimationConfig",
            "FieldConfig", "PlannerConfig", "RobotsConfig", "RunConfig", "Scenario",

@@ -11,29 +11,17 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from fieldseek.checks import choice, fraction, integer, pair, real, subset, text
-from fieldseek.errors import ScenarioError
-from fieldseek.field.grid import FloatArray, Grid
-from fieldseek.field.pde import FieldStepper
-from fieldseek.field.simulation import (
-    InitialFieldError,
-    initial_field_from,
-    load_initial_array,
-    truth_stepper_from,
-)
+from fieldseek.field.grid import Grid
 from fieldseek.options import internal, option, shared
 from fieldseek.planning.destination import DestinationParams
 from fieldseek.planning.seeking import SeekParams
 
 __all__ = ["MAX_AXIS_NODES", "MAX_MAGNITUDE", "MAX_NODES", "MAX_NOISE_STD", "MAX_ROBOTS",
            "MAX_SEED", "MAX_SPACING", "MIN_ACTIVE_ROBOTS", "DomainConfig", "EstimationConfig",
-           "FieldConfig", "PlannerConfig", "RobotsConfig", "RunConfig", "Scenario", "SourceConfig"]
+           "FieldConfig", "PlannerConfig", "RobotsConfig", "RunConfig", "SourceConfig"]
 
 #: The filter needs this many robots reporting: ``robots.failure_step`` stops one robot only
 #: while more than this many are active, so it needs ``robots.count`` above it.
@@ -190,106 +178,3 @@ class RunConfig:
     steps: int = option(300, integer(1), "step budget K")
     seed: int = option(0, integer(0, MAX_SEED), "seed of the episode's randomness")
     record_every: int = option(10, integer(1), "snapshot interval, steps")
-
-
-@dataclasses.dataclass(frozen=True)
-class Scenario:
-    """A whole validated scenario.
-
-    Attributes
-    ----------
-    name : str
-        Scenario name.
-    domain, field, robots, planner, estimation, run
-        The sections.
-    raw : dict
-        The normalised key tree it was built from (for overrides and provenance).
-    base_dir : Path or None
-        Folder that relative paths in the file (``field.initial``) are resolved against.
-    """
-
-    name: str
-    domain: DomainConfig
-    field: FieldConfig
-    robots: RobotsConfig
-    planner: PlannerConfig
-    estimation: EstimationConfig
-    run: RunConfig
-    raw: dict[str, Any] = dataclasses.field(repr=False, compare=False, default_factory=dict)
-    base_dir: Path | None = dataclasses.field(repr=False, compare=False, default=None)
-
-    @property
-    def grid(self) -> Grid:
-        """The node grid of the domain."""
-        return self.domain.grid
-
-    def source_positions(self) -> FloatArray:
-        """Source centres, shape (S, 2), domain units."""
-        return np.array([s.position for s in self.field.sources], dtype=np.float64).reshape(-1, 2)
-
-    def initial_field(self) -> FloatArray:
-        """The true field at step 0: the plumes, or ``field.initial``'s array.
-
-        Returns
-        -------
-        ndarray, shape (nx, ny)
-            The field, zero on Dirichlet walls.
-
-        Raises
-        ------
-        ScenarioError
-            Naming ``field.initial`` when its file cannot be used.
-        """
-        srcs, spec = self.field.sources, self.field.initial
-        array = None
-        if spec != "sources":
-            path = Path(spec)
-            if not path.is_absolute() and self.base_dir is not None:
-                path = self.base_dir / path
-            try:
-                array = load_initial_array(path, self.grid.shape)
-            except InitialFieldError as err:
-                raise ScenarioError(f"field.initial = {spec!r}: {err}") from None
-        return initial_field_from(self.grid, self.domain.boundary, self.source_positions(),
-                                  np.array([s.amplitude for s in srcs]),
-                                  np.array([s.width for s in srcs]), array)
-
-    def truth_stepper(self) -> FieldStepper:
-        """The stepper of the true field (diffusion, wind, walls, the sources' release).
-
-        Returns
-        -------
-        FieldStepper
-            Substepping where ``field.dt`` exceeds the stability limit.
-
-        Raises
-        ------
-        ScenarioError
-            Naming ``field.scheme`` and ``field.dt`` when no stable step exists.
-        """
-        f, srcs = self.field, self.field.sources
-        try:
-            return truth_stepper_from(self.grid, f.diffusion, f.advection, f.dt,
-                                      self.domain.boundary, f.scheme, self.source_positions(),
-                                      np.array([s.emission for s in srcs]),
-                                      np.array([s.width for s in srcs]))
-        except ValueError as err:
-            raise ScenarioError(f"field.scheme = {f.scheme!r}, field.dt = {f.dt:g}: "
-                                f"{err}") from None
-
-    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
-        """A new scenario with some keys replaced, validated like a file.
-
-        Parameters
-        ----------
-        overrides : mapping
-            Dotted key paths to new values, e.g. ``{"robots.count": 6, "run.seed": 3}``.
-
-        Returns
-        -------
-        Scenario
-            The new scenario.
-        """
-        from fieldseek.scenario.schema import apply_overrides, scenario_from_dict
-
-        return scenario_from_dict(apply_overrides(self.raw, overrides), base_dir=self.base_dir)

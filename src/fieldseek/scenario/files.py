@@ -15,8 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from fieldseek.errors import ScenarioError
-from fieldseek.scenario.config import Scenario
-from fieldseek.scenario.schema import apply_overrides, scenario_from_dict
+from fieldseek.scenario.schema import Scenario, apply_overrides, scenario_from_dict
 
 __all__ = ["MAX_BASE_DEPTH", "MAX_FILE_BYTES", "builtin_scenarios", "load_scenario",
            "scenario_summary", "scenario_template"]

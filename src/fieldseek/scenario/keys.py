@@ -38,7 +38,7 @@ def key_rows() -> list[KeyRow]:
         ``(table, key, default, valid values, meaning)``; ``table`` is the TOML table the
         key is written in (``"planner.informative"``).
     """
-    from fieldseek.estimation.mapper import MAPPERS
+    from fieldseek.estimation.registry import MAPPERS
     from fieldseek.planning.registry import SHARED, STRATEGIES
 
     rows = _rows("domain", DomainConfig) + _rows("field", FieldConfig)

@@ -1,4 +1,4 @@
-"""Reading a key tree into a :class:`~fieldseek.scenario.config.Scenario`, checked once.
+"""A whole scenario, and reading a key tree into one, checked once.
 
 Each section is built from its dataclass (:mod:`fieldseek.scenario.config`) by
 :func:`fieldseek.options.build_options`, so the check and the message of every key come from
@@ -22,7 +22,14 @@ from typing import Any
 import numpy as np
 
 from fieldseek.errors import ScenarioError
-from fieldseek.field.pde import make_stepper
+from fieldseek.field.grid import FloatArray, Grid
+from fieldseek.field.pde import FieldStepper, make_stepper
+from fieldseek.field.simulation import (
+    InitialFieldError,
+    initial_field_from,
+    load_initial_array,
+    truth_stepper_from,
+)
 from fieldseek.options import build_options, checked, options_of, shared_fields
 from fieldseek.registry import Registry
 from fieldseek.scenario.config import (
@@ -34,12 +41,112 @@ from fieldseek.scenario.config import (
     PlannerConfig,
     RobotsConfig,
     RunConfig,
-    Scenario,
     SourceConfig,
 )
 
-__all__ = ["MAX_CAMERA_SIDE", "MOVED", "SECTIONS", "apply_overrides", "checked_run_value",
-           "scenario_from_dict"]
+__all__ = ["MAX_CAMERA_SIDE", "MOVED", "SECTIONS", "Scenario", "apply_overrides",
+           "checked_run_value", "scenario_from_dict"]
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A whole validated scenario.
+
+    Attributes
+    ----------
+    name : str
+        Scenario name.
+    domain, field, robots, planner, estimation, run
+        The sections.
+    raw : dict
+        The normalised key tree it was built from (for overrides and provenance).
+    base_dir : Path or None
+        Folder that relative paths in the file (``field.initial``) are resolved against.
+    """
+
+    name: str
+    domain: DomainConfig
+    field: FieldConfig
+    robots: RobotsConfig
+    planner: PlannerConfig
+    estimation: EstimationConfig
+    run: RunConfig
+    raw: dict[str, Any] = dataclasses.field(repr=False, compare=False, default_factory=dict)
+    base_dir: Path | None = dataclasses.field(repr=False, compare=False, default=None)
+
+    @property
+    def grid(self) -> Grid:
+        """The node grid of the domain."""
+        return self.domain.grid
+
+    def source_positions(self) -> FloatArray:
+        """Source centres, shape (S, 2), domain units."""
+        return np.array([s.position for s in self.field.sources], dtype=np.float64).reshape(-1, 2)
+
+    def initial_field(self) -> FloatArray:
+        """The true field at step 0: the plumes, or ``field.initial``'s array.
+
+        Returns
+        -------
+        ndarray, shape (nx, ny)
+            The field, zero on Dirichlet walls.
+
+        Raises
+        ------
+        ScenarioError
+            Naming ``field.initial`` when its file cannot be used.
+        """
+        srcs, spec = self.field.sources, self.field.initial
+        array = None
+        if spec != "sources":
+            path = Path(spec)
+            if not path.is_absolute() and self.base_dir is not None:
+                path = self.base_dir / path
+            try:
+                array = load_initial_array(path, self.grid.shape)
+            except InitialFieldError as err:
+                raise ScenarioError(f"field.initial = {spec!r}: {err}") from None
+        return initial_field_from(self.grid, self.domain.boundary, self.source_positions(),
+                                  np.array([s.amplitude for s in srcs]),
+                                  np.array([s.width for s in srcs]), array)
+
+    def truth_stepper(self) -> FieldStepper:
+        """The stepper of the true field (diffusion, wind, walls, the sources' release).
+
+        Returns
+        -------
+        FieldStepper
+            Substepping where ``field.dt`` exceeds the stability limit.
+
+        Raises
+        ------
+        ScenarioError
+            Naming ``field.scheme`` and ``field.dt`` when no stable step exists.
+        """
+        f, srcs = self.field, self.field.sources
+        try:
+            return truth_stepper_from(self.grid, f.diffusion, f.advection, f.dt,
+                                      self.domain.boundary, f.scheme, self.source_positions(),
+                                      np.array([s.emission for s in srcs]),
+                                      np.array([s.width for s in srcs]))
+        except ValueError as err:
+            raise ScenarioError(f"field.scheme = {f.scheme!r}, field.dt = {f.dt:g}: "
+                                f"{err}") from None
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A new scenario with some keys replaced, validated like a file.
+
+        Parameters
+        ----------
+        overrides : mapping
+            Dotted key paths to new values, e.g. ``{"robots.count": 6, "run.seed": 3}``.
+
+        Returns
+        -------
+        Scenario
+            The new scenario.
+        """
+        return scenario_from_dict(apply_overrides(self.raw, overrides), base_dir=self.base_dir)
+
 
 SECTIONS: dict[str, type] = {
     "domain": DomainConfig, "field": FieldConfig, "robots": RobotsConfig,
@@ -75,7 +182,7 @@ def _registry(section: str) -> Registry:
     if section == "planner":
         from fieldseek.planning.registry import STRATEGIES
         return STRATEGIES
-    from fieldseek.estimation.mapper import MAPPERS
+    from fieldseek.estimation.registry import MAPPERS
     return MAPPERS
 
 

@@ -9,7 +9,8 @@ import pytest
 import fieldseek as fs
 from fieldseek.estimation.enkf import kernels as ek
 from fieldseek.estimation.enkf.mapper import EnKFMapper
-from fieldseek.estimation.mapper import MappingContext, Readings, build_mapper
+from fieldseek.estimation.mapper import MappingContext, Readings
+from fieldseek.estimation.registry import build_mapper
 from fieldseek.field.grid import Grid, sample_bilinear
 from fieldseek.field.pde import make_stepper
 from fieldseek.field.stencil import Coefficients, interior_stencil
