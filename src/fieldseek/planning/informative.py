@@ -130,6 +130,10 @@ class InformativeParams:
         λ, the expected number of sources not yet found in Ω before any reading
         (dimensionless, ≥ 0; 0 drops the discovery term). Default 1: "one more may be out
         there" is what a team that does not know the count should assume.
+    wall : float
+        The prior of a source not yet found falls linearly to zero within ``wall ·
+        detection`` of the walls (≥ 0; 0: uniform), where a source would be seen or held at
+        zero by the wall.
     lookahead : int
         Directions of a second leg (length d) scored after each candidate: a leg is worth
         what it sweeps and what it leads to (0: one leg; default 12, every 30°).
