@@ -159,30 +159,26 @@ class EnKFState:
 class EnKFMapper:
     """Ensemble Kalman filter over the grid (see the module docstring).
 
+    Every field is a key of ``[estimation.enkf]``; why each default is what it is, with the
+    measurements behind it, is in ``docs/enkf.md`` ("Defaults").
+
     Parameters
     ----------
     ensemble : int
         Number of members N.
     localization : float
-        Gaspari–Cohn length c, domain units: the weight is
-        0.21 at c and zero from 2c on, so a reading updates the nodes within 2c of it.
+        Gaspari–Cohn length c, domain units: the weight is 0.21 at c and zero from 2c on, so
+        a reading updates the nodes within 2c of it.
     prior_length : float
-        Correlation length ℓ of the prior fields, domain units: about the autocorrelation
-        length of a plume of width w (w√2 ≈ 11 for the built-ins' w = 8), so that one reading
-        informs its plume's neighbourhood. Of 6, 8, 10, 12 and 14, 10 gave the lowest final
-        error of ``proposed`` on all three built-ins and the non-Gaussian field (5 seeds).
+        Correlation length ℓ of the prior fields, domain units (about the autocorrelation
+        length of a plume: w√2 for a width w).
     prior_amplitude : float
-        Pointwise prior standard deviation, concentration units: a tenth of the built-ins'
-        peak concentration (10), so that the first readings dominate the prior. It sets σ
-        where nothing was read: 1 puts the calibration of ``proposed`` runs near 0.95, 2
-        pushes it to 0.99–1.0.
+        Pointwise prior standard deviation, concentration units: σ where nothing was read.
     diffusion_spread : float
-        Prior standard deviation of log θ_n when θ is identified (0.3: θ within a factor
-        1.35 at one sd; 0.5 left θ̂ noisier, ±0.045 against ±0.016 on 4 seeds).
+        Prior standard deviation of log θ_n when θ is identified.
     advection_spread : float
         Prior standard deviation of each wind component when v is identified, domain units
-        per unit time (0.05: half the built-in wind; 0.1 blurred the map more while v was
-        being learnt).
+        per unit time.
     parameter_weight : float
         Weight of the parameters' update (their "localisation"), in [0, 1].
     parameter_update : {"tangent", "ensemble"}
@@ -194,8 +190,7 @@ class EnKFMapper:
         of field and parameters, with no sampling error in the parameters' gain and no
         localisation of their effect on the far field. σ gains diag(S P_p Sᵀ).
         ``"ensemble"``: the augmented state, each member its own parameters, updated through
-        the members' sample covariance (on ``paper``, 20 seeds, θ̂ within 10 % in 3/20 seeds:
-        its spread collapses on spurious correlations in the first 30 steps).
+        the members' sample covariance.
     name : str
         Method name.
     """
