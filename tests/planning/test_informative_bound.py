@@ -75,7 +75,7 @@ def test_layouts_are_reproducible_and_inside_the_stated_ranges(bench):
 
 def test_set_values_are_read_as_toml(bench):
     _, layouts = bench
-    assert layouts.parse_set(["planner.informative_prior=2", "planner.informative_radii=[1, 2]",
+    assert layouts.parse_set(["planner.informative.prior=2", "planner.informative.radii=[1, 2]",
                               "estimation.method=\"enkf\""]) == {
-        "planner.informative_prior": 2, "planner.informative_radii": [1, 2],
+        "planner.informative.prior": 2, "planner.informative.radii": [1, 2],
         "estimation.method": "enkf"}

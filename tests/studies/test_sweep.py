@@ -537,3 +537,18 @@ def test_report_counts_missing_runs_of_an_interrupted_sweep(tmp_path, capsys):
     assert "1 of 2 runs recorded" in capsys.readouterr().out
     (row,) = build_table(tmp_path).rows
     assert (row["n"], row["missing"], row["final_mapping_error_std"]) == (1, 1, 0.0)
+
+
+def test_a_methods_own_option_is_an_axis_by_its_dotted_path():
+    # as a dotted key and as nested tables, the same path as --set's
+    for axes in ({"planner.informative.detection": [10.0, 30.0],
+                  "planner.strategy": ["informative"]},
+                 {"planner": {"informative": {"detection": [10.0, 30.0]},
+                              "strategy": ["informative"]}}):
+        sw = sweep_from_dict({"scenario": "paper", "seeds": 1, "axes": axes})
+        detections = sorted(sw.scenario(cell).planner.planner.informative.detection
+                            for cell in sw.cells())
+        assert detections == [10.0, 30.0]
+    with pytest.raises(ScenarioError, match=r"planner\.informative_detection: moved to"):
+        sweep_from_dict({"scenario": "paper", "seeds": 1,
+                         "axes": {"planner.informative_detection": [10.0, 30.0]}})
