@@ -221,8 +221,12 @@ def _method_section(section: str, table: dict[str, Any]) -> Any:
     flat = {k: v for k, v in table.items() if k not in subtables}
     groups = {kind: options_of(kind) for kind in shared_fields(cls).values()}
     own = options_of(cls)
+    registry = _registry(section)
     for key in flat:
         _refuse_moved(section, key)
+        if key in registry.names():
+            raise ScenarioError(f"{section}.{key} = {flat[key]!r}: must be a table (the options "
+                                f"of the {registry.kind} {key!r})")
         if key not in own and not any(key in g for g in groups.values()):
             known = ", ".join([*own, *(k for g in groups.values() for k in g)])
             raise ScenarioError(f"{section}.{key}: unknown key (known: {known}; a method's own "
@@ -232,7 +236,6 @@ def _method_section(section: str, table: dict[str, Any]) -> Any:
                      for kind, keys in groups.items()}
     config = build_options(cls, {k: v for k, v in flat.items() if k in own}, section,
                            shared_values)
-    registry = _registry(section)
     chosen = config.strategy if section == "planner" else config.method
     key = "strategy" if section == "planner" else "method"
     try:
