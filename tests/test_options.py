@@ -9,6 +9,7 @@ import pytest
 import fieldseek as fs
 from fieldseek.checks import integer, real
 from fieldseek.cli import main
+from fieldseek.estimation.paper import PaperMapper
 from fieldseek.options import check_fields, option, shared
 from fieldseek.planning import registry
 from fieldseek.planning.base import Command
@@ -120,3 +121,35 @@ def test_a_registry_refuses_what_is_neither_a_class_nor_a_factory():
         reg.register("x", 5)
     reg.register("circler", Circler)
     assert set(reg.options("circler")) == {"speed_share", "turns", "wobble"}
+
+
+@dataclass(frozen=True)
+class Scaled(PaperMapper):
+    """A plugin mapper: the paper's map times a factor of its own options."""
+
+    factor: float = option(1.0, real(0.0, strict=True, hi=10.0), "map scale")
+    name: str = "scaled"
+
+    def update(self, state, readings, ctx):
+        state = super().update(state, readings, ctx)
+        state.mean *= self.factor
+        return state
+
+
+def test_a_plugin_mapper_class_takes_its_options_from_its_table(monkeypatch, small_scenario):
+    from fieldseek.estimation.registry import MAPPERS
+
+    monkeypatch.setattr(MAPPERS, "_methods", dict(MAPPERS._table()))
+    fs.register_mapper("scaled", Scaled)
+    sc = small_scenario.with_overrides({"estimation.method": "scaled",
+                                        "estimation.scaled.factor": 0.5,
+                                        "estimation.scaled.fill": "interpolate"})
+    m = sc.estimation.mapper
+    assert isinstance(m, Scaled) and (m.factor, m.fill) == (0.5, "interpolate")
+    assert m.fused_fill() is None  # its own update: driven through it, not the fused fill
+    with pytest.raises(fs.ScenarioError, match=r"^estimation\.scaled\.gain: unknown key "
+                                               r"\(known: fill, factor\)$"):
+        small_scenario.with_overrides({"estimation.method": "scaled",
+                                       "estimation.scaled.gain": 2})
+    res = fs.run_episode(sc, seed=0, steps=5)
+    assert res.estimation_method == "scaled"
