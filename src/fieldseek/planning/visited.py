@@ -8,12 +8,29 @@ sums, so the coverage fraction and the centroid C_u of the unvisited nodes are O
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
 from fieldseek.field.grid import BoolArray, FloatArray, Grid, polygon_mask
 
-__all__ = ["VisitedMap"]
+__all__ = ["VisitedBuffers", "VisitedMap"]
+
+
+class VisitedBuffers(NamedTuple):
+    """The writable arrays of a :class:`VisitedMap`, as compiled code takes them.
+
+    Parameters
+    ----------
+    mask : ndarray of bool, shape (nx, ny)
+        The visited flags.
+    sums : ndarray of int64, shape (3,)
+        Visited count and the sums of their i and j indices (exact integers).
+    """
+
+    mask: BoolArray
+    sums: np.ndarray
 
 
 class VisitedMap:
@@ -132,22 +149,20 @@ class VisitedMap:
         """
         return int(mark_kernel(self._mask, self._sums, i0, j0, inside))
 
-    def kernel_buffers(self) -> tuple[BoolArray, np.ndarray]:
+    def kernel_buffers(self) -> VisitedBuffers:
         """The writable arrays :func:`mark_kernel` updates, for a compiled caller.
 
         Returns
         -------
-        mask : ndarray of bool, shape (nx, ny)
-            The visited flags.
-        sums : ndarray of int64, shape (3,)
-            Visited count and the sums of their i and j indices.
+        VisitedBuffers
+            The visited flags and their running sums (the arrays themselves, not copies).
 
         Notes
         -----
         Only the runner's fused step uses this, to mark Γ without leaving compiled code;
         anything else should call :meth:`mark_mask`.
         """
-        return self._mask, self._sums
+        return VisitedBuffers(self._mask, self._sums)
 
     def centroid_reference(self) -> FloatArray | None:
         """Brute-force centroid of the unvisited nodes (a full-grid pass; for tests)."""

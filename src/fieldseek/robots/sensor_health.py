@@ -33,6 +33,7 @@ its readings instead, and counts them).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -41,8 +42,8 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-__all__ = ["FROZEN_RATIO", "FROZEN_WINDOW", "MIN_TRUSTED", "SensorHealth", "frozen_check_kernel",
-           "remember_model_kernel"]
+__all__ = ["FROZEN_RATIO", "FROZEN_WINDOW", "MIN_TRUSTED", "HealthBuffers", "SensorHealth",
+           "frozen_check_kernel", "remember_model_kernel"]
 
 #: Valid successive differences per robot in the test (the exclusion lags the freeze by as
 #: many steps with a reading).
@@ -190,6 +191,37 @@ def remember_model_kernel(mean: FloatArray, centre: FloatArray, positions: Float
                                           positions[i, 1] - centre[1])
 
 
+class HealthBuffers(NamedTuple):
+    """The frozen-sensor test's memory, as compiled code takes it (:class:`SensorHealth`'s arrays).
+
+    Parameters
+    ----------
+    trusted : ndarray of bool, shape (N,)
+        Robots whose readings are used; a flagged robot is set False.
+    excluded_step : ndarray of int64, shape (N,)
+        Step each robot was excluded at (-1: never).
+    previous : ndarray, shape (N·S,)
+        Each reading slot's last valid reading (NaN: none yet), concentration units.
+    model_previous : ndarray, shape (N,)
+        The filter's posterior model at each robot at its last reading (NaN: none),
+        concentration units.
+    ring : ndarray, shape (N, W, 2)
+        The last W (Σ d², Σ e) pairs per robot, concentration units².
+    ring_head : ndarray of int64, shape (N,)
+        Next slot of each robot's ring.
+    ring_fill : ndarray of int64, shape (N,)
+        Filled entries of each robot's ring.
+    """
+
+    trusted: BoolArray
+    excluded_step: np.ndarray
+    previous: FloatArray
+    model_previous: FloatArray
+    ring: FloatArray
+    ring_head: np.ndarray
+    ring_fill: np.ndarray
+
+
 @dataclass
 class SensorHealth:
     """The team's frozen-sensor test and its memory (one episode's worth).
@@ -233,6 +265,17 @@ class SensorHealth:
         self.ring = np.zeros((n, self.window, 2))
         self.ring_head = np.zeros(n, dtype=np.int64)
         self.ring_fill = np.zeros(n, dtype=np.int64)
+
+    def kernel_buffers(self) -> HealthBuffers:
+        """The memory arrays, for a compiled caller (the arrays themselves, not copies).
+
+        Returns
+        -------
+        HealthBuffers
+            :attr:`trusted` … :attr:`ring_fill`, updated in place by the compiled test.
+        """
+        return HealthBuffers(self.trusted, self.excluded_step, self.previous,
+                             self.model_previous, self.ring, self.ring_head, self.ring_fill)
 
     def check(self, readings: FloatArray, positions: FloatArray, active: BoolArray,
               prior_mean: FloatArray, centre: FloatArray, step: int) -> int:
