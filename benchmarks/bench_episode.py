@@ -96,15 +96,12 @@ def part_seconds(sc: fs.Scenario, n: int = 3000) -> dict[str, float]:
         nonlocal truth, spare
         truth, spare = loop.truth_stepper.advance_into(truth, spare)
 
-    still = np.zeros(2)
-    move = (loop.positions, loop.offsets, loop.active, still, loop.kf_mean, loop.kf_cov,
-            loop.kf_centre, *loop.kf_scratch, loop.process_noise, loop.rec.table, 0,
-            loop.floats)
+    move = (np.zeros(2), 0, *loop.move_fields)
     return {"one PDE step": _per_call(pde, n),
             "observe (sense, filter update, fill, metrics, Observation)":
                 _per_call(lambda: loop._observe(1), n),  # step 1: no snapshot
             "move kernel (formation, dynamics, filter predict)":
-                _per_call(lambda: sk.move_kernel(*move), n)}
+                _per_call(lambda: sk.move_entry(*move), n)}
 
 
 def planner_step_seconds(sc: fs.Scenario, strategy: str, repeats: int = 5) -> float:

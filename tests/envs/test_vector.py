@@ -183,5 +183,5 @@ def test_the_batched_kernel_keeps_each_slots_frozen_sensor_memory():
     vec.step(np.zeros((2, 2), dtype=np.float32))
     for b in range(2):  # the loops read the slot's memory, which the kernel writes
         health = vec._sessions[b].loop.health
-        assert np.shares_memory(health.previous, vec._sensing.previous[b])
-    assert np.isfinite(vec._sensing.previous).all()
+        assert np.shares_memory(health.previous, vec._health.previous[b])
+    assert np.isfinite(vec._health.previous).all()

@@ -207,3 +207,27 @@ def test_expected_error_counts_unfound_sources_by_their_expected_mass():
     assert expected_error(mean, whole) == pytest.approx(
         np.sqrt(2.0 / np.pi) * whole.sum() / np.abs(mean).sum())
     assert np.isnan(expected_error(np.zeros((8, 7)), sd, missing))
+
+
+def test_each_entry_takes_its_groups_fields_in_the_order_spread_lays_them_out():
+    # Python calls the kernels through their entries with ``*spread(groups)``: a field out of
+    # place would hand a kernel another buffer of the same type without any error.
+    import inspect
+
+    from fieldseek.experiment import step_kernels as sk
+    from fieldseek.experiment.session import robots_move_entry
+    from fieldseek.planning.visited import VisitedBuffers
+    from fieldseek.robots.sensor_health import HealthBuffers
+
+    def after(entry, per_call):
+        return list(inspect.signature(entry.py_func).parameters)[per_call:]
+
+    def fields(*groups):
+        return [name for group in groups for name in group._fields]
+
+    assert after(sk.observe_entry, 3) == fields(sk.Team, sk.SensorBuffers, sk.FilterBuffers,
+                                                HealthBuffers, VisitedBuffers, sk.Record,
+                                                sk.KernelSettings)
+    move = [*fields(sk.Team, sk.FilterBuffers), "table", *fields(sk.KernelSettings)]
+    assert after(sk.move_entry, 2) == move
+    assert after(robots_move_entry, 3) == move

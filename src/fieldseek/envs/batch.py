@@ -1,15 +1,20 @@
-"""The batched environment's compiled step: B episodes stepped in one call.
+"""The batched environment's compiled step: B episodes' buffers, stepped in one call.
 
 :func:`batch_step_kernel` runs, for each slot ``b`` of a batch, the same compiled cores as
 the single environment (the action's velocity, the runner's ``move_kernel``, the map's PDE
 step, ``observe_kernel``, the observation features, the source visits and the end test), on
-slot ``b`` of batch arrays ``(B, ...)``. :class:`~fieldseek.envs.vector.FieldSeekVectorEnv`
-allocates them once and calls the kernel once per step (or once per thread).
+slot ``b`` of batch arrays ``(B, ...)``. The per-slot state travels in the step kernels' named
+tuples (:class:`~fieldseek.experiment.step_kernels.Team`,
+:class:`~fieldseek.experiment.step_kernels.SensorBuffers`, ...) with a leading B on every
+array; the kernel hands slot ``b``'s views to the step kernels in the same tuples. What only
+the batch has is grouped here. :class:`~fieldseek.envs.vector.FieldSeekVectorEnv` allocates
+all of them once and calls the kernel once per step (or once per thread).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -23,156 +28,259 @@ from fieldseek.agent.features import (
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.field.grid import BoolArray, FloatArray
 from fieldseek.field.pde import _substep_kernel
+from fieldseek.planning.visited import VisitedBuffers
+from fieldseek.robots.sensor_health import HealthBuffers
 
-__all__ = ["FEATURES", "MOVE", "OBSERVE", "batch_step_kernel"]
+__all__ = ["FEATURES", "MOVE", "OBSERVE", "AgentSettings", "MapStepper", "SlotControl",
+           "SlotMaps", "SlotOutputs", "SlotRewards", "batch_step_kernel"]
 
 #: Bits of a slot's mode in :func:`batch_step_kernel`.
 MOVE, OBSERVE, FEATURES = 1, 2, 4
 
 
+class SlotControl(NamedTuple):
+    """What each slot does in a call, and at which step it is.
+
+    Parameters
+    ----------
+    modes : ndarray of int64, shape (B,)
+        Bits ``MOVE | OBSERVE | FEATURES``; 0 leaves the slot alone.
+    actions : ndarray, shape (B, 2)
+        The actions: fractions of v_c per axis.
+    steps : ndarray of int64, shape (B,)
+        Each slot's step index k (advanced by ``MOVE``).
+    """
+
+    modes: np.ndarray
+    actions: FloatArray
+    steps: np.ndarray
+
+
+class SlotMaps(NamedTuple):
+    """Each slot's reconstruction and its spare buffer (the PDE step ping-pongs them).
+
+    Parameters
+    ----------
+    buffers : ndarray, shape (B, 2, nx, ny)
+        The map and the spare buffer of each slot, concentration units.
+    parity : ndarray of int64, shape (B,)
+        Index of the buffer holding the map (flipped by each substep).
+    """
+
+    buffers: FloatArray
+    parity: np.ndarray
+
+
+class MapStepper(NamedTuple):
+    """The map's PDE stepper as compiled code takes it (a ``FieldStepper``'s arrays).
+
+    Parameters
+    ----------
+    stencil : ndarray, shape (3, 3)
+        The interior stencil of one substep (dimensionless weights).
+    perimeter : ndarray, shape (3,)
+        ``(d, cx, cy)``: the substep's diffusion number and Courant numbers.
+    flags : ndarray of int64, shape (4,)
+        Five-point stencil, scheme code, boundary code, use of the source term.
+    src : ndarray, shape (nx, ny) or (1, 1)
+        Source term per substep, concentration units (``(1, 1)`` when there is none).
+    substeps : int
+        Substeps per step.
+    """
+
+    stencil: FloatArray
+    perimeter: FloatArray
+    flags: np.ndarray
+    src: FloatArray
+    substeps: int
+
+
+class AgentSettings(NamedTuple):
+    """The agent's observation, reward and end test: the same for every slot.
+
+    Parameters
+    ----------
+    floats : ndarray, shape (9,)
+        ``AgentSpec.floats`` (the observation's scales and the action's speed).
+    crop : int
+        Side of the map and visited crops, nodes.
+    box : ndarray of int64, shape (5,)
+        ``AgentSpec.box`` (the node box of the Ω-visited test).
+    sources : ndarray, shape (2, Q, 2)
+        The true sources at step 0, domain units, and their velocities, domain units per
+        time.
+    wind : ndarray, shape (2,)
+        The field's wind, domain units per time.
+    radius : float
+        Found radius, domain units.
+    bonus : float
+        Reward per newly found source.
+    """
+
+    floats: FloatArray
+    crop: int
+    box: np.ndarray
+    sources: FloatArray
+    wind: FloatArray
+    radius: float
+    bonus: float
+
+
+class SlotRewards(NamedTuple):
+    """Each slot's memory for its reward.
+
+    Parameters
+    ----------
+    found : ndarray of uint8, shape (B, Q)
+        The true sources found so far.
+    found_count : ndarray of int64, shape (B,)
+        How many.
+    errors : ndarray, shape (B,)
+        The normalised mapping error at the slot's previous step (NaN after a reset).
+    """
+
+    found: np.ndarray
+    found_count: np.ndarray
+    errors: FloatArray
+
+
+class SlotOutputs(NamedTuple):
+    """What a call returns to the agent, per slot.
+
+    Parameters
+    ----------
+    filter_obs, position_obs : ndarray of float32, shapes (B, 6) and (B, 2)
+        The observation's filter features and position.
+    map_obs, visited_obs : ndarray of float32, shape (B, c, c)
+        The observation's map and visited crops.
+    rewards : ndarray, shape (B,)
+        The rewards.
+    omega : ndarray of bool, shape (B,)
+        The Ω-visited test.
+    bad : ndarray of bool, shape (B,)
+        Set where the step's true value or mapping error is not finite (``OBSERVE``).
+    """
+
+    filter_obs: np.ndarray
+    position_obs: np.ndarray
+    map_obs: np.ndarray
+    visited_obs: np.ndarray
+    rewards: FloatArray
+    omega: BoolArray
+    bad: BoolArray
+
+
 @numba.njit(cache=True, nogil=True)
-def batch_step_kernel(lo: int, hi: int, modes: np.ndarray, actions: FloatArray, ks: np.ndarray,
-                      truths: FloatArray, maps: FloatArray, parity: np.ndarray,
-                      positions: FloatArray, offsets: FloatArray, active: BoolArray,
-                      normals: FloatArray, uniforms: FloatArray, readings: FloatArray,
-                      kf_mean: FloatArray, kf_cov: FloatArray, kf_centre: FloatArray,
-                      scratch_mean: FloatArray, scratch_cov: FloatArray, visited: BoolArray,
-                      visited_sums: np.ndarray, tables: FloatArray, robots: FloatArray,
-                      floats: FloatArray, ints: np.ndarray, process_noise: FloatArray,
-                      stencil: FloatArray, perimeter: FloatArray, flags: np.ndarray,
-                      src: FloatArray, substeps: int, agent: FloatArray, crop: int,
-                      box: np.ndarray, sources: FloatArray, wind: FloatArray, radius: float,
-                      found: np.ndarray, found_count: np.ndarray, bonus: float,
-                      errors: FloatArray, out_filter: np.ndarray, out_position: np.ndarray,
-                      out_map: np.ndarray, out_visited: np.ndarray, rewards: FloatArray,
-                      omega: BoolArray, bad: BoolArray, sensed_at: FloatArray,
-                      fault_draws: FloatArray, frozen: FloatArray, trusted: BoolArray,
-                      excluded: np.ndarray, previous: FloatArray, model_previous: FloatArray,
-                      ring: FloatArray, ring_head: np.ndarray, ring_fill: np.ndarray,
-                      origins: np.ndarray, seen: BoolArray) -> None:
+def batch_step_kernel(lo: int, hi: int, control: SlotControl, truths: FloatArray,
+                      maps: SlotMaps, team: sk.Team, sensors: sk.SensorBuffers,
+                      belief: sk.FilterBuffers, health: HealthBuffers,
+                      visited: VisitedBuffers, record: sk.Record,
+                      settings: sk.KernelSettings, stepper: MapStepper, agent: AgentSettings,
+                      memory: SlotRewards, out: SlotOutputs) -> None:
     """One step of slots ``lo..hi-1``: move, step the map, observe, write the agent's outcome.
 
     It releases the GIL, so threads may run disjoint slot ranges at once. Slot ``b`` does
-    what the bits of ``modes[b]`` say, in this order: ``MOVE`` (the action's velocity,
-    ``move_kernel``, the map's PDE step; ``ks[b]`` advances), ``OBSERVE`` (``observe_kernel``
-    at ``ks[b]`` on the shared truth) and ``FEATURES`` (the observation, source visits,
-    reward and the Ω-visited test). Arrays with a leading B are per slot.
+    what the bits of ``control.modes[b]`` say, in this order: ``MOVE`` (the action's
+    velocity, ``move_kernel``, the map's PDE step; the slot's step advances), ``OBSERVE``
+    (``observe_kernel`` at that step on the shared truth) and ``FEATURES`` (the observation,
+    source visits, reward and the Ω-visited test).
+
+    Each group may come as its named tuple or as a plain tuple of its fields in order: the
+    env passes plain tuples, which numba's dispatcher types in ~5 µs for the whole call
+    against ~13 µs for the named tuples (it reads a named tuple's class and field names on
+    every call) and ~4 µs for the same arrays one by one; the kernel names them first thing.
 
     Parameters
     ----------
     lo, hi : int
         The range of slots to step.
-    modes : ndarray of int64, shape (B,)
-        Bits ``MOVE | OBSERVE | FEATURES``; 0 leaves the slot alone.
-    actions : ndarray, shape (B, 2)
-        Fractions of v_c per axis.
-    ks : ndarray of int64, shape (B,)
-        Each slot's step index (advanced by ``MOVE``).
+    control : SlotControl
+        Modes, actions and step indices.
     truths : ndarray, shape (K+1, nx, ny)
         The shared true field at every step (``TruthTrajectory.stack``).
-    maps : ndarray, shape (B, 2, nx, ny)
-        Each slot's map and its spare buffer; ``parity[b]`` tells which holds the map.
-    parity : ndarray of int64, shape (B,)
-        Index of the map's buffer (flipped by each odd substep count).
-    positions, offsets : ndarray, shape (B, N, 2)
-        Robot positions and formation slots, domain units.
-    active : ndarray of bool, shape (B, N)
-        Robots still moving and reporting.
-    normals, uniforms, readings : ndarray, shape (B, N) (uniforms (B, 0) without dropout)
-        This step's sensor draws, and the readings' buffer.
-    kf_mean, kf_cov, kf_centre, scratch_mean, scratch_cov : ndarray
-        Each slot's filter belief and work buffers ((B, 6), (B, 6, 6), (B, 2), ...).
-    visited : ndarray of bool, shape (B, nx, ny); visited_sums : ndarray, shape (B, 3)
-        Each slot's visited map and its running sums.
-    tables : ndarray, shape (B, K+1, len(COLUMNS)); robots : ndarray, shape (B, K+1, N, 2)
-        Each slot's runner table and recorded positions.
-    floats, ints, process_noise : ndarray
+    maps : SlotMaps
+        Each slot's map and spare buffer.
+    team, sensors, belief, health, visited, record : named tuples
+        Each slot's robots, sensor buffers (point sensors without faults: the batched env
+        refuses the rest and steps single envs instead), filter, frozen-sensor memory,
+        visited map and runner record, as the step kernels take them with a leading B.
+    settings : KernelSettings
         The scenario's step-kernel settings (the same for every slot).
-    stencil, perimeter, flags, src : ndarray
-        The map's PDE stepper (a ``FieldStepper``'s compiled arguments).
-    substeps : int
-        Its substeps per step.
-    agent : ndarray, shape (9,)
-        ``AgentSpec.floats``.
-    crop : int
-        Side of the crops, nodes.
-    box : ndarray of int64, shape (5,)
-        ``AgentSpec.box``.
-    sources : ndarray, shape (2, Q, 2)
-        True sources at step 0 and their velocities.
-    wind : ndarray, shape (2,)
-        The field's wind.
-    radius : float
-        Found radius, domain units.
-    found : ndarray of uint8, shape (B, Q); found_count : ndarray of int64, shape (B,)
-        Sources found so far per slot.
-    bonus : float
-        Reward per new source.
-    errors : ndarray, shape (B,)
-        Each slot's normalised error at its previous step (NaN after a reset); updated.
-    out_filter, out_position, out_map, out_visited : ndarray of float32
-        The observations, shapes (B, 6), (B, 2), (B, c, c), (B, c, c).
-    rewards : ndarray, shape (B,)
-        Receives the rewards.
-    omega : ndarray of bool, shape (B,)
-        Receives the Ω-visited test.
-    bad : ndarray of bool, shape (B,)
-        Set where the step's true value or mapping error is not finite (``OBSERVE``).
-    sensed_at, fault_draws, frozen, origins, seen : ndarray
-        Per slot, the sensing buffers of ``observe_kernel`` (point sensors without faults:
-        the batched env refuses the rest and steps single envs instead).
-    trusted, excluded, previous, model_previous, ring, ring_head, ring_fill : ndarray
-        Per slot, the frozen-sensor test's memory (``SensorHealth``'s arrays).
+    stepper : MapStepper
+        The map's PDE stepper.
+    agent : AgentSettings
+        The observation, reward and end-test settings.
+    memory : SlotRewards
+        Each slot's sources found and last error, updated.
+    out : SlotOutputs
+        Receives the observations, rewards and flags.
     """
-    dt = floats[sk.DT]
+    control, maps, stepper = SlotControl(*control), SlotMaps(*maps), MapStepper(*stepper)
+    team, sensors, belief = sk.Team(*team), sk.SensorBuffers(*sensors), sk.FilterBuffers(*belief)
+    health, visited, record = HealthBuffers(*health), VisitedBuffers(*visited), sk.Record(*record)
+    settings, agent = sk.KernelSettings(*settings), AgentSettings(*agent)
+    memory, out = SlotRewards(*memory), SlotOutputs(*out)
+    dt = settings.floats[sk.DT]
+    modes, steps, buffers, parity = control.modes, control.steps, maps.buffers, maps.parity
+    tables = record.table
     for b in range(lo, hi):
         m = modes[b]
-        k = ks[b]
-        bad[b] = False
+        k = steps[b]
+        out.bad[b] = False
+        slot_team = sk.Team(team.positions[b], team.offsets[b], team.active[b])
+        slot_belief = sk.FilterBuffers(belief.mean[b], belief.cov[b], belief.centre[b],
+                                       belief.scratch_mean[b], belief.scratch_cov[b])
         if m & 1:
             table = tables[b]
-            vx, vy = action_velocity_kernel(actions[b, 0], actions[b, 1],
+            vx, vy = action_velocity_kernel(control.actions[b, 0], control.actions[b, 1],
                                             table[k, sk.CENTRE_X], table[k, sk.CENTRE_Y],
-                                            agent)
+                                            agent.floats)
             v = np.empty(2)
             v[0], v[1] = vx, vy
-            sk.move_kernel(positions[b], offsets[b], active[b], v, kf_mean[b], kf_cov[b],
-                           kf_centre[b], scratch_mean[b], scratch_cov[b], process_noise,
-                           table, k, floats)
+            sk.move_kernel(slot_team, v, slot_belief, table, k, settings)
             p = parity[b]
-            for _ in range(substeps):
-                _substep_kernel(maps[b, p], stencil, perimeter, flags, src, maps[b, 1 - p])
+            for _ in range(stepper.substeps):
+                _substep_kernel(buffers[b, p], stepper.stencil, stepper.perimeter,
+                                stepper.flags, stepper.src, buffers[b, 1 - p])
                 p = 1 - p
             parity[b] = p
             k += 1
-            ks[b] = k
+            steps[b] = k
         if m & 2:
-            health = (trusted[b], excluded[b], previous[b], model_previous[b], ring[b],
-                      ring_head[b], ring_fill[b])
-            sk.observe_kernel(truths[k], maps[b, parity[b]], positions[b], active[b], normals[b],
-                              uniforms[b], readings[b], kf_mean[b], kf_cov[b],
-                              kf_centre[b], scratch_mean[b], scratch_cov[b], visited[b],
-                              visited_sums[b], tables[b], robots[b], k, floats, ints,
-                              sensed_at[b], fault_draws[b], frozen[b], health, origins[b],
-                              seen[b])
+            sk.observe_kernel(
+                truths[k], buffers[b, parity[b]], k, slot_team,
+                sk.SensorBuffers(sensors.normals[b], sensors.uniforms[b],
+                                 sensors.fault_draws[b], sensors.readings[b],
+                                 sensors.sensed_at[b], sensors.frozen[b], sensors.origins[b],
+                                 sensors.seen[b]),
+                slot_belief,
+                HealthBuffers(health.trusted[b], health.excluded_step[b], health.previous[b],
+                              health.model_previous[b], health.ring[b], health.ring_head[b],
+                              health.ring_fill[b]),
+                VisitedBuffers(visited.mask[b], visited.sums[b]),
+                sk.Record(tables[b], record.robots[b]), settings)
             row = tables[b, k]
-            bad[b] = not (math.isfinite(row[sk.VALUE_TRUE])
-                          and math.isfinite(row[sk.MAPPING_ERROR]))
+            out.bad[b] = not (math.isfinite(row[sk.VALUE_TRUE])
+                              and math.isfinite(row[sk.MAPPING_ERROR]))
         if m & 4:
             row = tables[b, k]
+            mean, cov = belief.mean[b], belief.cov[b]
             packed = np.empty(8)
-            packed[0], packed[1], packed[2] = kf_mean[b, 0], kf_mean[b, 1], kf_mean[b, 2]
-            packed[3], packed[4], packed[5] = row[sk.VALUE_STD], kf_cov[b, 1, 1], kf_cov[b, 2, 2]
+            packed[0], packed[1], packed[2] = mean[0], mean[1], mean[2]
+            packed[3], packed[4], packed[5] = row[sk.VALUE_STD], cov[1, 1], cov[2, 2]
             packed[6], packed[7] = row[sk.CENTRE_X], row[sk.CENTRE_Y]
-            features_into(packed, maps[b, parity[b]], visited[b], crop, agent, out_filter[b],
-                          out_position[b], out_map[b], out_visited[b])
+            features_into(packed, buffers[b, parity[b]], visited.mask[b], agent.crop,
+                          agent.floats, out.filter_obs[b], out.position_obs[b], out.map_obs[b],
+                          out.visited_obs[b])
             new = 0
+            found, found_count = memory.found, memory.found_count
             if found_count[b] < found.shape[1]:
                 new = source_visits_kernel(row[sk.CENTRE_X], row[sk.CENTRE_Y], k * dt,
-                                           sources[0], sources[1], wind, radius, found[b])
+                                           agent.sources[0], agent.sources[1], agent.wind,
+                                           agent.radius, found[b])
                 found_count[b] += new
             e = row[sk.NORMALIZED_ERROR]
-            drop = errors[b] - e
-            rewards[b] = (drop if math.isfinite(drop) else 0.0) + bonus * new
-            errors[b] = e
-            omega[b] = omega_visited_kernel(visited[b], visited_sums[b, 0], box)
+            drop = memory.errors[b] - e
+            out.rewards[b] = (drop if math.isfinite(drop) else 0.0) + agent.bonus * new
+            memory.errors[b] = e
+            out.omega[b] = omega_visited_kernel(visited.mask[b], visited.sums[b, 0], agent.box)

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -42,68 +41,32 @@ from gymnasium.vector.utils import batch_space
 
 from fieldseek.agent.features import COMPASS, ActionKind, AgentSpec, Layout, SourceTracker
 from fieldseek.envs._common import FrameDrawer, action_space, make_scenario, observation_space
-from fieldseek.envs.batch import FEATURES, MOVE, OBSERVE, batch_step_kernel
+from fieldseek.envs.batch import (
+    FEATURES,
+    MOVE,
+    OBSERVE,
+    AgentSettings,
+    MapStepper,
+    SlotControl,
+    SlotMaps,
+    SlotOutputs,
+    SlotRewards,
+    batch_step_kernel,
+)
 from fieldseek.envs.single import FieldSeekEnv
 from fieldseek.estimation.paper.mapper import PaperMapper
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession, TruthTrajectory
 from fieldseek.field.grid import BoolArray, FloatArray
-from fieldseek.robots.sensor_health import FROZEN_WINDOW
+from fieldseek.planning.visited import VisitedBuffers
+from fieldseek.robots.sensor_health import FROZEN_WINDOW, HealthBuffers
 from fieldseek.scenario import Scenario
 
 __all__ = ["FieldSeekVectorEnv"]
 
+
 _MODE_NAMES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP,
                "disabled": AutoresetMode.DISABLED}
-
-
-@dataclass
-class _SlotSensing:
-    """Per-slot sensing buffers and frozen-sensor memory of point sensors without faults."""
-
-    sensed_at: FloatArray
-    fault_draws: FloatArray
-    frozen: FloatArray
-    trusted: BoolArray
-    excluded: np.ndarray
-    previous: FloatArray
-    model_previous: FloatArray
-    ring: FloatArray
-    ring_head: np.ndarray
-    ring_fill: np.ndarray
-    origins: np.ndarray
-    seen: BoolArray
-
-    @classmethod
-    def allocate(cls, slots: int, robots: int) -> _SlotSensing:
-        """Buffers for ``slots`` episodes of ``robots`` point sensors."""
-        window = FROZEN_WINDOW
-        return cls(np.zeros((slots, robots, 2)), np.zeros((slots, 0)),
-                   np.full((slots, 1), np.nan), np.ones((slots, robots), dtype=np.bool_),
-                   np.full((slots, robots), -1, dtype=np.int64), np.zeros((slots, robots)),
-                   np.zeros((slots, robots)), np.zeros((slots, robots, window, 2)),
-                   np.zeros((slots, robots), dtype=np.int64),
-                   np.zeros((slots, robots), dtype=np.int64),
-                   np.zeros((slots, robots, 2), dtype=np.int64),
-                   np.zeros((slots, 1, 1), dtype=np.bool_))
-
-    def adopt(self, b: int, loop: Any) -> None:
-        """Move a freshly reset loop's sensor memory into slot ``b``; the loop then uses it."""
-        h = loop.health
-        for name, mine in (("trusted", self.trusted), ("excluded_step", self.excluded),
-                           ("previous", self.previous), ("model_previous", self.model_previous),
-                           ("ring", self.ring), ("ring_head", self.ring_head),
-                           ("ring_fill", self.ring_fill)):
-            mine[b] = getattr(h, name)
-            setattr(h, name, mine[b])
-        loop.health_buffers = (h.trusted, h.excluded_step, h.previous, h.model_previous,
-                               h.ring, h.ring_head, h.ring_fill)
-
-    def arrays(self) -> tuple[np.ndarray, ...]:
-        """The buffers in :func:`batch_step_kernel`'s order."""
-        return (self.sensed_at, self.fault_draws, self.frozen, self.trusted, self.excluded,
-                self.previous, self.model_previous, self.ring, self.ring_head,
-                self.ring_fill, self.origins, self.seen)
 
 
 def _autoreset_mode(mode: str | AutoresetMode) -> AutoresetMode:
@@ -212,94 +175,106 @@ class FieldSeekVectorEnv(VectorEnv):
     # -- batch arrays -------------------------------------------------------------------
 
     def _allocate(self) -> None:
+        """The batch arrays, grouped as :func:`batch_step_kernel` takes them."""
         sc, n_env = self.scenario, self.num_envs
-        n, (nx, ny), c = sc.robots.count, sc.grid.shape, self._agent.crop
-        k1 = self.budget + 1
-        self._ks = np.zeros(n_env, dtype=np.int64)
-        self._maps = np.zeros((n_env, 2, nx, ny))
-        self._parity = np.zeros(n_env, dtype=np.int64)
-        self._positions = np.zeros((n_env, n, 2))
-        self._offsets = np.zeros((n_env, n, 2))
-        self._active = np.ones((n_env, n), dtype=bool)
-        self._normals = np.zeros((n_env, n))
-        self._uniforms = np.zeros((n_env, n if sc.robots.dropout > 0.0 else 0))
-        self._readings = np.zeros((n_env, n))
-        self._kf_mean = np.zeros((n_env, 6))
-        self._kf_cov = np.zeros((n_env, 6, 6))
-        self._kf_centre = np.zeros((n_env, 2))
-        self._scratch_mean = np.zeros((n_env, 6))
-        self._scratch_cov = np.zeros((n_env, 6, 6))
-        self._visited = np.zeros((n_env, nx, ny), dtype=bool)
-        self._visited_sums = np.zeros((n_env, 3), dtype=np.int64)
-        self._tables = np.zeros((n_env, k1, len(sk.COLUMNS)))
-        self._robots = np.zeros((n_env, k1, n, 2))
-        tracker = SourceTracker(sc)
-        self._tracker = tracker
-        self._sources = np.stack([tracker.starts, tracker.velocities])
-        self._found = np.zeros((n_env, tracker.starts.shape[0]), dtype=np.uint8)
-        self._found_count = np.zeros(n_env, dtype=np.int64)
-        self._errors = np.full(n_env, np.nan)
+        n, (nx, ny), k1 = sc.robots.count, sc.grid.shape, self.budget + 1
+        self._control = SlotControl(np.zeros(n_env, dtype=np.int64), np.zeros((n_env, 2)),
+                                    np.zeros(n_env, dtype=np.int64))
+        self._modes, self._actions, self._ks = self._control
+        self._maps = SlotMaps(np.zeros((n_env, 2, nx, ny)), np.zeros(n_env, dtype=np.int64))
+        self._team = sk.Team(np.zeros((n_env, n, 2)), np.zeros((n_env, n, 2)),
+                             np.ones((n_env, n), dtype=bool))
+        # Point sensors without faults (the only ones batched): one reading slot per robot.
+        self._sensors = sk.SensorBuffers(
+            normals=np.zeros((n_env, n)),
+            uniforms=np.zeros((n_env, n if sc.robots.dropout > 0.0 else 0)),
+            fault_draws=np.zeros((n_env, 0)), readings=np.zeros((n_env, n)),
+            sensed_at=np.zeros((n_env, n, 2)), frozen=np.full((n_env, 1), np.nan),
+            origins=np.zeros((n_env, n, 2), dtype=np.int64),
+            seen=np.zeros((n_env, 1, 1), dtype=np.bool_))
+        self._belief = sk.FilterBuffers(np.zeros((n_env, 6)), np.zeros((n_env, 6, 6)),
+                                        np.zeros((n_env, 2)), np.zeros((n_env, 6)),
+                                        np.zeros((n_env, 6, 6)))
+        self._health = HealthBuffers(
+            trusted=np.ones((n_env, n), dtype=np.bool_),
+            excluded_step=np.full((n_env, n), -1, dtype=np.int64),
+            previous=np.zeros((n_env, n)), model_previous=np.zeros((n_env, n)),
+            ring=np.zeros((n_env, n, FROZEN_WINDOW, 2)),
+            ring_head=np.zeros((n_env, n), dtype=np.int64),
+            ring_fill=np.zeros((n_env, n), dtype=np.int64))
+        self._visited = VisitedBuffers(np.zeros((n_env, nx, ny), dtype=bool),
+                                       np.zeros((n_env, 3), dtype=np.int64))
+        self._record = sk.Record(np.zeros((n_env, k1, len(sk.COLUMNS))),
+                                 np.zeros((n_env, k1, n, 2)))
+        tracker, agent = SourceTracker(sc), self._agent
+        self._agent_settings = AgentSettings(
+            agent.floats, agent.crop, agent.box, np.stack([tracker.starts, tracker.velocities]),
+            tracker.wind, tracker.radius, self.source_bonus)
+        self._memory = SlotRewards(np.zeros((n_env, tracker.starts.shape[0]), dtype=np.uint8),
+                                   np.zeros(n_env, dtype=np.int64), np.full(n_env, np.nan))
         self._rewards = np.zeros(n_env)
         self._omega = np.zeros(n_env, dtype=bool)
         self._bad = np.zeros(n_env, dtype=bool)
         self._pool: ThreadPoolExecutor | None = None
-        self._modes = np.zeros(n_env, dtype=np.int64)
-        self._actions = np.zeros((n_env, 2))
-        self._sensing = _SlotSensing.allocate(n_env, n)
-        self._obs_buffers(c)
-        self._stepper_args: tuple[Any, ...] | None = None
+        self._obs_buffers(self._agent.crop)
+        # From the first loop adopted: its map stepper and the step kernels' settings.
+        self._stepper: MapStepper | None = None
+        self._settings: sk.KernelSettings | None = None
+        self._kernel_groups: tuple[Any, ...] = ()
 
     def _obs_buffers(self, c: int) -> None:
         n = self.num_envs  # every slot's entries are written before they are returned
-        self._obs = (np.empty((n, 6), np.float32), np.empty((n, 2), np.float32),
-                     np.empty((n, c, c), np.float32), np.empty((n, c, c), np.float32))
+        self._set_obs((np.empty((n, 6), np.float32), np.empty((n, 2), np.float32),
+                       np.empty((n, c, c), np.float32), np.empty((n, c, c), np.float32)))
+
+    def _set_obs(self, obs: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]) -> None:
+        """Take ``obs`` as the buffers of the next observations (and of the kernel's outputs)."""
+        self._obs = obs
+        self._out = SlotOutputs(*obs, self._rewards, self._omega, self._bad)
+        self._out_fields = tuple(self._out)
 
     def _adopt(self, b: int, session: EpisodeSession) -> None:
         """Move a freshly reset session's state into slot ``b`` and point its loop there."""
         loop = session.loop
-        if self._stepper_args is None:
+        if self._stepper is None:
             st = loop.map_state.stepper
-            self._stepper_args = (st._stencil, st._perimeter, st._flags, st._src, st.substeps)
-            self._settings = (loop.floats, loop.ints, loop.process_noise)
+            self._stepper = MapStepper(st._stencil, st._perimeter, st._flags, st._src,
+                                       st.substeps)
+            self._settings = loop.settings
+            # The kernel's arguments but the outputs, each group as a plain tuple: see
+            # batch_step_kernel for why.
+            self._kernel_groups = (
+                tuple(self._control), self._truth.stack, tuple(self._maps), tuple(self._team),
+                tuple(self._sensors), tuple(self._belief), tuple(self._health),
+                tuple(self._visited), tuple(self._record), tuple(self._settings),
+                tuple(self._stepper), tuple(self._agent_settings), tuple(self._memory))
         self._ks[b] = 0
-        self._maps[b, 0] = loop.map_state.mean
-        self._parity[b] = 0
-        for name, stack in (("positions", self._positions), ("offsets", self._offsets),
-                            ("active", self._active)):
+        self._maps.buffers[b, 0] = loop.map_state.mean
+        self._maps.parity[b] = 0
+        for name, stack in zip(sk.Team._fields, self._team, strict=True):
             stack[b] = getattr(loop, name)
             setattr(loop, name, stack[b])  # the loop's robot loss then acts on the slot
-        self._kf_mean[b] = loop.kf_mean
-        self._kf_cov[b] = loop.kf_cov
-        self._kf_centre[b] = loop.kf_centre
-        mask, sums = loop.visited_buffers
-        self._visited[b] = mask
-        self._visited_sums[b] = sums
-        self._tables[b, 0] = loop.rec.table[0]
-        self._robots[b, 0] = loop.rec.robots[0]
-        loop.rec.table = self._tables[b]
-        self._found[b] = 0
-        self._found_count[b] = 0
-        self._errors[b] = np.nan
-        self._sensing.adopt(b, loop)
+        belief = self._belief
+        belief.mean[b], belief.cov[b], belief.centre[b] = loop.kf_mean, loop.kf_cov, loop.kf_centre
+        self._visited.mask[b], self._visited.sums[b] = loop.visited_buffers
+        self._record.table[b, 0] = loop.rec.table[0]
+        self._record.robots[b, 0] = loop.rec.robots[0]
+        loop.rec.table = self._record.table[b]
+        h = loop.health  # its memory moves into the slot; the loop then uses the slot's
+        for name, stack in zip(HealthBuffers._fields, self._health, strict=True):
+            stack[b] = getattr(h, name)
+            setattr(h, name, stack[b])
+        loop.bind_kernel_groups()
+        self._memory.found[b] = 0
+        self._memory.found_count[b] = 0
+        self._memory.errors[b] = np.nan
 
     def _run_kernel(self) -> None:
         """One compiled call over every slot (or one per thread over disjoint slot ranges)."""
-        assert self._stepper_args is not None
-        stencil, perimeter, flags, src, substeps = self._stepper_args
-        floats, ints, noise = self._settings
-        tracker, agent = self._tracker, self._agent
-        # Typed loosely: mypy joins the items' many array types, which the kernel's
-        # signature (floats and arrays by position) cannot be checked against.
-        args: tuple[Any, ...] = (
-                self._modes, self._actions, self._ks, self._truth.stack, self._maps,
-                self._parity, self._positions, self._offsets, self._active, self._normals,
-                self._uniforms, self._readings, self._kf_mean, self._kf_cov, self._kf_centre,
-                self._scratch_mean, self._scratch_cov, self._visited, self._visited_sums,
-                self._tables, self._robots, floats, ints, noise, stencil, perimeter, flags,
-                src, substeps, agent.floats, agent.crop, agent.box, self._sources,
-                tracker.wind, tracker.radius, self._found, self._found_count,
-                self.source_bonus, self._errors, *self._obs, self._rewards, self._omega,
-                self._bad, *self._sensing.arrays())
+        assert self._stepper is not None
+        # Typed loosely: the groups travel as plain tuples, which the kernel's signature
+        # (named tuples) cannot be checked against.
+        args: tuple[Any, ...] = (*self._kernel_groups, self._out_fields)
         n, parts = self.num_envs, min(self.threads, self.num_envs)
         if parts == 1:
             batch_step_kernel(0, n, *args)
@@ -346,13 +321,14 @@ class FieldSeekVectorEnv(VectorEnv):
 
     def _draw(self, stepping: np.ndarray) -> None:
         """Each stepping slot's sensor draws for its next step, from its own generator."""
-        dropout = self._uniforms.shape[1] > 0
+        normals, uniforms = self._sensors.normals, self._sensors.uniforms
+        dropout = uniforms.shape[1] > 0
         rngs = self._sensor_rngs
         for b in np.flatnonzero(stepping).tolist():
             rng = rngs[b]
-            rng.standard_normal(out=self._normals[b])
+            rng.standard_normal(out=normals[b])
             if dropout:
-                rng.random(out=self._uniforms[b])
+                rng.random(out=uniforms[b])
 
     def _fresh_obs(self) -> None:
         c = self._agent.crop
@@ -366,13 +342,13 @@ class FieldSeekVectorEnv(VectorEnv):
         return {"filter": f, "position": p, "map": m, "visited": v}
 
     def _infos(self, mask: BoolArray | None = None) -> dict[str, Any]:
-        rows = self._tables[np.arange(self.num_envs), self._ks]
+        rows = self._record.table[np.arange(self.num_envs), self._ks]
         ones = np.ones(self.num_envs, dtype=bool) if mask is None else mask.copy()
         info: dict[str, Any] = {
             "mapping_error": rows[:, sk.MAPPING_ERROR].copy(),
             "normalized_error": rows[:, sk.NORMALIZED_ERROR].copy(),
             "coverage": rows[:, sk.COVERAGE].copy(),
-            "sources_found": self._found_count.copy(), "step": self._ks.copy()}
+            "sources_found": self._memory.found_count.copy(), "step": self._ks.copy()}
         for key in list(info):
             info[f"_{key}"] = ones
         return info
@@ -385,8 +361,8 @@ class FieldSeekVectorEnv(VectorEnv):
             k = int(self._ks[b])
             loop = self._sessions[b].loop
             loop.truth = self._truth.at(k)
-            loop.map_state.mean = self._maps[b, self._parity[b]]
-            loop._check_finite(k, self._tables[b, k])
+            loop.map_state.mean = self._maps.buffers[b, self._maps.parity[b]]
+            loop._check_finite(k, self._record.table[b, k])
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
@@ -416,7 +392,7 @@ class FieldSeekVectorEnv(VectorEnv):
         if not self.compiled:
             return self._fallback_reset(seeds, mask)
         f, p, m, v = self._obs
-        self._obs = (f.copy(), p.copy(), m.copy(), v.copy())  # slots left alone keep theirs
+        self._set_obs((f.copy(), p.copy(), m.copy(), v.copy()))  # slots left alone keep theirs
         for b in np.flatnonzero(mask).tolist():
             self._reset_slot(b, seeds[b])
         self._modes[:] = np.where(mask, FEATURES, 0)
@@ -487,7 +463,7 @@ class FieldSeekVectorEnv(VectorEnv):
     def _terminated(self) -> BoolArray:
         term = self._omega.copy()
         if self.source_limit is not None:
-            term |= self._found_count >= self.source_limit
+            term |= self._memory.found_count >= self.source_limit
         return term
 
     def _set_actions(self, actions: Any) -> None:
@@ -599,10 +575,12 @@ class FieldSeekVectorEnv(VectorEnv):
         out = []
         for b in range(self.num_envs):
             k = int(self._ks[b])
-            path = self._tables[b, : k + 1, sk.CENTRE_X : sk.CENTRE_Y + 1]
-            e = float(self._tables[b, k, sk.MAPPING_ERROR])
-            out.append(self._drawer.draw(self._truth.at(k), self._maps[b, self._parity[b]],
-                                         self._positions[b], path,
+            table = self._record.table[b]
+            path = table[: k + 1, sk.CENTRE_X : sk.CENTRE_Y + 1]
+            e = float(table[k, sk.MAPPING_ERROR])
+            out.append(self._drawer.draw(self._truth.at(k),
+                                         self._maps.buffers[b, self._maps.parity[b]],
+                                         self._team.positions[b], path,
                                          f"episode {b}, k = {k}, e_M = {e:.0f}"))
         return tuple(out)
 

@@ -250,6 +250,7 @@ class _EpisodeLoop:
         self.ctx = self._planning_context()
         self.rec = _Recorder.allocate(budget, sc.robots.count, sc.grid.shape,
                                       sc.run.record_every)
+        self.bind_kernel_groups()
         self.snapshot_set = frozenset(self.rec.snapshot_marks)
         self.events: list[tuple[int, Command]] = []
         self.declared = np.zeros((0, 2))
@@ -303,8 +304,8 @@ class _EpisodeLoop:
                            model_error=CAMERA_MODEL_ERROR if camera else 0.0)
         belief = kf_init(kf, self.positions.mean(axis=0))
         self.kf_mean, self.kf_cov, self.kf_centre = belief.mean, belief.cov, belief.centre
-        self.kf_scratch = (np.empty_like(belief.mean), np.empty_like(belief.cov))
-        self.process_noise = kf.intensity * f.dt
+        self.belief = sk.FilterBuffers(belief.mean, belief.cov, belief.centre,
+                                       np.empty_like(belief.mean), np.empty_like(belief.cov))
         self.per_robot = per = sensor.slots_per_robot(grid.spacing)
         side = camera_patch_side(robots.camera_half_width, grid.spacing) if camera else 0
         m = n * per
@@ -316,12 +317,12 @@ class _EpisodeLoop:
                                     + (m if faults.outlier_rate > 0.0 else 0))
         self.frozen = np.full(per, np.nan)
         self.health = SensorHealth(n, per, robots.noise_std)
-        h = self.health
-        self.health_buffers = (h.trusted, h.excluded_step, h.previous, h.model_previous, h.ring,
-                               h.ring_head, h.ring_fill)
         self.origins = np.zeros((n, 2), dtype=np.int64)
         self.seen = np.zeros((max(side, 1), max(side, 1)), dtype=np.bool_)
-        self.floats, self.ints = sk.settings(
+        self.sensors = sk.SensorBuffers(self.normals, self.uniforms, self.fault_draws,
+                                        self.readings, self.sensed_at, self.frozen,
+                                        self.origins, self.seen)
+        self.settings = sk.settings(
             spacing=grid.spacing,
             half_width=robots.camera_half_width if camera else robots.footprint_half_width,
             noise_std=robots.noise_std, dropout=robots.dropout,
@@ -331,11 +332,28 @@ class _EpisodeLoop:
             wind=(float(f.advection[0]), float(f.advection[1])),
             footprint=sensing == "footprint", min_readings=kf.min_readings,
             fill_mode=NO_FILL,  # set by _build_mapper
-            gate2=kf.gate2, model_var=kf.model_var, camera_side=side,
+            process_noise=kf.intensity * f.dt, gate2=kf.gate2, model_var=kf.model_var,
+            camera_side=side,
             outlier_rate=faults.outlier_rate,
             outlier_amplitude=faults.outlier_scale * robots.noise_std,
             burst=(faults.burst_dropout, faults.burst_enter, faults.burst_leave),
             stuck_step=faults.stuck_step, frozen_ratio=FROZEN_RATIO, min_trusted=MIN_TRUSTED)
+        self.floats, self.ints = self.settings
+
+    def bind_kernel_groups(self) -> None:
+        """Group the buffers for the compiled calls (again whenever one is re-pointed).
+
+        The groups are :mod:`~fieldseek.experiment.step_kernels`' named tuples;
+        ``observe_fields`` and ``move_fields`` are their fields in the order of
+        ``observe_entry`` and ``move_entry``.
+        """
+        self.team = sk.Team(self.positions, self.offsets, self.active)
+        self.health_buffers = self.health.kernel_buffers()
+        self.record = sk.Record(self.rec.table, self.rec.robots)
+        self.observe_fields = sk.spread(self.team, self.sensors, self.belief,
+                                        self.health_buffers, self.visited_buffers, self.record,
+                                        self.settings)
+        self.move_fields = sk.spread(self.team, self.belief, (self.rec.table,), self.settings)
 
     def _planning_context(self) -> PlanningContext:
         sc, robots = self.sc, self.sc.robots
@@ -354,14 +372,8 @@ class _EpisodeLoop:
             self.sensor_rng.random(out=self.uniforms)
         if self.fault_draws.size:
             self.fault_rng.random(out=self.fault_draws)
-        visited, sums = self.visited_buffers
         rec, state = self.rec, self.map_state
-        sk.observe_kernel(self.truth, state.mean, self.positions, self.active, self.normals,
-                          self.uniforms, self.readings, self.kf_mean, self.kf_cov,
-                          self.kf_centre, *self.kf_scratch, visited, sums, rec.table,
-                          rec.robots, k, self.floats, self.ints, self.sensed_at,
-                          self.fault_draws, self.frozen, self.health_buffers, self.origins,
-                          self.seen)
+        sk.observe_entry(self.truth, state.mean, k, *self.observe_fields)
         row = rec.table[k]
         if not self.paper_fast_path:
             state = self.map_state = self.mapper.update(state, self._readings(k), self.map_ctx)
@@ -428,9 +440,7 @@ class _EpisodeLoop:
         if speed > limit * (1.0 + SPEED_TOLERANCE):
             v = v * (limit / speed)  # a new array: the planner's is not modified
             self.speed_clamps += 1
-        sk.move_kernel(self.positions, self.offsets, self.active, v, self.kf_mean, self.kf_cov,
-                       self.kf_centre, *self.kf_scratch, self.process_noise, self.rec.table, k,
-                       self.floats)
+        sk.move_entry(v, k, *self.move_fields)
         self._advance_fields()
 
     def _advance_fields(self) -> None:

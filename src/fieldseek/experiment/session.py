@@ -37,7 +37,8 @@ from fieldseek.robots.formation import control_kernel
 from fieldseek.scenario import Scenario
 from fieldseek.truth import initial_field, make_truth_stepper
 
-__all__ = ["TRUTH_CACHE_BYTES", "EpisodeSession", "TruthTrajectory", "robots_move_kernel"]
+__all__ = ["TRUTH_CACHE_BYTES", "EpisodeSession", "TruthTrajectory", "robots_move_entry",
+           "robots_move_kernel"]
 
 
 @dataclass(frozen=True)
@@ -139,12 +140,10 @@ class _SessionLoop(_EpisodeLoop):
             super()._advance_truth()
 
 
-@numba.njit(cache=True)
-def robots_move_kernel(positions: FloatArray, offsets: FloatArray, active: BoolArray,
-                       velocities: FloatArray, formation: bool, kf_mean: FloatArray,
-                       kf_cov: FloatArray, kf_centre: FloatArray, scratch_mean: FloatArray,
-                       scratch_cov: FloatArray, process_noise: FloatArray, table: FloatArray,
-                       k: int, floats: FloatArray) -> None:
+@numba.njit(cache=True, inline="always")
+def robots_move_kernel(team: sk.Team, velocities: FloatArray, formation: bool,
+                       belief: sk.FilterBuffers, table: FloatArray, k: int,
+                       settings: sk.KernelSettings) -> None:
     """Move each robot by its own velocity, then the filter's prediction across the move.
 
     The counterpart of :func:`fieldseek.experiment.step_kernels.move_kernel` for one command
@@ -154,35 +153,29 @@ def robots_move_kernel(positions: FloatArray, offsets: FloatArray, active: BoolA
 
     Parameters
     ----------
-    positions : ndarray, shape (N, 2)
-        Robot positions, domain units; moved in place (inactive robots stay put).
-    offsets : ndarray, shape (N, 2)
-        Formation slots about the centre, domain units (used with ``formation``).
-    active : ndarray of bool, shape (N,)
-        Robots still moving.
+    team : Team
+        The robots; their positions are moved in place (inactive robots stay put), their
+        formation slots are used with ``formation``.
     velocities : ndarray, shape (N, 2)
         Each robot's commanded velocity, domain units per time.
     formation : bool
         Add the formation controller's correction.
-    kf_mean, kf_cov, kf_centre : ndarray
+    belief : FilterBuffers
         The filter's belief, predicted in place.
-    scratch_mean, scratch_cov : ndarray
-        Filter work buffers.
-    process_noise : ndarray, shape (6,)
-        The filter's process-noise intensity times dt.
     table : ndarray, shape (K+1, len(COLUMNS))
         The runner's per-step table (the centre of row ``k`` is where the move starts).
     k : int
         Step index.
-    floats : ndarray
-        Float settings of :func:`fieldseek.experiment.step_kernels.settings`.
+    settings : KernelSettings
+        The episode's settings (:func:`fieldseek.experiment.step_kernels.settings`).
     """
+    floats, positions, active = settings.floats, team.positions, team.active
     cx, cy = table[k, sk.CENTRE_X], table[k, sk.CENTRE_Y]
     u = np.empty_like(positions)
     if formation:
         correction = np.empty_like(positions)
-        control_kernel(positions, offsets, np.zeros(2), np.array([cx, cy]), floats[sk.GAIN],
-                       np.inf, correction)
+        control_kernel(positions, team.offsets, np.zeros(2), np.array([cx, cy]),
+                       floats[sk.GAIN], np.inf, correction)
         for i in range(positions.shape[0]):
             u[i, 0] = velocities[i, 0] + correction[i, 0]
             u[i, 1] = velocities[i, 1] + correction[i, 1]
@@ -201,9 +194,43 @@ def robots_move_kernel(positions: FloatArray, offsets: FloatArray, active: BoolA
             sy += moved[i, 1]
             n += 1
     mx, my = sx / n - cx, sy / n - cy
-    predict_in_place(kf_mean, kf_cov, kf_centre, mx, my, mx - floats[sk.WIND_X] * dt,
-                     my - floats[sk.WIND_Y] * dt, floats[sk.THETA_DT], process_noise,
-                     scratch_mean, scratch_cov)
+    predict_in_place(belief.mean, belief.cov, belief.centre, mx, my,
+                     mx - floats[sk.WIND_X] * dt, my - floats[sk.WIND_Y] * dt,
+                     floats[sk.THETA_DT], floats[sk.PROCESS_NOISE:sk.PROCESS_NOISE + 6],
+                     belief.scratch_mean, belief.scratch_cov)
+
+
+@numba.njit(cache=True)
+def robots_move_entry(velocities: FloatArray, formation: bool, k: int, positions: FloatArray,
+                      offsets: FloatArray, active: BoolArray, mean: FloatArray,
+                      cov: FloatArray, centre: FloatArray, scratch_mean: FloatArray,
+                      scratch_cov: FloatArray, table: FloatArray, floats: FloatArray,
+                      ints: np.ndarray) -> None:
+    """:func:`robots_move_kernel` called from Python: its groups come as their fields.
+
+    ``robots_move_entry(velocities, formation, k, *fields)`` with the loop's
+    ``move_fields`` (see :mod:`fieldseek.experiment.step_kernels` for why).
+
+    Parameters
+    ----------
+    velocities : ndarray, shape (N, 2)
+        Each robot's commanded velocity, domain units per time.
+    formation : bool
+        Add the formation controller's correction.
+    k : int
+        Step index.
+    positions, offsets, active : ndarray
+        The fields of ``Team``.
+    mean, cov, centre, scratch_mean, scratch_cov : ndarray
+        The fields of ``FilterBuffers``.
+    table : ndarray, shape (K+1, len(COLUMNS))
+        ``Record.table``.
+    floats, ints : ndarray
+        The fields of ``KernelSettings``.
+    """
+    robots_move_kernel(sk.Team(positions, offsets, active), velocities, formation,
+                       sk.FilterBuffers(mean, cov, centre, scratch_mean, scratch_cov), table, k,
+                       sk.KernelSettings(floats, ints))
 
 
 class EpisodeSession:
@@ -378,9 +405,7 @@ class EpisodeSession:
                              f"{self._zero_velocities.shape}")
         if not np.isfinite(u).all():
             raise ValueError("non-finite robot velocity")
-        robots_move_kernel(loop.positions, loop.offsets, loop.active, u, formation,
-                           loop.kf_mean, loop.kf_cov, loop.kf_centre, *loop.kf_scratch,
-                           loop.process_noise, loop.rec.table, self._k, loop.floats)
+        robots_move_entry(u, formation, self._k, *loop.move_fields)
         loop._advance_fields()
         self._k += 1
         return self._sense()
