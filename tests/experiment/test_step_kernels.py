@@ -18,9 +18,10 @@ from fieldseek.field.pde import make_stepper
 from fieldseek.planning.base import Observation, PlanningContext
 from fieldseek.planning.visited import VisitedMap
 from fieldseek.robots.dynamics import FirstOrderDynamics
+from fieldseek.robots.faults import SensorFaults
 from fieldseek.robots.formation import FormationController, formation_offsets, reform_offsets
 from fieldseek.robots.sensor_health import SensorHealth
-from fieldseek.robots.sensors import SensorFaults, SensorModel, camera_patch
+from fieldseek.robots.sensors import SensorModel, camera_patch
 from fieldseek.truth import initial_field, make_truth_stepper
 
 

@@ -6,14 +6,8 @@ import numpy as np
 import pytest
 
 from fieldseek.field.grid import Grid
-from fieldseek.robots.sensors import (
-    STUCK_ROBOT,
-    SensorFaults,
-    SensorModel,
-    burst_chain,
-    camera_patch,
-    camera_patch_side,
-)
+from fieldseek.robots.faults import STUCK_ROBOT, SensorFaults, burst_chain
+from fieldseek.robots.sensors import SensorModel, camera_patch, camera_patch_side
 
 GRID = Grid(30, 25, 0.5)
 X, Y = GRID.coordinates()

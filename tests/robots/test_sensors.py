@@ -169,7 +169,7 @@ def test_clean_reading_kernel_equals_an_independent_formula(footprint, h):
 
 @pytest.mark.parametrize("dropout", [0.0, 0.4])
 def test_noise_and_faults_kernel_equals_an_independent_formula(dropout):
-    from fieldseek.robots.sensors import noise_and_faults_kernel
+    from fieldseek.robots.faults import noise_and_faults_kernel
 
     rng = np.random.default_rng(22)
     n = 400

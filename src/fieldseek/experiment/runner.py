@@ -47,9 +47,10 @@ from fieldseek.experiment.result import EpisodeResult
 from fieldseek.field.grid import FloatArray
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
 from fieldseek.planning.visited import VisitedMap
+from fieldseek.robots.faults import SensorFaults
 from fieldseek.robots.formation import formation_offsets, reform_offsets
 from fieldseek.robots.sensor_health import FROZEN_RATIO, MIN_TRUSTED, SensorHealth
-from fieldseek.robots.sensors import SensingMode, SensorFaults, SensorModel, camera_patch_side
+from fieldseek.robots.sensors import SensingMode, SensorModel, camera_patch_side
 from fieldseek.scenario import Scenario, load_scenario
 from fieldseek.scenario.schema import checked_run_value
 from fieldseek.truth import initial_field, make_truth_stepper, snapshot_steps

@@ -46,22 +46,21 @@ from fieldseek.experiment.metrics import error_sums_kernel
 from fieldseek.field.grid import BoolArray, FloatArray, bilinear_kernel, polygon_mask_kernel
 from fieldseek.planning.visited import VisitedBuffers, mark_kernel
 from fieldseek.robots.dynamics import euler_kernel
+from fieldseek.robots.faults import (
+    STUCK_CAPTURE,
+    STUCK_FROZEN,
+    STUCK_NONE,
+    STUCK_ROBOT,
+    burst_transition,
+    fault_kernel,
+)
 from fieldseek.robots.formation import control_kernel
 from fieldseek.robots.sensor_health import (
     HealthBuffers,
     frozen_check_kernel,
     remember_model_kernel,
 )
-from fieldseek.robots.sensors import (
-    STUCK_CAPTURE,
-    STUCK_FROZEN,
-    STUCK_NONE,
-    STUCK_ROBOT,
-    burst_transition,
-    camera_kernel,
-    clean_reading_kernel,
-    fault_kernel,
-)
+from fieldseek.robots.sensors import camera_kernel, clean_reading_kernel
 
 __all__ = ["COLUMNS", "FilterBuffers", "KernelSettings", "Record", "SensorBuffers", "Team",
            "error_row_kernel", "move_entry", "move_kernel", "observe_entry", "observe_kernel",

@@ -1,6 +1,7 @@
 """Robots: sensors, formation geometry and control, first-order dynamics."""
 
 from fieldseek.robots.dynamics import FirstOrderDynamics, limit_speed, step_positions
+from fieldseek.robots.faults import SensorFaults, burst_chain
 from fieldseek.robots.formation import (
     MIN_ROBOTS,
     FormationController,
@@ -10,9 +11,7 @@ from fieldseek.robots.formation import (
     shape_error,
 )
 from fieldseek.robots.sensors import (
-    SensorFaults,
     SensorModel,
-    burst_chain,
     camera_patch,
     footprint_mean,
     footprint_variance,

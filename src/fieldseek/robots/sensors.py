@@ -36,18 +36,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fieldseek.field.grid import Grid, bilinear_kernel, sample_bilinear
-from fieldseek.robots.faults import (  # noqa: F401 - re-exported: the sensor's noise and faults
-    STUCK_CAPTURE,
-    STUCK_FROZEN,
-    STUCK_NONE,
+from fieldseek.robots.faults import (
     STUCK_ROBOT,
     FaultState,
     SensorFaults,
     apply_noise_and_faults,
-    burst_chain,
     burst_transition,
     fault_kernel,
-    noise_and_faults_kernel,
 )
 
 FloatArray = NDArray[np.float64]
