@@ -26,7 +26,10 @@ from fieldseek.scenario import ScenarioError  # noqa: E402
 from fieldseek.studies.sweep import sweep_from_dict  # noqa: E402
 from fieldseek.studies.sweep_runs import RUNS, folder_lock, run_sweep  # noqa: E402
 
-#: Small real episodes (~10 ms each), many of them, for the subprocess tests.
+#: Small real episodes (~10 ms each), many of them, for the subprocess tests. The paper's
+#: (compiled) reconstruction: these tests are about signals and workers, not the map, and the
+#: default plume mapper takes 1-2 s on such an episode, which each test then waits for twice
+#: (for the first records, and for the runs in flight to end when it stops the sweep).
 SMALL = textwrap.dedent("""
     scenario = "paper"
     seeds = {seeds}
@@ -35,6 +38,7 @@ SMALL = textwrap.dedent("""
     "field.sources" = [{{position = [12.0, 25.0]}}, {{position = [30.0, 12.0]}}]
     "robots.start" = [6.0, 6.0]
     "run.steps" = 200
+    "estimation.method" = "paper"
 """)
 
 
