@@ -9,6 +9,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -23,7 +24,8 @@ from sweep_fakes import FAILING_COUNT, fake_run  # noqa: E402
 from test_sweep import SMALL, cli_main, records_by_key, table_values  # noqa: E402
 from test_sweep_hardening import env_with_src  # noqa: E402
 
-from fieldseek.studies.backends import BackendError, DaskBackend  # noqa: E402
+from fieldseek.studies import backends  # noqa: E402
+from fieldseek.studies.backends import Backend, BackendError, DaskBackend  # noqa: E402
 from fieldseek.studies.sweep import load_sweep, sweep_from_dict  # noqa: E402
 from fieldseek.studies.sweep_runs import RUNS, run_sweep  # noqa: E402
 
@@ -50,31 +52,36 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def test_local_cluster_gives_the_same_table_as_in_process(tmp_path, capsys):
-    path = small_sweep(tmp_path)
-    run_sweep(load_sweep(path), tmp_path / "inproc", progress=False)
-    assert cli_main(["sweep", str(path), "--out", str(tmp_path / "dask"),
-                     "--dask-local", "2"]) == 0
-    captured = capsys.readouterr()
-    assert "dask LocalCluster (2 workers)" in captured.err
-    assert "8 of 8 runs recorded, 0 failed." in captured.out
-    assert table_values(tmp_path / "dask") == table_values(tmp_path / "inproc")
-    assert records_by_key(tmp_path / "dask") == records_by_key(tmp_path / "inproc")
+@pytest.fixture(scope="module")
+def small_in_process(tmp_path_factory) -> tuple[Path, Path]:
+    """The small sweep's file, and the folder of its in-process run (what every Dask run of
+    it must give); run once for the tests of this module."""
+    folder = tmp_path_factory.mktemp("small")
+    path = small_sweep(folder)
+    run_sweep(load_sweep(path), folder / "inproc", progress=False)
+    return path, folder / "inproc"
 
 
-def test_local_cluster_records_failures_and_streams_many_runs(tmp_path):
-    sw = sweep_from_dict({"scenario": "paper", "seeds": 10,
-                          "axes": {"robots.count": [3, FAILING_COUNT, 4]}})
+@pytest.fixture(scope="module")
+def local_cluster() -> Iterator[DaskBackend]:
+    """One ``DaskBackend(local=2)`` for the LocalCluster tests: a cluster takes seconds to
+    start and to stop; each test still runs its own sweeps on it."""
     with DaskBackend(local=2) as backend:
-        assert backend.client.scheduler.address.startswith("tcp://127.0.0.1:")
-        assert backend.client.dashboard_link is None or "127.0.0.1" in backend.client.dashboard_link
-        outcome = run_sweep(sw, tmp_path, backend, run_fn=fake_run, progress=False)
-    assert (outcome.completed, outcome.failed) == (30, 10)
-    run_sweep(sw, tmp_path / "ref", run_fn=fake_run, progress=False)
-    strip = {"traceback"}
-    a, b = records_by_key(tmp_path), records_by_key(tmp_path / "ref")
-    assert {k: {f: v for f, v in r.items() if f not in strip} for k, r in a.items()} == \
-        {k: {f: v for f, v in r.items() if f not in strip} for k, r in b.items()}
+        yield backend
+
+
+class _Borrowed(Backend):
+    """The module's cluster lent to the command line: the command's ``with`` leaves it open."""
+
+    def __init__(self, backend: DaskBackend) -> None:
+        self.backend, self.description = backend, backend.description
+        self.closed = False
+
+    def imap_unordered(self, fn, items):
+        return self.backend.imap_unordered(fn, items)
+
+    def close(self) -> None:
+        self.closed = True
 
 
 def test_unreachable_scheduler_is_one_clear_error():
@@ -93,8 +100,8 @@ def _stop(proc: subprocess.Popen[bytes]) -> None:
             proc.wait(timeout=10)
 
 
-def test_external_cluster_via_scheduler_option(tmp_path, capsys):
-    path = small_sweep(tmp_path)
+def test_external_cluster_via_scheduler_option(small_in_process, tmp_path, capsys):
+    path, in_process = small_in_process
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
     logs = tmp_path / "logs"
@@ -132,6 +139,44 @@ def test_external_cluster_via_scheduler_option(tmp_path, capsys):
         for proc in reversed(procs):
             _stop(proc)
     assert all(proc.poll() is not None for proc in procs)
-    run_sweep(load_sweep(path), tmp_path / "inproc", progress=False)
-    assert table_values(tmp_path / "ext") == table_values(tmp_path / "inproc")
+    assert table_values(tmp_path / "ext") == table_values(in_process)
     assert len(list((tmp_path / "ext" / RUNS).glob("*.json"))) == 8
+
+
+def test_local_cluster_gives_the_same_table_as_in_process(small_in_process, local_cluster,
+                                                          tmp_path, capsys, monkeypatch):
+    """``--dask-local 2`` through the command line; the LocalCluster the command asks for
+    (make_backend's own call, checked) is the module's."""
+    path, in_process = small_in_process
+    asked: list[dict] = []
+    lent: list[_Borrowed] = []
+
+    def module_cluster(**kwargs):
+        asked.append(kwargs)
+        lent.append(_Borrowed(local_cluster))
+        return lent[-1]
+
+    monkeypatch.setattr(backends, "DaskBackend", module_cluster)
+    assert cli_main(["sweep", str(path), "--out", str(tmp_path / "dask"),
+                     "--dask-local", "2"]) == 0
+    assert asked == [{"local": 2}] and lent[0].closed
+    captured = capsys.readouterr()
+    assert "dask LocalCluster (2 workers)" in captured.err
+    assert "8 of 8 runs recorded, 0 failed." in captured.out
+    assert table_values(tmp_path / "dask") == table_values(in_process)
+    assert records_by_key(tmp_path / "dask") == records_by_key(in_process)
+
+
+def test_local_cluster_records_failures_and_streams_many_runs(local_cluster, tmp_path):
+    sw = sweep_from_dict({"scenario": "paper", "seeds": 10,
+                          "axes": {"robots.count": [3, FAILING_COUNT, 4]}})
+    backend = local_cluster
+    assert backend.client.scheduler.address.startswith("tcp://127.0.0.1:")
+    assert backend.client.dashboard_link is None or "127.0.0.1" in backend.client.dashboard_link
+    outcome = run_sweep(sw, tmp_path, backend, run_fn=fake_run, progress=False)
+    assert (outcome.completed, outcome.failed) == (30, 10)
+    run_sweep(sw, tmp_path / "ref", run_fn=fake_run, progress=False)
+    strip = {"traceback"}
+    a, b = records_by_key(tmp_path), records_by_key(tmp_path / "ref")
+    assert {k: {f: v for f, v in r.items() if f not in strip} for k, r in a.items()} == \
+        {k: {f: v for f, v in r.items() if f not in strip} for k, r in b.items()}
