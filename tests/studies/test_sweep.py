@@ -10,6 +10,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -350,11 +351,18 @@ def test_a_locked_folder_is_refused(tmp_path):
     assert not run_files(tmp_path)
 
 
-def test_process_pool_gives_the_same_records_as_in_process(tmp_path):
+@pytest.fixture(scope="module")
+def pool() -> Iterator[ProcessPoolBackend]:
+    """One pool of 2 workers for the pool tests below (each worker starts by importing
+    fieldseek, seconds on a busy machine); each test runs its own items on it."""
+    with ProcessPoolBackend(2) as backend:
+        yield backend
+
+
+def test_process_pool_gives_the_same_records_as_in_process(pool, tmp_path):
     sw = sweep_from_dict(fake_sweep(seeds=3, counts=(3, FAILING_COUNT)))
     run_sweep(sw, tmp_path / "a", InProcessBackend(), run_fn=fake_run, progress=False)
-    with ProcessPoolBackend(2) as pool:
-        run_sweep(sw, tmp_path / "b", pool, run_fn=fake_run, progress=False)
+    run_sweep(sw, tmp_path / "b", pool, run_fn=fake_run, progress=False)
     a, b = records_by_key(tmp_path / "a"), records_by_key(tmp_path / "b")
     strip = {"traceback"}  # file paths in tracebacks are the same, but be robust
     assert {k: {f: v for f, v in r.items() if f not in strip} for k, r in a.items()} == \
@@ -363,7 +371,7 @@ def test_process_pool_gives_the_same_records_as_in_process(tmp_path):
 
 
 @pytest.mark.parametrize("backend", ["inprocess", "pool"])
-def test_backends_pull_items_lazily_and_stream(backend):
+def test_backends_pull_items_lazily_and_stream(backend, request):
     pulled = []
 
     def items():
@@ -371,18 +379,18 @@ def test_backends_pull_items_lazily_and_stream(backend):
             pulled.append(i)
             yield i
 
-    chosen = InProcessBackend() if backend == "inprocess" else ProcessPoolBackend(2)
-    with chosen:
-        stream = chosen.imap_unordered(sweep_fakes.square, items())
-        first = next(stream)
-        # lazy: at most 2 per worker in flight, refilled for those done before the first yield
-        assert len(pulled) <= 2 * 2 * 2
-        seen = 1
-        rest = []
-        for out in stream:
-            seen += 1
-            assert len(pulled) <= seen + 2 * 2 * 2
-            rest.append(out)
+    # the pool is the module's (its workers may be up already: the bounds hold either way)
+    chosen = InProcessBackend() if backend == "inprocess" else request.getfixturevalue("pool")
+    stream = chosen.imap_unordered(sweep_fakes.square, items())
+    first = next(stream)
+    # lazy: at most 2 per worker in flight, refilled for those done before the first yield
+    assert len(pulled) <= 2 * 2 * 2
+    seen = 1
+    rest = []
+    for out in stream:
+        seen += 1
+        assert len(pulled) <= seen + 2 * 2 * 2
+        rest.append(out)
     assert sorted(item for item, _, _ in [first, *rest]) == list(range(40))
     assert all(result == item * item and error is None for item, result, error in [first, *rest])
 
