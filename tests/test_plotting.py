@@ -1,5 +1,6 @@
 """Figures stand alone: colourbars on maps, one colour per strategy everywhere, the new plots."""
 
+import os
 import subprocess
 import sys
 
@@ -12,10 +13,15 @@ from fieldseek import plotting
 def test_each_strategy_has_one_colour_in_every_process():
     assert plotting.strategy_colour("proposed") == "red"
     assert plotting.strategy_colour("proposed+plume") == "red"  # an arm keeps its colour
-    code = "from fieldseek.plotting import strategy_colour as c; print(c('mine'))"
-    runs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           check=True).stdout for _ in range(2)}
-    assert len(runs) == 1  # not Python's per-process string hash
+    # Not Python's per-process string hash: another process, whose string hash seed is set
+    # to differ from this one's, gives each name the colour it has here (one process started
+    # instead of two; several names, so that a hash-picked colour cannot match by chance).
+    names = ["mine", "yours", "theirs", "ours", "x", "y", "z", "w"]
+    code = f"from fieldseek.plotting import strategy_colour as c; print([c(n) for n in {names}])"
+    seed = "2" if os.environ.get("PYTHONHASHSEED") == "1" else "1"
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True, env={**os.environ, "PYTHONHASHSEED": seed}).stdout
+    assert other.strip() == str([plotting.strategy_colour(n) for n in names])
     assert plotting.strategy_colour("a", ["a", "b"]) != plotting.strategy_colour("b", ["a", "b"])
 
 
