@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -42,6 +44,16 @@ def test_too_few_robots_rejected():
         formation_offsets(2, RADIUS)
 
 
+@functools.cache
+def rotated_and_shifted_slots(m: int) -> np.ndarray:
+    """The brute force's candidates, shape (721, m, m, 2): ``[i, s]`` is
+    ``np.roll(formation_offsets(m, RADIUS, phi_i), s, axis=0)`` for 721 rotations phi_i in
+    [-pi, pi] (the same for every example of a team size, so built once per size)."""
+    rolls = (np.arange(m)[None, :] - np.arange(m)[:, None]) % m
+    return np.stack([formation_offsets(m, RADIUS, phi)[rolls]
+                     for phi in np.linspace(-np.pi, np.pi, 721)])
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.integers(4, 9), st.integers(0, 8), st.floats(-np.pi, np.pi))
 def test_reform_after_loss_is_symmetric_and_minimal(n, lost, rotation):
@@ -56,11 +68,7 @@ def test_reform_after_loss_is_symmetric_and_minimal(n, lost, rotation):
     cost = np.sum((new - rel) ** 2)
     # brute force over rotations and cyclic assignments in angular order
     order = np.argsort(np.arctan2(rel[:, 1], rel[:, 0]))
-    best = np.inf
-    for phi in np.linspace(-np.pi, np.pi, 721):
-        slots = formation_offsets(m, RADIUS, phi)
-        for shift in range(m):
-            best = min(best, np.sum((np.roll(slots, shift, axis=0) - rel[order]) ** 2))
+    best = np.sum((rotated_and_shifted_slots(m) - rel[order]) ** 2, axis=(2, 3)).min()
     assert cost <= best + 1e-6
 
 
