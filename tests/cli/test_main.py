@@ -34,14 +34,17 @@ def test_run_writes_every_file(tmp_path, capsys):
 
 def test_compare_writes_comparison_and_figure(tmp_path, capsys):
     out = tmp_path / "c"
+    # 40 of the paper's 300 steps (what is checked is the files' contents and shapes, not
+    # how far the episodes get): the mean curve has one value per step, 0 to 40.
     code, stdout, _ = run_cli(["compare", "paper", "--strategies", "proposed,random",
-                               "--seeds", "2", "--workers", "1", "--out", str(out)], capsys)
+                               "--seeds", "2", "--workers", "1", "--set", "run.steps=40",
+                               "--out", str(out)], capsys)
     assert code == 0
     doc = json.loads((out / "comparison.json").read_text())
     assert doc["seeds"] == [0, 1]
     entry = doc["strategies"]["random"]["final_mapping_error"]
     assert len(entry["values"]) == 2 and entry["ci95"][0] <= entry["mean"] <= entry["ci95"][1]
-    assert len(doc["strategies"]["proposed"]["mean_curve"]) == 301
+    assert len(doc["strategies"]["proposed"]["mean_curve"]) == 41
     assert "proposed - random" in doc["paired"]
     assert (out / "figures" / "mapping_error.png").stat().st_size > 1000
 
