@@ -149,20 +149,44 @@ def test_unknown_strategy_is_refused(small_scenario):
         fs.run_episode(small_scenario, strategy="teleport")
 
 
+#: The tests below of where ``proposed`` and ``gradient`` go and what they declare run on the
+#: paper mapper, the compiled one (they were written when it was the default): the planners
+#: do not read the map, so their episodes are the same step for step with the default plume
+#: mapper (checked by the test that follows), which takes ~100x longer to give them (~6 s for
+#: a 600-step episode in a wind, against 0.05 s).
+FAST_MAPPER = "paper"
+
+
+def test_where_proposed_and_gradient_go_does_not_depend_on_the_mapper():
+    emitters = fs.load_scenario("advection")
+    emitters = emitters.with_overrides({"field.sources": [
+        {"position": list(s.position), "emission": 0.1} for s in emitters.field.sources]})
+    # proposed in a wind past both of its declarations (steps 55 and 117), gradient past its one
+    for sc, strategy, steps in ((emitters, "proposed", 130),
+                                (fs.load_scenario("paper"), "gradient", 40)):
+        plume = fs.run_episode(sc, strategy=strategy, seed=0, steps=steps, method="plume")
+        fast = fs.run_episode(sc, strategy=strategy, seed=0, steps=steps, method=FAST_MAPPER)
+        assert len(plume.sources_found) >= 1, strategy
+        np.testing.assert_array_equal(fast.robots, plume.robots)
+        np.testing.assert_array_equal(fast.mode, plume.mode)
+        np.testing.assert_array_equal(fast.sources_found, plume.sources_found)
+        np.testing.assert_array_equal(fast.source_steps, plume.source_steps)
+
+
 @pytest.mark.slow
 def test_paper_proposed_finds_both_sources_and_gradient_finds_one():
     sc = fs.load_scenario("paper")
     truth = sc.source_positions()
     both = 0
     for seed in range(20):
-        res = fs.run_episode(sc, strategy="proposed", seed=seed)
+        res = fs.run_episode(sc, strategy="proposed", seed=seed, method=FAST_MAPPER)
         m = res.source_match
         first = m.errors[m.found & ~m.duplicate]  # the first declaration of each true source
         if len(first) >= 2 and np.all(np.sort(first)[:2] <= 3.0):
             both += 1
     assert both >= 19  # measured 20/20, the first declaration of each within 1.03
     for seed in range(3):
-        res = fs.run_episode(sc, strategy="gradient", seed=seed)
+        res = fs.run_episode(sc, strategy="gradient", seed=seed, method=FAST_MAPPER)
         assert len(res.sources_found) == 1
         assert np.min(np.linalg.norm(truth - res.sources_found[0], axis=1)) <= 3.0
 
@@ -170,7 +194,7 @@ def test_paper_proposed_finds_both_sources_and_gradient_finds_one():
 def test_sources_in_a_wind_are_matched_where_the_plume_was_when_declared():
     sc = fs.load_scenario("advection")
     for seed in range(3):
-        res = fs.run_episode(sc, seed=seed)
+        res = fs.run_episode(sc, seed=seed, method=FAST_MAPPER)
         v = np.array(sc.field.advection)
         np.testing.assert_allclose(res.true_sources_at(100),
                                    sc.source_positions() + v * 100 * sc.field.dt)
@@ -268,7 +292,7 @@ def test_emitting_sources_in_a_wind_are_declared_once():
     sc = sc.with_overrides({"run.steps": 600, "field.sources": [
         {"position": list(s.position), "emission": 0.1} for s in sc.field.sources]})
     for seed in range(3):
-        s = fs.run_episode(sc, seed=seed).summary()
+        s = fs.run_episode(sc, seed=seed, method=FAST_MAPPER).summary()
         assert s["sources_found"] == 2, s["source_positions"]
         assert (s["true_sources_found"], s["duplicate_declarations"]) == (2, 0)
         assert max(s["source_errors"]) <= 1.0  # measured 0.0-0.2 from the emitters' wakes
