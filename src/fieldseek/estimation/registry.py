@@ -13,16 +13,19 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from fieldseek.estimation.enkf import EnKFMapper
 from fieldseek.estimation.mapper import Mapper
-from fieldseek.estimation.paper import PaperMapper
-from fieldseek.estimation.plume import PlumeMapper
 from fieldseek.registry import Registry
 
 __all__ = ["MAPPERS", "available_mappers", "build_mapper", "register_mapper"]
 
 
 def _builtins() -> dict[str, type]:
+    # imported when a mapper is first named: ``import fieldseek`` does not pay for scipy's
+    # optimisers and filters until a run needs them
+    from fieldseek.estimation.enkf import EnKFMapper
+    from fieldseek.estimation.paper import PaperMapper
+    from fieldseek.estimation.plume import PlumeMapper
+
     return {"paper": PaperMapper, "plume": PlumeMapper, "enkf": EnKFMapper}
 
 
