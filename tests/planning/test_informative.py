@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import fieldseek as fs
+from fieldseek.estimation.paper import PaperMapper
 from fieldseek.planning.base import PlanningContext
 from fieldseek.planning.informative import InformativeParams, InformativePlanner, strip_scores
 from fieldseek.planning.registry import build_planner
@@ -103,7 +104,8 @@ def test_confidence_ends_the_episode_when_the_map_expects_a_small_error(small_sc
             state.std *= 0.9  # grows more certain every step
             return state
 
-    sc = small_scenario.with_overrides({"planner.confidence": 0.05})
+    sc = small_scenario.with_overrides({"planner.confidence": 0.05,
+                                        "estimation.method": "plume"})
     res = fs.run_episode(sc, strategy="random", seed=0, mapper=Sure())
     expected = np.sqrt(2 / np.pi) * 0.5 * 0.9 ** (np.arange(res.steps + 1) + 1)
     np.testing.assert_allclose(res.expected_error, expected, rtol=1e-9)
@@ -112,6 +114,28 @@ def test_confidence_ends_the_episode_when_the_map_expects_a_small_error(small_sc
     assert res.summary()["confidence_step"] == k and "confident" in res.end_reason
     assert fs.run_episode(small_scenario, strategy="random", seed=0,
                           mapper=Sure()).confidence_step == -1  # off by default
+
+
+def test_confidence_needs_a_mapper_with_a_sigma(small_scenario, tmp_path, capsys):
+    # the paper's map has no σ: nothing to expect its error from, so no stop at step 0
+    with pytest.raises(fs.ScenarioError, match=r"^planner\.confidence = 0\.05: needs a mapper "
+                                               r"with a σ .* the 'paper' mapper has none"):
+        small_scenario.with_overrides({"planner.confidence": 0.05})
+    sc = small_scenario.with_overrides({"planner.confidence": 0.05,
+                                        "estimation.method": "plume"})
+    with pytest.raises(fs.ScenarioError, match=r"^planner\.confidence = 0\.05: .* 'paper'"):
+        fs.run_episode(sc, seed=0, steps=3, method="paper")
+    with pytest.raises(fs.ScenarioError, match=r"^planner\.confidence = 0\.05: .* 'paper'"):
+        fs.run_episode(sc, seed=0, steps=3, mapper=PaperMapper())
+    from fieldseek.cli import main
+
+    out = tmp_path / "o"
+    assert main(["run", "paper", "--method", "paper", "--set", "planner.confidence=0.05",
+                 "--out", str(out)]) == 2
+    assert "planner.confidence = 0.05" in capsys.readouterr().err and not out.exists()
+    # and the paper map's expected-error column is NaN from the first step, not 0
+    res = fs.run_episode(small_scenario, seed=0, steps=3)
+    assert np.isnan(res.expected_error).all()
 
 
 def test_steps_to_error_is_the_first_step_it_stays_below(small_scenario):

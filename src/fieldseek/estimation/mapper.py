@@ -41,6 +41,7 @@ __all__ = [
     "compiled",
     "expected_error_terms",
     "fused_fill",
+    "has_std",
     "known_std",
     "needs_truth",
 ]
@@ -212,7 +213,8 @@ class Mapper(Protocol):
     Besides these, a mapper may declare capabilities the runner asks for instead of testing
     its type: ``identifies`` (the parameters of :data:`IDENTIFIABLE` it can learn; absent:
     all), ``compiled`` (its steps call compiled kernels; :func:`compiled`), ``needs_truth``
-    (an oracle; :func:`needs_truth`) and ``fused_fill()`` (:func:`fused_fill`).
+    (an oracle; :func:`needs_truth`), ``has_std`` (its map carries a σ; :func:`has_std`) and
+    ``fused_fill()`` (:func:`fused_fill`).
     """
 
     @property
@@ -269,6 +271,22 @@ def fused_fill(mapper: object) -> int | None:
     """
     method = getattr(mapper, "fused_fill", None)
     return None if method is None else method()
+
+
+def has_std(mapper: object) -> bool:
+    """Whether the mapper's state carries a σ map (attribute ``has_std``; absent: True).
+
+    Parameters
+    ----------
+    mapper : Mapper
+        Any mapper; ``paper``'s map has no σ (its ``std`` is NaN).
+
+    Returns
+    -------
+    bool
+        False only for a mapper that says it has none.
+    """
+    return bool(getattr(mapper, "has_std", True))
 
 
 def needs_truth(mapper: object) -> bool:

@@ -52,7 +52,7 @@ from fieldseek.robots.formation import formation_offsets, reform_offsets
 from fieldseek.robots.sensor_health import FROZEN_RATIO, MIN_TRUSTED, SensorHealth
 from fieldseek.robots.sensors import SensingMode, SensorModel, camera_patch_side
 from fieldseek.scenario import Scenario, load_scenario
-from fieldseek.scenario.schema import checked_run_value
+from fieldseek.scenario.schema import check_confidence, checked_run_value
 from fieldseek.truth import initial_field, make_truth_stepper, snapshot_steps
 
 #: Smallest measurement standard deviation given to the filter (a noiseless scenario would
@@ -237,6 +237,7 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
     budget = scenario.run.steps if steps is None else checked_run_value("steps", steps)
     planner = scenario.planner.planner if planner is None else planner
     mapper = scenario.estimation.mapper if mapper is None else mapper
+    check_confidence(scenario.planner.confidence, mapper, mapper.name)
     check_episode(scenario, budget)  # refuses, in one line, what would not fit in memory
     load_step_kernels()
     load_step_kernels(mapper)
@@ -274,6 +275,8 @@ class _EpisodeLoop:
         self.ctx = self._planning_context()
         self.rec = _Recorder.allocate(budget, sc.robots.count, sc.grid.shape,
                                       sc.run.record_every)
+        if self.paper_fast_path:  # no σ: no expected error, from the first step on
+            self.rec.table[:, sk.EXPECTED_ERROR] = np.nan
         self.bind_kernel_groups()
         self.snapshot_set = frozenset(self.rec.snapshot_marks)
         self.events: list[tuple[int, Command]] = []
@@ -541,7 +544,6 @@ class _EpisodeLoop:
         if self.paper_fast_path:  # constant parameters: written once, not every step
             rec.table[:n, sk.DIFFUSION] = state.diffusion
             rec.table[:n, sk.ADVECTION_X : sk.ADVECTION_Y + 1] = state.advection
-            rec.table[:n, sk.EXPECTED_ERROR] = np.nan  # no σ
         if rec.snapshot_marks[rec.snapshots_taken - 1] != last:
             rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path
                          else state.std)

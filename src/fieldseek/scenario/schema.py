@@ -45,7 +45,7 @@ from fieldseek.scenario.config import (
 )
 
 __all__ = ["MAX_CAMERA_SIDE", "MOVED", "SECTIONS", "Scenario", "apply_overrides",
-           "checked_run_value", "scenario_from_dict"]
+           "check_confidence", "checked_run_value", "scenario_from_dict"]
 
 @dataclasses.dataclass(frozen=True)
 class Scenario:
@@ -401,6 +401,31 @@ def checked_run_value(key: str, value: Any) -> Any:
     return checked(RunConfig, key, value, "run")
 
 
+def check_confidence(confidence: float, mapper: object, method: str) -> None:
+    """``planner.confidence`` needs a mapper whose map carries a σ (its expected error).
+
+    Parameters
+    ----------
+    confidence : float
+        ``planner.confidence`` (0: off).
+    mapper : Mapper
+        The episode's mapper.
+    method : str
+        Its name, for the message.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``planner.confidence`` when the mapper has no σ.
+    """
+    from fieldseek.estimation.mapper import has_std
+
+    if confidence > 0.0 and not has_std(mapper):
+        raise ScenarioError(f"planner.confidence = {confidence:g}: needs a mapper with a σ to "
+                            f"expect its error; the {method!r} mapper has none (choose "
+                            "estimation.method = 'plume' or 'enkf', or planner.confidence = 0)")
+
+
 def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None) -> Scenario:
     """Validate a key tree (as parsed from TOML) into a :class:`Scenario`.
 
@@ -436,6 +461,7 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
     _check_sensors(sc)
     sc.truth_stepper()  # raises ScenarioError when no stable step exists
     _check_identification(sc)
+    check_confidence(sc.planner.confidence, sc.estimation.mapper, sc.estimation.method)
     if sc.field.initial != "sources":
         sc.initial_field()  # raises ScenarioError naming field.initial when the array is bad
     return sc

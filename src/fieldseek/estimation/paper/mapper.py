@@ -84,6 +84,8 @@ class PaperMapper:
     identifies: ClassVar[tuple[str, ...]] = ()
     #: Its fill and propagation are compiled kernels.
     compiled: ClassVar[bool] = True
+    #: Its map carries no σ (``std`` is NaN): nothing to be confident about.
+    has_std: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         check_fields(self)
