@@ -73,3 +73,10 @@ def test_a_run_reads_its_scenario_once_and_builds_its_planner_and_mapper_once(tm
                  str(tmp_path / "r")]) == 0
     assert parsed == ["paper"]
     assert sorted(built) == [("estimation", "plume"), ("planner", "proposed")]
+    built.clear()
+    parsed.clear()
+    fs.load_scenario("paper", {"planner.strategy": "informative",
+                               "planner.informative.detection": 25.0,
+                               "estimation.plume.max_sources": 3})
+    assert parsed == ["paper"]
+    assert sorted(built) == [("estimation", "plume"), ("planner", "informative")]

@@ -47,6 +47,7 @@ from fieldseek.scenario.config import (
 __all__ = ["MAX_CAMERA_SIDE", "MOVED", "SECTIONS", "Scenario", "apply_overrides",
            "check_confidence", "checked_run_value", "scenario_from_dict"]
 
+
 @dataclasses.dataclass(frozen=True)
 class Scenario:
     """A whole validated scenario.
@@ -214,17 +215,23 @@ def _sources(raw: Any) -> tuple[SourceConfig, ...]:
     return tuple(found)
 
 
+#: Per method section: the key naming its method and the field that keeps the built object.
+_METHOD_FIELDS = {"planner": ("strategy", "planner"), "estimation": ("method", "mapper")}
+
+
 def _method_section(section: str, table: dict[str, Any]) -> Any:
     """``[planner]`` or ``[estimation]``: shared keys, then each method's own table."""
     cls = SECTIONS[section]
+    name_key, object_field = _METHOD_FIELDS[section]
     subtables = {k: v for k, v in table.items() if isinstance(v, dict)}
     flat = {k: v for k, v in table.items() if k not in subtables}
     groups = {kind: options_of(kind) for kind in shared_fields(cls).values()}
     own = options_of(cls)
     registry = _registry(section)
+    methods = set(registry.names())
     for key in flat:
         _refuse_moved(section, key)
-        if key in registry.names():
+        if key in methods:
             raise ScenarioError(f"{section}.{key} = {flat[key]!r}: must be a table (the options "
                                 f"of the {registry.kind} {key!r})")
         if key not in own and not any(key in g for g in groups.values()):
@@ -236,17 +243,16 @@ def _method_section(section: str, table: dict[str, Any]) -> Any:
                      for kind, keys in groups.items()}
     config = build_options(cls, {k: v for k, v in flat.items() if k in own}, section,
                            shared_values)
-    chosen = config.strategy if section == "planner" else config.method
-    key = "strategy" if section == "planner" else "method"
+    chosen = getattr(config, name_key)
     try:
         registry.get(chosen)
     except ValueError as err:
-        raise ScenarioError(f"{section}.{key} = {chosen!r}: {err}") from None
-    for name in sorted(subtables):  # every table given is checked, chosen or not
-        registry.build(name, subtables[name], shared_values)
-    method = registry.build(chosen, subtables.get(chosen, {}), shared_values)
-    return dataclasses.replace(config, **{"planner" if section == "planner" else "mapper":
-                                          method},
+        raise ScenarioError(f"{section}.{name_key} = {chosen!r}: {err}") from None
+    # every table given is checked, chosen or not; each method is built once
+    built = {name: registry.build(name, subtables[name], shared_values)
+             for name in sorted(subtables)}
+    method = built[chosen] if chosen in built else registry.build(chosen, {}, shared_values)
+    return dataclasses.replace(config, **{object_field: method},
                                tables=tuple(sorted(subtables.items())))
 
 
