@@ -33,6 +33,7 @@ The field ``name`` is the method's registered name and never an option.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import types
 import typing
 from collections.abc import Mapping
@@ -194,13 +195,19 @@ def options_of(cls: type) -> dict[str, OptionInfo]:
     Returns
     -------
     dict of str to OptionInfo
-        In the order of the fields.
+        In the order of the fields (a new dict each call; the class is read once).
 
     Raises
     ------
     TypeError
         When ``cls`` is not a dataclass, or a plain field's type implies no check.
     """
+    return dict(_options_of(cls))
+
+
+@functools.cache
+def _options_of(cls: type) -> dict[str, OptionInfo]:
+    """The options of ``cls`` (see :func:`options_of`), read once per class."""
     if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
         raise TypeError(f"{cls!r} is not a dataclass")
     out: dict[str, OptionInfo] = {}

@@ -228,16 +228,16 @@ def _method_section(section: str, table: dict[str, Any]) -> Any:
     groups = {kind: options_of(kind) for kind in shared_fields(cls).values()}
     own = options_of(cls)
     registry = _registry(section)
-    methods = set(registry.names())
     for key in flat:
         _refuse_moved(section, key)
-        if key in methods:
+        if key in own or any(key in g for g in groups.values()):
+            continue
+        if key in registry.names():  # read only for a key no class knows (a scan of plugins)
             raise ScenarioError(f"{section}.{key} = {flat[key]!r}: must be a table (the options "
                                 f"of the {registry.kind} {key!r})")
-        if key not in own and not any(key in g for g in groups.values()):
-            known = ", ".join([*own, *(k for g in groups.values() for k in g)])
-            raise ScenarioError(f"{section}.{key}: unknown key (known: {known}; a method's own "
-                                f"options go in its table, [{section}.<name>])")
+        known = ", ".join([*own, *(k for g in groups.values() for k in g)])
+        raise ScenarioError(f"{section}.{key}: unknown key (known: {known}; a method's own "
+                            f"options go in its table, [{section}.<name>])")
     shared_values = {kind: build_options(kind, {k: v for k, v in flat.items() if k in keys},
                                          section)
                      for kind, keys in groups.items()}
