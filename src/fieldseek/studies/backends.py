@@ -447,12 +447,16 @@ class DaskBackend(Backend):
 
 
 def quiet_dask_logs() -> None:
-    """Silence the ``distributed`` loggers of this process below CRITICAL (idempotent)."""
+    """Silence the ``distributed`` loggers of this process below CRITICAL (idempotent).
+
+    ``asyncio`` too: a gather the client abandons when it closes mid-run is reported as "Task
+    exception was never retrieved" (with its traceback) when its task is collected.
+    """
     import logging
 
     for name in ("distributed", "distributed.nanny", "distributed.worker",
                  "distributed.scheduler", "distributed.client", "distributed.core",
-                 "tornado"):
+                 "tornado", "asyncio"):
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
