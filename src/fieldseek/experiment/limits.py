@@ -116,10 +116,10 @@ def episode_bytes(scenario: Scenario, steps: int | None = None) -> int:
     grid = nx * ny * _FLOAT
     per_step = (2 * TABLE_COLUMNS + 2 * scenario.robots.count + 1) * _FLOAT  # table + copies
     snapshots = snapshot_count(k, scenario.run.record_every) + 1
-    estimation = scenario.estimation
-    members = 0
-    if getattr(estimation, "method", "paper") == "enkf":  # the ensemble and its forecast
-        members = ENSEMBLE_COPIES * int(getattr(estimation, "ensemble", 0))
+    # An ensemble mapper's members and their forecast (the ensemble size is an option of the
+    # mapper, ``[estimation.enkf] ensemble``, not of the section).
+    mapper = getattr(scenario.estimation, "mapper", None)
+    members = ENSEMBLE_COPIES * int(getattr(mapper, "ensemble", 0))
     return (rows * per_step + SNAPSHOT_STACKS * snapshots * grid
             + (WORKING_GRIDS + members) * grid)
 

@@ -1,0 +1,153 @@
+"""Values of the plume mapper's model paths, pinned against references at the settings that
+exercise them: several PDE substeps, wind in every direction, a blend weight strictly between
+0 and 1 (issue 26). The fit's own trajectory is not pinned here, only what the model and the
+state must satisfy whatever the fit does."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import fieldseek as fs
+from fieldseek.estimation.mapper import MappingContext, Readings
+from fieldseek.estimation.plume.fit import OFFSET_ROWS, Model
+from fieldseek.estimation.plume.gate import std_field
+from fieldseek.estimation.plume.geometry import geometry, model_field
+from fieldseek.estimation.plume.mapper import PlumeMapper
+from fieldseek.estimation.plume.model import KIND_EMITTER, KIND_PLUME, predict_kernel
+from fieldseek.estimation.plume.unseen import unseen_std
+from fieldseek.field.grid import Grid
+
+
+def _ctx(grid, boundary="dirichlet", dt=2.0, theta=0.5):
+    # dt = 2, θ = 0.5 on a unit grid: the explicit stepper takes several substeps a step.
+    return MappingContext(grid=grid, boundary=boundary, scheme="auto", dt=dt,
+                          diffusion=theta, advection=np.zeros(2), noise_std=0.05, steps=40)
+
+
+def _carried_error(state, ctx, steps, boundary):
+    h = ctx.dt / state.stepper.substeps
+    model = model_field(state.model, ctx, state.t, state.quad, h)
+    if boundary == "dirichlet":
+        model[0, :] = model[-1, :] = model[:, 0] = model[:, -1] = 0.0
+    return np.abs(state.model_map - model).sum() / np.abs(model).sum()
+
+
+@pytest.mark.parametrize("boundary", ["dirichlet", "neumann"])
+def test_an_emitters_release_over_several_substeps_keeps_the_carried_map_the_models(boundary):
+    # The release R h is added after each of the stepper's substeps (h = dt / substeps); the
+    # model's emitter integrates its puffs with the same h. A release of R dt per substep (or
+    # R h once per step) leaves the carried map several times (or 1/substeps of) the model's.
+    grid = Grid(40, 40, 1.0)
+    ctx = _ctx(grid, boundary)
+    mapper = PlumeMapper()
+    state = mapper.init(ctx, np.random.default_rng(0))
+    assert state.stepper.substeps >= 3  # the setting this test is about
+    before = state.model.copy()
+    state.model = Model(np.array([[17.0, 22.0, np.log(3.0), 1.0, 0.4]]),
+                        np.array([KIND_EMITTER]), ctx.diffusion, np.zeros(2))
+    mapper._inject(state, before, ctx, state.quad, ctx.dt / state.stepper.substeps)
+    steps = 20
+    for _ in range(steps):
+        state = mapper.forecast(state, ctx)
+    assert state.t == pytest.approx(steps * ctx.dt)
+    # the stepper's own error against the analytic model is ~0.1 % (see test_mapper)
+    assert _carried_error(state, ctx, steps, boundary) < 5e-3
+
+
+def test_the_mappers_own_step_uses_the_substep_of_its_stepper():
+    # Through update(): the mapper computes h itself. Readings of a known emitter, the model
+    # started at it: whatever the fit then does, the carried map must stay the model's.
+    grid = Grid(40, 40, 1.0)
+    ctx = _ctx(grid)
+    mapper = PlumeMapper()
+    state = mapper.init(ctx, np.random.default_rng(0))
+    true = np.array([[20.0, 19.0, np.log(3.0), 1.0, 0.4]])
+    kinds = np.array([KIND_EMITTER])
+    before = state.model.copy()
+    state.model = Model(true.copy(), kinds.copy(), ctx.diffusion, np.zeros(2))
+    h = ctx.dt / state.stepper.substeps
+    mapper._inject(state, before, ctx, state.quad, h)
+    geom = geometry(ctx, state.model, h)
+    rng = np.random.default_rng(1)
+    ring = np.array([[np.cos(a), np.sin(a)] for a in np.linspace(0, 2 * np.pi, 8,
+                                                                  endpoint=False)])
+    for k in range(12):
+        pts = np.array([20.0, 19.0]) + (3.0 + 0.5 * (k % 4)) * ring
+        out = np.empty(len(pts))
+        predict_kernel(true, kinds, np.array([ctx.diffusion, 0.0, 0.0]), pts[:, 0].copy(),
+                       pts[:, 1].copy(), np.full(len(pts), k * ctx.dt), geom, *state.quad,
+                       out, np.empty((0, 0)), False)
+        readings = Readings(step=k, positions=pts, values=out + 0.05 * rng.standard_normal(8),
+                            noise_std=0.05, centre=np.array([20.0, 19.0]),
+                            filter_mean=np.zeros(6))
+        state = mapper.update(state, readings, ctx)
+        state = mapper.forecast(state, ctx)
+    assert (state.model.kinds == KIND_EMITTER).any()
+    assert _carried_error(state, ctx, 12, "dirichlet") < 1e-2
+
+
+@pytest.mark.parametrize("wind", [(0.5, 0.0), (-0.5, 0.0), (0.0, 0.5), (0.0, -0.5)])
+def test_a_reading_rules_out_hidden_sources_where_it_would_see_them_now(wind):
+    # A reading at r taken at t_i rules out hidden plumes that drift with v: at time t the
+    # ruled-out disc is centred at r + v (t − t_i), not r − v (t − t_i).
+    grid = Grid(60, 60, 1.0)
+    v = np.asarray(wind)
+    ctx = replace(_ctx(grid, dt=1.0, theta=0.05), advection=v)
+    mapper = PlumeMapper()
+    state = mapper.init(ctx, np.random.default_rng(0))
+    state.model = Model(np.zeros((0, 5)), np.zeros(0, dtype=np.int64), ctx.diffusion, v.copy())
+    state.trusted = np.zeros(0, dtype=bool)
+    state.mean[:] = 0.0
+    state.mean[30, 30] = 5.0  # the map's peak sets the hidden plume's scale (a = 5)
+    here = np.array([[30.0, 30.0]])
+    state.history.append(here, 0.0, np.array([0.0]), np.zeros((OFFSET_ROWS, 1)))
+    state.t = 30.0
+    std, _ = unseen_std(mapper, state, ctx)
+    ahead = np.rint((here[0] + v * state.t) / grid.spacing).astype(int)
+    behind = np.rint((here[0] - v * state.t) / grid.spacing).astype(int)
+    deep = std.max()
+    assert deep > 0.0
+    assert std[ahead[0], ahead[1]] < 0.05 * deep  # ruled out where it would be seen now
+    assert std[behind[0], behind[1]] > 0.9 * deep  # 30 units behind: still open
+
+
+def test_the_blend_weighs_the_models_variance_by_one_minus_g_squared():
+    # σ² = (1 − g)² σ_model² + (g (M − paper))² + σ_unseen² (a convex mix of the model map M
+    # and the paper's map P with weight g): checked at g = 0 and at g = 0.3 everywhere.
+    grid = Grid(40, 40, 1.0)
+    ctx = _ctx(grid, dt=1.0, theta=0.1)
+    mapper = PlumeMapper(discrepancy=0.1)
+    state = mapper.init(ctx, np.random.default_rng(0))
+    before = state.model.copy()
+    state.model = Model(np.array([[20.0, 20.0, np.log(3.0), 4.0, 0.0]]),
+                        np.array([KIND_PLUME]), ctx.diffusion, np.zeros(2))
+    mapper._inject(state, before, ctx, state.quad, 1.0)
+    state.trusted = np.ones(1, dtype=bool)
+    state.source_doubt = np.zeros(1)
+    state.paper.mean[:] = 0.5 * state.model_map + 0.2
+    state.doubt[:] = 0.0
+    state._std = None
+    s0 = std_field(mapper, state, ctx).copy()
+    unseen = state.unseen.copy()
+    g = 0.3
+    state.doubt[:] = g
+    s1 = std_field(mapper, state, ctx)
+    assert np.array_equal(state.unseen, unseen)  # the same unseen share in both
+    model_var = s0 ** 2 - unseen ** 2
+    assert model_var.max() > 1e-4  # a model variance for the weight to act on
+    expect = (1 - g) ** 2 * model_var + (g * (state.model_map - state.paper.mean)) ** 2 \
+        + unseen ** 2
+    np.testing.assert_allclose(s1 ** 2, expect, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_max_sources_from_the_scenario_caps_the_search(small_scenario):
+    # An option the factory reads must reach the search: two plumes, at most one source.
+    # (test_mapper's information-criterion test finds both with the default.)
+    capped = small_scenario.with_overrides({"estimation.method": "plume",
+                                            "estimation.plume.max_sources": 1})
+    assert capped.estimation.mapper.max_sources == 1
+    res = fs.run_episode(capped, strategy="proposed", seed=0)
+    assert len(res.source_estimates) == 1
+    assert res.normalized_error[-1] > 0.05  # one source cannot explain two plumes
