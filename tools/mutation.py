@@ -131,6 +131,10 @@ MUTATIONS: tuple[Mutation, ...] = (
        "wants_add = model.count < opts.max_sources and (",
        "wants_add = model.count < 8 and (",
        (PLUME_PINS, PLUME), "max_sources replaced by a constant in the search"),
+    _m("plume", "estimation/plume/model.py",
+       'half = 0.5 * spacing if boundary in ("neumann", "outflow") else 0.0',
+       'half = 0.5 * spacing if boundary == "neumann" else 0.0',
+       (PLUME_PINS, PLUME), "a windless outflow wall mirrored on its node (not half a cell out)"),
     # -- enkf: spread, sensitivities, the refreshed region -------------------------------
     _m("enkf", "estimation/enkf/kernels.py",
        "scale = 1.0 / (n_members - 1.0)",
@@ -156,6 +160,10 @@ MUTATIONS: tuple[Mutation, ...] = (
        "x -= x.mean(axis=0)\n",
        "",
        (ENKF_PINS, ENKF), "prior members not centred"),
+    _m("enkf", "estimation/enkf/kernels.py",
+       "        flags[n, 2] = walls\n",
+       "        flags[n, 2] = 1 if walls == 1 else 0\n",
+       (ENKF_PINS, ENKF), "identified members step outflow walls as Dirichlet ones"),
     # -- informative planner: the scores ---------------------------------------------------
     _m("informative", "planning/informative.py",
        "            std = known_std(obs.map, std)\n",

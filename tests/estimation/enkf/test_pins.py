@@ -120,3 +120,28 @@ def test_the_prior_members_have_zero_mean_and_the_amplitude_at_every_wall_kind(b
         assert x[:, 1:-1, 1:-1].std() == pytest.approx(0.7, rel=0.1)  # walls cut after scaling
     else:
         assert x.std() == pytest.approx(0.7, rel=1e-12)  # scaled to it exactly
+
+
+@pytest.mark.parametrize("boundary", ["dirichlet", "neumann", "outflow"])
+@pytest.mark.parametrize("identify", [(), ("diffusion", "advection")])
+def test_members_step_as_the_projects_stepper_at_every_wall_kind(boundary, identify):
+    # The member kernels take the stepper's wall code; outflow walls were stepped as
+    # Dirichlet ones (the members' walls zeroed: an error of the field's size there).
+    v = np.array([0.3, -0.2])
+    ctx = MappingContext(grid=GRID, boundary=boundary, scheme="lax-wendroff", dt=0.25,
+                         diffusion=THETA, advection=v, noise_std=0.05, steps=10,
+                         identify=identify, prior_diffusion=THETA, prior_advection=v)
+    mapper = EnKFMapper(ensemble=3, prior_length=3.0, parameter_update="ensemble",
+                        diffusion_spread=0.2, advection_spread=0.05)
+    state = mapper.init(ctx, np.random.default_rng(1))
+    state.members += 1.0  # a field at the walls, where the wall kinds differ
+    before, params = state.members.copy(), state.params.copy()
+    mapper.forecast(state, ctx)
+    for n in range(3):
+        theta, wind = THETA, v
+        if identify:
+            theta, wind = math.exp(params[n, 0]), params[n, 1:]
+        stepper = make_stepper(GRID, theta, wind, ctx.dt, boundary, "lax-wendroff")
+        assert stepper.substeps == state.substeps == 1
+        np.testing.assert_allclose(state.members[n], stepper.advance(before[n].copy()),
+                                   rtol=1e-12, atol=1e-13)

@@ -33,18 +33,22 @@ def _carried_error(state, ctx, steps, boundary):
     return np.abs(state.model_map - model).sum() / np.abs(model).sum()
 
 
-@pytest.mark.parametrize("boundary", ["dirichlet", "neumann"])
-def test_an_emitters_release_over_several_substeps_keeps_the_carried_map_the_models(boundary):
+@pytest.mark.parametrize("boundary", ["dirichlet", "neumann", "outflow"])
+@pytest.mark.parametrize("centre", [(17.0, 22.0), (3.0, 20.0)])  # mid-domain, beside a wall
+def test_an_emitters_release_over_several_substeps_keeps_the_carried_map_the_models(boundary,
+                                                                                   centre):
     # The release R h is added after each of the stepper's substeps (h = dt / substeps); the
     # model's emitter integrates its puffs with the same h. A release of R dt per substep (or
     # R h once per step) leaves the carried map several times (or 1/substeps of) the model's.
+    # Each wall kind, beside a wall too: a windless outflow wall is the zero-flux one, its
+    # mirror half a cell out (on the wall node the carried map was 1.6 % off in 20 steps).
     grid = Grid(40, 40, 1.0)
     ctx = _ctx(grid, boundary)
     mapper = PlumeMapper()
     state = mapper.init(ctx, np.random.default_rng(0))
     assert state.stepper.substeps >= 3  # the setting this test is about
     before = state.model.copy()
-    state.model = Model(np.array([[17.0, 22.0, np.log(3.0), 1.0, 0.4]]),
+    state.model = Model(np.array([[*centre, np.log(3.0), 1.0, 0.4]]),
                         np.array([KIND_EMITTER]), ctx.diffusion, np.zeros(2))
     mapper._inject(state, before, ctx, state.quad, ctx.dt / state.stepper.substeps)
     steps = 20

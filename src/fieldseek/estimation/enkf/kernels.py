@@ -439,7 +439,7 @@ def positive_part_kernel(mean: FloatArray, i0: int, i1: int, j0: int, j1: int,
 
 @numba.njit(cache=True)
 def member_setup_kernel(theta: FloatArray, vx: FloatArray, vy: FloatArray, sub_dt: float,
-                        spacing: float, scheme: int, neumann: bool, stencils: FloatArray,
+                        spacing: float, scheme: int, walls: int, stencils: FloatArray,
                         perimeters: FloatArray, flags: np.ndarray) -> None:
     """Per-member stencils, wall coefficients and flags of one substep of length ``sub_dt``.
 
@@ -455,8 +455,9 @@ def member_setup_kernel(theta: FloatArray, vx: FloatArray, vy: FloatArray, sub_d
         Δ, domain units.
     scheme : int
         0 upwind, 1 central, 2 Lax–Wendroff (one scheme for the whole ensemble).
-    neumann : bool
-        Zero-flux walls (else Dirichlet).
+    walls : int
+        The walls' code of the project's stepper: 0 Dirichlet, 1 Neumann (zero flux),
+        2 outflow (``fieldseek.field.pde.BOUNDARIES``).
     stencils : ndarray, shape (N, 3, 3)
         Receives the interior stencils.
     perimeters : ndarray, shape (N, 3)
@@ -474,7 +475,7 @@ def member_setup_kernel(theta: FloatArray, vx: FloatArray, vy: FloatArray, sub_d
         five = w[0, 0] == 0.0 and w[0, 2] == 0.0 and w[2, 0] == 0.0 and w[2, 2] == 0.0
         flags[n, 0] = 1 if five else 0
         flags[n, 1] = scheme
-        flags[n, 2] = 1 if neumann else 0
+        flags[n, 2] = walls
         flags[n, 3] = 0
 
 
@@ -490,7 +491,7 @@ def load_kernels() -> None:
     stencils, perimeters = np.zeros((n, 3, 3)), np.zeros((n, 3))
     flags = np.zeros((n, 4), dtype=np.int64)
     theta, v = np.full(n, 0.1), np.zeros(n)
-    member_setup_kernel(theta, v, v, 1.0, 1.0, LAX_WENDROFF, False, stencils, perimeters, flags)
+    member_setup_kernel(theta, v, v, 1.0, 1.0, LAX_WENDROFF, 0, stencils, perimeters, flags)
     mean = np.zeros((nx, ny))
     forecast_kernel(x, spare, stencils, perimeters, flags, 1, np.zeros((1, 1)), mean)
     params = np.zeros((n, 1))

@@ -48,7 +48,7 @@ from fieldseek.checks import choice, fraction, integer, real
 from fieldseek.estimation.enkf import kernels as ek
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.field.grid import FloatArray, Grid
-from fieldseek.field.pde import STABILITY_SAFETY
+from fieldseek.field.pde import BOUNDARIES, STABILITY_SAFETY
 from fieldseek.field.stencil import interior_stencil, resolve_scheme, stable_dt
 from fieldseek.options import check_fields, option
 
@@ -127,7 +127,7 @@ class EnKFState:
     substeps: int
     sub_dt: float
     scheme_code: int
-    neumann: bool
+    walls: int
     bounds: FloatArray
     scratch: tuple[FloatArray, FloatArray, FloatArray, np.ndarray] = field(repr=False)
     _spread: FloatArray = field(repr=False)
@@ -280,7 +280,7 @@ class EnKFMapper:
         params -= params.mean(axis=0) - self._centre(names, theta0, v0)
         stencils, perimeters = np.empty((n, 3, 3)), np.empty((n, 3))
         flags = np.empty((n, 4), dtype=np.int64)
-        neumann = ctx.boundary == "neumann"
+        walls = BOUNDARIES.index(ctx.boundary)  # the stepper's code: Dirichlet, Neumann, outflow
         bounds = self._bounds(theta0, v0)
         if names:
             # The widest parameters fix one scheme and one substep count for the ensemble.
@@ -296,14 +296,14 @@ class EnKFMapper:
             stencils[:] = interior_stencil(c)
             perimeters[:] = (c.d, c.cx, c.cy)
             five = not stencils[0, ::2, ::2].any()
-            flags[:] = (five, _SCHEME_CODES[scheme], neumann, 0)
+            flags[:] = (five, _SCHEME_CODES[scheme], walls, 0)
         state = EnKFState(
             mean=np.zeros(grid.shape), members=members, spare=np.empty_like(members),
             ensemble_mean=members.mean(axis=0), params=params,
             param_mean=params.mean(axis=0), param_names=tuple(names),
             diffusion=float(theta0), advection=v0.copy(), rng=rng, stencils=stencils,
             perimeters=perimeters, flags=flags, substeps=substeps, sub_dt=ctx.dt / substeps,
-            scheme_code=_SCHEME_CODES[scheme], neumann=neumann, bounds=bounds,
+            scheme_code=_SCHEME_CODES[scheme], walls=walls, bounds=bounds,
             scratch=(np.empty(n), np.empty(n), np.empty(self._box_shape(grid)),
                      np.zeros(4, dtype=np.int64)),
             _spread=np.empty(grid.shape))
@@ -369,7 +369,7 @@ class EnKFMapper:
         fields[0] = state.ensemble_mean
         fields[1:] = state.ensemble_mean + eps * state.sens
         ek.member_setup_kernel(theta, vx, vy, state.sub_dt, float(ctx.grid.spacing),
-                               state.scheme_code, state.neumann, stencils, perimeters, flags)
+                               state.scheme_code, state.walls, stencils, perimeters, flags)
         ek.forecast_kernel(fields, spare, stencils, perimeters, flags, state.substeps,
                            state._src, scratch)
         out = spare if state.substeps % 2 else fields
@@ -468,7 +468,7 @@ class EnKFMapper:
                 self._forecast_sensitivities(state, ctx)
             theta, vx, vy = self._member_parameters(state)
             ek.member_setup_kernel(theta, vx, vy, state.sub_dt, float(ctx.grid.spacing),
-                                   state.scheme_code, state.neumann, state.stencils,
+                                   state.scheme_code, state.walls, state.stencils,
                                    state.perimeters, state.flags)
         ek.forecast_kernel(state.members, state.spare, state.stencils, state.perimeters,
                            state.flags, state.substeps, state._src, state.ensemble_mean)

@@ -58,15 +58,15 @@ def mirrors(extent: tuple[float, float], spacing: float, boundary: str) -> Float
         ``(L_x, L_y)``, the coordinates of the last nodes, domain units.
     spacing : float
         Node spacing, domain units.
-    boundary : {"dirichlet", "neumann"}
-        The walls.
+    boundary : {"dirichlet", "neumann", "outflow"}
+        The walls (an outflow wall without wind is the zero-flux one).
 
     Returns
     -------
     ndarray, shape (4,)
         ``[x_lo, x_hi, y_lo, y_hi]``, domain units.
     """
-    half = 0.5 * spacing if boundary == "neumann" else 0.0
+    half = 0.5 * spacing if boundary in ("neumann", "outflow") else 0.0
     return np.array([-half, extent[0] + half, -half, extent[1] + half])
 
 
