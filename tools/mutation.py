@@ -316,28 +316,42 @@ def copy_tree(root: Path, dest: Path) -> None:
 
 def run_tests(tree: Path, tests: tuple[str, ...], python: str,
               timeout: float) -> tuple[str, float, str]:
-    """Run ``tests`` in ``tree`` with a fresh numba cache: ("passed" | "failed" | "timeout")."""
+    """Run ``tests`` in ``tree`` with a fresh numba cache: ("passed" | "failed" | "timeout").
+
+    Each selection is its own pytest run, in the record's order, stopping at the first
+    failure: the targeted tests first, then the package's (pytest would otherwise collect a
+    file named before its folder in the folder's order). A file already run is ignored in a
+    later folder.
+    """
     env = dict(os.environ)
     env["PYTHONPATH"] = str(tree / "src")
     env["NUMBA_CACHE_DIR"] = str(tree / ".numba-cache")
     env.pop("PYTEST_ADDOPTS", None)
-    cmd = [python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
     start = time.perf_counter()
-    try:
-        proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True,
-                              timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return "timeout", time.perf_counter() - start, ""
-    tail = (proc.stdout.strip().splitlines() or [""])[-1]
-    if proc.returncode == 0:
-        return "passed", time.perf_counter() - start, tail
-    if proc.returncode in (4, 5):  # usage error / nothing collected: the record is broken
-        raise RuntimeError(f"pytest could not run {' '.join(tests)}: {tail}\n{proc.stderr}")
-    return "failed", time.perf_counter() - start, tail
+    tail = ""
+    for n, selection in enumerate(tests):
+        done = [f"--ignore={t}" for t in tests[:n] if t.endswith(".py")]
+        cmd = [python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *done, selection]
+        left = timeout - (time.perf_counter() - start)
+        try:
+            proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True,
+                                  timeout=max(left, 1.0))
+        except subprocess.TimeoutExpired:
+            return "timeout", time.perf_counter() - start, selection
+        tail = (proc.stdout.strip().splitlines() or [""])[-1]
+        if proc.returncode in (4, 5):  # usage error / nothing collected: the record is broken
+            raise RuntimeError(f"pytest could not run {selection}: {tail}\n{proc.stderr}")
+        if proc.returncode != 0:
+            return "failed", time.perf_counter() - start, f"{selection}: {tail}"
+    return "passed", time.perf_counter() - start, tail
 
 
-def run_one(m: Mutation, python: str, timeout: float, mutate: bool = True) -> tuple[str, float]:
-    """Apply ``m`` to a fresh copy of the tree and run its tests; return (outcome, seconds)."""
+def run_one(m: Mutation, python: str, timeout: float,
+            mutate: bool = True) -> tuple[str, float, str]:
+    """Apply ``m`` to a fresh copy of the tree and run its tests.
+
+    Returns (outcome, seconds, the last line of the deciding pytest run).
+    """
     with tempfile.TemporaryDirectory(prefix="fieldseek-mut-") as tmp:
         tree = Path(tmp)
         copy_tree(ROOT, tree)
@@ -348,8 +362,8 @@ def run_one(m: Mutation, python: str, timeout: float, mutate: bool = True) -> tu
             path = tree / m.file
             path.write_text(path.read_text(encoding="utf-8").replace(m.original, m.mutated),
                             encoding="utf-8")
-        outcome, seconds, _ = run_tests(tree, m.tests, python, timeout)
-    return outcome, seconds
+        outcome, seconds, tail = run_tests(tree, m.tests, python, timeout)
+    return outcome, seconds, tail
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -363,6 +377,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline", action="store_true",
                     help="run each selection on the unmutated tree instead (must all pass)")
     ap.add_argument("--python", default=sys.executable, help="interpreter with the deps")
+    ap.add_argument("--verbose", action="store_true",
+                    help="print the deciding pytest line of each mutation")
     args = ap.parse_args(argv)
     chosen = selected(args.only)
     if args.list:
@@ -382,7 +398,7 @@ def main(argv: list[str] | None = None) -> int:
                    for m in chosen}
         for fut in concurrent.futures.as_completed(futures):
             m = futures[fut]
-            outcome, seconds = fut.result()
+            outcome, seconds, tail = fut.result()
             if args.baseline:
                 status = "ok" if outcome == "passed" else f"BASELINE {outcome.upper()}"
             else:
@@ -394,6 +410,8 @@ def main(argv: list[str] | None = None) -> int:
                 status = f"killed ({outcome})" if killed else "SURVIVED"
             print(f"{status:18s} {seconds:6.1f} s  {m.area:12s} {m.file}: {m.what}",
                   flush=True)
+            if args.verbose:
+                print(f"{'':27s}{tail}", flush=True)
     if args.baseline:
         return 0
     print(f"\nby area ({time.perf_counter() - start:.0f} s):")

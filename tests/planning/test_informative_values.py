@@ -32,8 +32,8 @@ from fieldseek.planning.visited import VisitedMap
 GRID = Grid(61, 61, 1.0)
 
 
-def _ctx(advection=(0.0, 0.0)):
-    return PlanningContext(grid=GRID, speed=1.0, dt=1.0, margin=3.0,
+def _ctx(advection=(0.0, 0.0), grid=GRID):
+    return PlanningContext(grid=grid, speed=1.0, dt=1.0, margin=3.0,
                            start=np.array([30.0, 30.0]), scope_width=6.0, source_limit=None,
                            advection=np.asarray(advection, dtype=np.float64))
 
@@ -93,18 +93,22 @@ class _Map:
     sources: np.ndarray
 
 
-def _scene():
-    x, y = GRID.coordinates()
+def _scene(grid=GRID):
+    x, y = grid.coordinates()
     X, Y = np.meshgrid(x, y, indexing="ij")
     known = 0.05 + 1.0 * np.exp(-((X - 48.0) ** 2 + (Y - 32.0) ** 2) / (2 * 8.0 ** 2))
     unseen = 3.0 * np.exp(-((X - 10.0) ** 2 + (Y - 30.0) ** 2) / (2 * 8.0 ** 2))
-    mean = np.zeros(GRID.shape)
+    mean = np.zeros(grid.shape)
     mean[30, 30] = 0.02  # a tiny mass per source: the discovery term is small beside σ
     return _Map(mean, np.sqrt(known ** 2 + unseen ** 2), unseen, np.array([[30.0, 30.0]]))
 
 
-def _expected_scores(planner, obs, ctx, cover, count_unseen, lookahead_sigma):
-    """The score of every candidate, written out from the module's formula."""
+def _expected_scores(planner, obs, ctx, cover, count_unseen, lookahead_sigma, area=2):
+    """The score of every candidate, written out from the module's formula.
+
+    ``area`` is the power of the spacing in a node's area (2; 1 is a bug's).
+    """
+    grid = ctx.grid
     p = planner.informative
     k = p.candidates
     angles = 2 * np.pi * np.arange(k) / k
@@ -118,9 +122,9 @@ def _expected_scores(planner, obs, ctx, cover, count_unseen, lookahead_sigma):
     std = obs.map.std if count_unseen else np.sqrt(
         np.maximum(obs.map.std ** 2 - obs.map.unseen_std ** 2, 0.0))
     sigma = math.sqrt(2 / math.pi) * strip_scores(std, ctx, obs.centre, cands)
-    mass = np.abs(obs.map.mean).sum() * GRID.spacing ** 2 / len(obs.map.sources)
-    scale = p.prior * mass / (GRID.extent[0] * GRID.extent[1])
-    _, cell = cover_shape(GRID.extent, p.detection)
+    mass = np.abs(obs.map.mean).sum() * grid.spacing ** area / len(obs.map.sources)
+    scale = p.prior * mass / (grid.extent[0] * grid.extent[1])
+    _, cell = cover_shape(grid.extent, p.detection)
     gain = leg_gains(cover, cell, obs.centre, cands, p.detection)
     travel = np.maximum(np.hypot(*(cands - obs.centre).T) / ctx.step_length, 1.0)
     score = sigma + scale * gain / travel
@@ -152,6 +156,33 @@ def test_the_destination_maximises_the_score_with_the_unseen_sigma_counted_once(
     for wrong in (_expected_scores(planner, obs, ctx, cover, True, True),
                   _expected_scores(planner, obs, ctx, cover, False, False)):
         assert np.hypot(*(wrong[0][int(np.argmax(wrong[1]))] - best)) > 1.0
+
+
+def test_a_sources_mass_weighs_the_discovery_term_in_area_units():
+    # On a grid of spacing 0.5 a node's area is 0.25: the mass M̄ = Σ|ẑ| Δ² per source sets
+    # how far the discovery term competes with σ; at this mass σ's leg (east) and the
+    # search's differ, and a mass counted in Δ (twice as large here) chooses the other.
+    grid = Grid(121, 121, 0.5)
+    ctx = _ctx(grid=grid)
+    planner = InformativePlanner()
+    x, y = grid.coordinates()
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    known = 0.05 + np.exp(-((X - 48.0) ** 2 + (Y - 32.0) ** 2) / (2 * 8.0 ** 2))
+    mean = np.zeros(grid.shape)
+    mean[60, 60] = 1024.0
+    the_map = _Map(mean, known, np.zeros(grid.shape), np.array([[30.0, 30.0]]))
+    detection = planner.informative.detection
+    cover = initial_cover(grid.extent, detection, planner.informative.wall)
+    _, cell = cover_shape(grid.extent, detection)
+    mark_cover(cover, cell, 30.0, 30.0, detection)
+    obs = CoveredObservation(10, np.array([30.0, 30.0]), 0.0, np.zeros(2), np.eye(2) * 1e-4,
+                             VisitedMap(grid), the_map, 0.01, cover=cover, shift=np.zeros(2))
+    got = planner.choose_destination(obs, ctx, np.random.default_rng(0))
+    cands, right = _expected_scores(planner, obs, ctx, cover, False, True)
+    best = cands[int(np.argmax(right))]
+    np.testing.assert_allclose(got, best, atol=1e-12)
+    wrong_c, wrong = _expected_scores(planner, obs, ctx, cover, False, True, area=1)
+    assert np.hypot(*(wrong_c[int(np.argmax(wrong))] - best)) > 1.0
 
 
 def _settle_run(planner, ctx, path):

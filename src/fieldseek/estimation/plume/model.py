@@ -11,8 +11,9 @@ Euler–Maclaurin end correction that turns the integral into the stepper's sum 
 (sub)steps (the truth adds ``R Δt_sub`` after every substep).
 
 Walls: on an axis without wind the method of images is exact (one image per wall: sign −1
-for Dirichlet, +1 for Neumann walls). On an axis with wind no image is used; the mapper then
-evolves its map with the project's stepper, which carries the walls (:mod:`.mapper`).
+for Dirichlet, +1 for Neumann walls and for outflow walls, which are zero-flux ones without
+wind). On an axis with wind no image is used; the mapper then evolves its map with the
+project's stepper, which carries the walls (:mod:`.mapper`).
 
 A reading is the bilinear interpolation of the node field at the robot (as the sensors
 take it, :func:`fieldseek.field.grid.bilinear_kernel`), and the model predicts exactly that:
