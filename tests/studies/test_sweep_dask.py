@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -180,3 +181,45 @@ def test_local_cluster_records_failures_and_streams_many_runs(local_cluster, tmp
     a, b = records_by_key(tmp_path), records_by_key(tmp_path / "ref")
     assert {k: {f: v for f, v in r.items() if f not in strip} for k, r in a.items()} == \
         {k: {f: v for f, v in r.items() if f not in strip} for k, r in b.items()}
+
+
+#: The port Dask's HTTP server takes by default (the dashboard's).
+DASK_DEFAULT_HTTP_PORT = 8787
+
+
+@contextlib.contextmanager
+def port_taken(port: int) -> Iterator[None]:
+    """Hold ``port`` on every interface (when another process holds it, it is taken anyway)."""
+    with socket.socket() as s:
+        with contextlib.suppress(OSError):
+            s.bind(("0.0.0.0", port))
+            s.listen()
+        yield
+
+
+@pytest.mark.slow
+def test_dask_local_is_quiet_with_port_8787_taken_and_leaves_no_scratch(tmp_path):
+    """--dask-local: no Dask warning on stderr (port 8787 busy, workers stopping), exit 0, and
+    no dask-scratch-space left in $TMPDIR."""
+    path = tmp_path / "one.toml"
+    path.write_text(textwrap.dedent(f"""
+        name = "one"
+        scenario = "paper"
+        seeds = 1
+        {SMALL}
+        [axes]
+        "robots.count" = [3, 4]
+    """), encoding="utf-8")
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    with port_taken(DASK_DEFAULT_HTTP_PORT):
+        proc = subprocess.run([sys.executable, "-m", "fieldseek", "sweep", str(path), "--out",
+                               str(tmp_path / "o"), "--dask-local", "2"],
+                              env={**env_with_src(), "TMPDIR": str(scratch)},
+                              capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    err = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(err) == 2 and err[0].startswith("sweep one: ") and "2 runs done now" in err[1], \
+        proc.stderr
+    assert not any(word in proc.stderr for word in ("arning", "distributed", "8787", "nanny"))
+    assert list(scratch.iterdir()) == []

@@ -329,6 +329,13 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
                    f"[{p['ci95'][0]:.1f}, {p['ci95'][1]:.1f}], paired t p = {p['t_pvalue']:.2g}")
     click.echo(f"wrote {out / 'comparison.json'} and {out / 'figures'}/"
                "{mapping_error,paired_differences}.png")
+    if doc.get("failed"):
+        from fieldseek.studies.compare import FailedRun, failed_list
+
+        failures = [FailedRun(f["arm"], f["seed"], None, f["error"]) for f in doc["failed"]]
+        raise RunFailure(f"{len(failures)} of {runs} runs failed (their seeds are left out of "
+                         f"every arm; all listed in comparison.json \"failed\"): "
+                         f"{failed_list(failures)}")
 
 
 def _confidence_note(c: dict[str, Any], threshold: float) -> str:

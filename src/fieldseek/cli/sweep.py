@@ -22,8 +22,8 @@ from fieldseek.cli.common import (
 )
 from fieldseek.studies.backends import BackendError, make_backend
 from fieldseek.studies.report import build_table, render_markdown, write_tables
-from fieldseek.studies.sweep import SweepError, load_sweep
-from fieldseek.studies.sweep_runs import folder_lock, read_manifest, run_sweep
+from fieldseek.studies.sweep import Sweep, SweepError, load_sweep
+from fieldseek.studies.sweep_runs import folder_lock, iter_records, read_manifest, run_sweep
 
 __all__ = ["report", "sweep"]
 
@@ -102,8 +102,42 @@ def sweep(sweep_file: Path, out: Path | None, workers: int | None, dask_local: i
                f"{outcome.skipped} already recorded, in {outcome.seconds:.1f} s; "
                f"wrote {csv_path} and {out / 'table.md'}", err=True)
     if table.failed:
-        click.echo(f"note: {table.failed} runs failed; their errors are in {out / 'runs'} "
-                   "(status \"error\"); --retry-failed runs them again", err=True)
+        raise RunFailure(f"{table.failed} of {table.total} runs failed: {failed_runs(out, spec)}"
+                         f"; their errors are in {out / 'runs'} (status \"error\"); "
+                         "--retry-failed runs them again")
+
+
+#: Failed runs a sweep names in its one-line exit (the rest are counted).
+NAMED_FAILURES = 5
+
+
+def failed_runs(out: Path, spec: Sweep, limit: int = NAMED_FAILURES) -> str:
+    """The first ``limit`` failed runs of the sweep in ``out`` as ``key: error; ...``.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's folder.
+    spec : Sweep
+        The sweep.
+    limit : int, optional
+        How many to name (the others are counted).
+
+    Returns
+    -------
+    str
+        One line.
+    """
+    named: list[str] = []
+    more = 0
+    for run, record in iter_records(out, spec):
+        if record is None or record.get("status") == "ok":
+            continue
+        if len(named) < limit:
+            named.append(" ".join(f"{run.key}: {record.get('error', '?')}".split()))
+        else:
+            more += 1
+    return "; ".join(named) + (f"; and {more} more" if more else "")
 
 
 @click.command()

@@ -24,7 +24,9 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import shutil
 import signal
+import tempfile
 import threading
 import time
 from abc import ABC, abstractmethod
@@ -321,6 +323,39 @@ LOCAL_WORKER_CONFIG: dict[str, Any] = {
 }
 
 
+#: ``dashboard_address`` of a local cluster's scheduler: any free port on loopback.
+FREE_LOOPBACK_PORT = "127.0.0.1:0"
+#: Prefix of the temporary folder a local cluster's workers use as ``local_directory``.
+SCRATCH_PREFIX = "fieldseek-dask-"
+#: Level of the ``distributed`` loggers in the workers a local cluster starts (read by
+#: distributed when a worker process imports it; warnings of a stopping cluster are noise).
+WORKER_LOG_LEVEL = "error"
+
+
+@contextlib.contextmanager
+def _quiet_worker_start() -> Iterator[None]:
+    """Worker processes started inside log ``distributed`` only from :data:`WORKER_LOG_LEVEL`.
+
+    The level goes through the environment (``DASK_LOGGING__DISTRIBUTED``), which the nannies'
+    processes inherit and read when they import distributed; it is restored on exit.
+    """
+    name = "DASK_LOGGING__DISTRIBUTED"
+    before = os.environ.get(name)
+    os.environ[name] = WORKER_LOG_LEVEL
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = before
+
+
+#: The loggers :func:`quiet_dask_logs` silences.
+DASK_LOGGERS = ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler",
+                "distributed.client", "distributed.core", "tornado", "asyncio")
+
+
 class DaskBackend(Backend):
     """A Dask ``distributed`` cluster: a new local one, or an existing one by address.
 
@@ -354,6 +389,7 @@ class DaskBackend(Backend):
                                "(pip install 'fieldseek[dask]')") from None
         self._cluster: Any = None
         self._client: Any = None
+        self._scratch: str | None = None
         try:
             if local is not None:
                 if local < 1:
@@ -362,10 +398,19 @@ class DaskBackend(Backend):
 
                 # the nannies pass the config on; the worker processes they start inherit
                 # the ignored SIGINT, so Ctrl-C reaches only the driver
-                with dask.config.set(LOCAL_WORKER_CONFIG), sigint_ignored():
+                # the scheduler's HTTP server (no dashboard) on a free loopback port: with
+                # dashboard_address=None it takes 8787 and warns when that port is busy; the
+                # scheduler's and workers' scratch space in a folder close() removes
+                self._scratch = tempfile.mkdtemp(prefix=SCRATCH_PREFIX)
+                with dask.config.set({**LOCAL_WORKER_CONFIG,
+                                      "temporary-directory": self._scratch}), \
+                        sigint_ignored(), _quiet_worker_start():
                     self._cluster = LocalCluster(n_workers=local, threads_per_worker=1,
                                                  processes=True, host="127.0.0.1",
-                                                 dashboard_address=None, scheduler_port=0)
+                                                 dashboard_address=FREE_LOOPBACK_PORT,
+                                                 scheduler_kwargs={"dashboard": False},
+                                                 scheduler_port=0,
+                                                 local_directory=self._scratch)
                 self._client = Client(self._cluster, timeout=timeout)
                 # the workers' own logs would print warnings and tracebacks when the driver
                 # stops them mid-run (Ctrl-C); every run's error is in its record, and a lost
@@ -442,22 +487,50 @@ class DaskBackend(Backend):
             client.close()
             self._client = None
         if self._cluster is not None:
-            self._cluster.close()
-            self._cluster = None
+            levels = quiet_dask_logs()  # the nannies' farewells as the workers stop
+            try:
+                self._cluster.close()
+            finally:
+                self._cluster = None
+                restore_log_levels(levels)
+        if self._scratch is not None:
+            shutil.rmtree(self._scratch, ignore_errors=True)
+            self._scratch = None
 
 
-def quiet_dask_logs() -> None:
+def quiet_dask_logs() -> dict[str, int]:
     """Silence the ``distributed`` loggers of this process below CRITICAL (idempotent).
 
     ``asyncio`` too: a gather the client abandons when it closes mid-run is reported as "Task
     exception was never retrieved" (with its traceback) when its task is collected.
+
+    Returns
+    -------
+    dict of str to int
+        Each logger's level before (for :func:`restore_log_levels`).
     """
     import logging
 
-    for name in ("distributed", "distributed.nanny", "distributed.worker",
-                 "distributed.scheduler", "distributed.client", "distributed.core",
-                 "tornado", "asyncio"):
-        logging.getLogger(name).setLevel(logging.CRITICAL)
+    levels = {}
+    for name in DASK_LOGGERS:
+        logger = logging.getLogger(name)
+        levels[name] = logger.level
+        logger.setLevel(logging.CRITICAL)
+    return levels
+
+
+def restore_log_levels(levels: dict[str, int]) -> None:
+    """Set the loggers back to the levels :func:`quiet_dask_logs` returned.
+
+    Parameters
+    ----------
+    levels : dict of str to int
+        Logger name -> level.
+    """
+    import logging
+
+    for name, level in levels.items():
+        logging.getLogger(name).setLevel(level)
 
 
 def make_backend(*, workers: int | None = None, dask_local: int | None = None,

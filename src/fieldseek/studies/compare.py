@@ -14,6 +14,7 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -22,7 +23,7 @@ import numpy as np
 from fieldseek.experiment.metrics import steps_to_error
 from fieldseek.experiment.runner import run_episode
 from fieldseek.plugins import load_plugins
-from fieldseek.scenario import Scenario
+from fieldseek.scenario import Scenario, ScenarioError
 from fieldseek.studies.backends import worker_setup
 from fieldseek.studies.stats import median_with_interval, paired_comparison, summarize
 
@@ -52,6 +53,29 @@ class EpisodeOutcome:
     def arm(self) -> str:
         """``strategy``, or ``strategy+method`` when the method was chosen for it."""
         return arm_name(self.strategy, self.method)
+
+
+@dataclass(frozen=True)
+class FailedRun:
+    """An (arm, seed) run that raised: kept by a comparison that goes on past failures."""
+
+    strategy: str
+    seed: int
+    method: str | None
+    error: str
+
+    @property
+    def arm(self) -> str:
+        """The arm's name (:func:`arm_name`)."""
+        return arm_name(self.strategy, self.method)
+
+    def describe(self) -> str:
+        """``arm seed N: Error: message`` on one line."""
+        return " ".join(f"{self.arm} seed {self.seed}: {self.error}".split())
+
+
+def _failed(strategy: str, seed: int, method: str | None, err: BaseException) -> FailedRun:
+    return FailedRun(strategy, seed, method, f"{type(err).__name__}: {err}")
 
 
 def arm_name(strategy: str, method: str | None) -> str:
@@ -138,8 +162,8 @@ def arm_scenarios(scenario: Scenario, strategies: Sequence[str],
 
 def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Sequence[int],
                      workers: int = 1, methods: Sequence[str] | None = None,
-                     plugins: Sequence[str] = (),
-                     variants: Arms | None = None) -> Iterator[EpisodeOutcome]:
+                     plugins: Sequence[str] = (), variants: Arms | None = None,
+                     keep_going: bool = False) -> Iterator[EpisodeOutcome | FailedRun]:
     """Yield the outcome of every (arm, seed) pair as it completes.
 
     Parameters
@@ -159,11 +183,14 @@ def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Seque
         Plugin modules every worker imports before its episodes.
     variants : dict, optional
         The arms' scenarios (:func:`arm_scenarios`), when the caller built them already.
+    keep_going : bool, optional
+        Yield a :class:`FailedRun` for a run that raised and go on (default: the first
+        failure raises). A lost worker pool or a :class:`ScenarioError` always raises.
 
     Yields
     ------
-    EpisodeOutcome
-        In completion order.
+    EpisodeOutcome or FailedRun
+        In completion order (a FailedRun only with ``keep_going``).
     """
     arms = _arms(strategies, methods)
     if variants is None:
@@ -173,17 +200,32 @@ def iterate_outcomes(scenario: Scenario, strategies: Sequence[str], seeds: Seque
     workers = min(workers, len(runs))
     if workers <= 1:
         for s, m, seed in runs:
-            yield run_one(variants[s, m], s, seed, m, plugins)
+            try:
+                yield run_one(variants[s, m], s, seed, m, plugins)
+            except (ScenarioError, BrokenProcessPool):
+                raise
+            except Exception as err:
+                if not keep_going:
+                    raise
+                yield _failed(s, seed, m, err)
         return
     context = multiprocessing.get_context("forkserver")
     with ProcessPoolExecutor(max_workers=workers, mp_context=context,
                              initializer=worker_setup, initargs=(plugins, os.getpid())) as pool:
-        futures = [pool.submit(run_one, variants[s, m], s, seed, m, plugins)
-                   for s, m, seed in runs]
+        futures = {pool.submit(run_one, variants[s, m], s, seed, m, plugins): (s, m, seed)
+                   for s, m, seed in runs}
         try:
             for future in as_completed(futures):
-                yield future.result()
-        finally:  # a failed run: do not wait for the others
+                try:
+                    yield future.result()
+                except (ScenarioError, BrokenProcessPool):
+                    raise
+                except Exception as err:
+                    if not keep_going:
+                        raise
+                    s, m, seed = futures[future]
+                    yield _failed(s, seed, m, err)
+        finally:  # a failure that ends the comparison: do not wait for the others
             for future in futures:
                 future.cancel()
 
@@ -290,7 +332,7 @@ def _paired(finals: dict[str, list[float]], first: str, other: str) -> dict[str,
 
 def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_STRATEGIES,
                        seeds: Sequence[int] = tuple(range(20)), workers: int = 1,
-                       on_outcome: Callable[[EpisodeOutcome], None] | None = None,
+                       on_outcome: Callable[[EpisodeOutcome | FailedRun], None] | None = None,
                        methods: Sequence[str] | None = None,
                        plugins: Sequence[str] = (),
                        error_targets: Sequence[float] = (),
@@ -321,12 +363,74 @@ def compare_strategies(scenario: Scenario, strategies: Sequence[str] = DEFAULT_S
     Returns
     -------
     dict
-        The ``comparison.json`` document.
+        The ``comparison.json`` document. When runs failed, it is aggregated over the seeds
+        that ran in every arm (the pairs stay paired), and holds ``"failed"`` (``arm``,
+        ``seed``, ``error`` of each) and ``"seeds_requested"``.
+
+    Raises
+    ------
+    ComparisonFailed
+        When no seed ran in every arm.
     """
-    outcomes = []
+    outcomes: list[EpisodeOutcome] = []
+    failures: list[FailedRun] = []
     for outcome in iterate_outcomes(scenario, strategies, seeds, workers, methods, plugins,
-                                    variants):
-        outcomes.append(outcome)
+                                    variants, keep_going=True):
+        if isinstance(outcome, FailedRun):
+            failures.append(outcome)
+        else:
+            outcomes.append(outcome)
         if on_outcome is not None:
             on_outcome(outcome)
-    return aggregate(scenario.name, seeds, strategies, outcomes, methods, error_targets)
+    if not failures:
+        return aggregate(scenario.name, seeds, strategies, outcomes, methods, error_targets)
+    lost = {f.seed for f in failures}
+    complete = [seed for seed in seeds if seed not in lost]
+    if not complete:
+        raise ComparisonFailed(failures, len(outcomes) + len(failures))
+    kept = [o for o in outcomes if o.seed not in lost]
+    doc = aggregate(scenario.name, complete, strategies, kept, methods, error_targets)
+    doc["seeds_requested"] = list(seeds)
+    doc["failed"] = [{"arm": f.arm, "seed": f.seed, "error": f.error} for f in failures]
+    return doc
+
+
+class ComparisonFailed(RuntimeError):
+    """No seed ran in every arm: nothing to compare.
+
+    Parameters
+    ----------
+    failures : sequence of FailedRun
+        The runs that raised.
+    runs : int
+        Runs in the comparison.
+    """
+
+    def __init__(self, failures: Sequence[FailedRun], runs: int) -> None:
+        self.failures = list(failures)
+        super().__init__(f"{len(self.failures)} of {runs} runs failed, no seed ran in every "
+                         f"arm: {failed_list(self.failures)}")
+
+
+#: Failed runs named in a one-line message (the rest counted).
+NAMED_FAILURES = 5
+
+
+def failed_list(failures: Sequence[FailedRun], limit: int = NAMED_FAILURES) -> str:
+    """The first ``limit`` failed runs as ``arm seed N: Error: message; ...`` (+ how many more).
+
+    Parameters
+    ----------
+    failures : sequence of FailedRun
+        The runs that raised.
+    limit : int, optional
+        How many to name.
+
+    Returns
+    -------
+    str
+        One line.
+    """
+    named = "; ".join(f.describe() for f in failures[:limit])
+    more = len(failures) - limit
+    return named + (f"; and {more} more" if more > 0 else "")
