@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/fieldseek run paper --out runs/demo
+	$(BIN)/fieldseek run paper --out runs/demo --force
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

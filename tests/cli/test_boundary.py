@@ -142,8 +142,8 @@ def test_a_plain_name_with_odd_characters_becomes_one_folder_under_runs(tmp_path
     monkeypatch.chdir(tmp_path)
     code = main(["run", str(tiny(tmp_path, "a/b c")), "--strategy", "random", "--no-animation"])
     assert code == 0, capsys.readouterr().err
-    assert (tmp_path / "runs" / "a-b-c-random-0" / "summary.json").is_file()
-    assert [p.name for p in (tmp_path / "runs").iterdir()] == ["a-b-c-random-0"]
+    assert (tmp_path / "runs" / "a-b-c-random-plume-0" / "summary.json").is_file()
+    assert [p.name for p in (tmp_path / "runs").iterdir()] == ["a-b-c-random-plume-0"]
 
 
 @pytest.mark.parametrize(("name", "safe"), [("paper", "paper"), ("a/b", "a-b"),

@@ -20,12 +20,14 @@ from fieldseek.cli.common import (
     cli_scenario,
     default_output,
     failure,
+    force_option,
     load_cli_plugins,
     note,
     one_line,
     override_option,
+    overrides_tag,
     plugin_option,
-    prepare_output,
+    staged_output,
 )
 from fieldseek.experiment.limits import MAX_COMPARE_SEEDS, MAX_SEED
 from fieldseek.experiment.metrics import ERROR_TARGETS
@@ -52,22 +54,35 @@ def cli() -> None:
 @click.option("--every", "record_every", type=click.IntRange(min=1), default=None,
               help="Snapshot interval in steps (run.record_every; default: the scenario's).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Output folder (default: runs/<scenario>-simulate).")
+              help="Output folder (default: runs/<scenario>-simulate, and -set<hash> of the "
+                   "--set, --steps and --every values when given).")
 @override_option
+@force_option
 def simulate(scenario: str, steps: int | None, record_every: int | None,
-             out: Path | None, overrides: tuple[str, ...]) -> None:
+             out: Path | None, overrides: tuple[str, ...], force: bool) -> None:
     """Simulate the true field of SCENARIO (no robots); write netCDF snapshots and a PNG strip."""
     from fieldseek.experiment.limits import check_memory, simulation_bytes
-    from fieldseek.experiment.netcdf import save_dataset, snapshots_dataset
-    from fieldseek.plotting import save_snapshot_strip
-    from fieldseek.truth import make_truth_stepper, simulate_field, snapshot_steps
 
-    sc = cli_scenario(scenario, overrides, {"run.steps": steps, "run.record_every": record_every})
+    flags = {"run.steps": steps, "run.record_every": record_every}
+    sc = cli_scenario(scenario, overrides, flags)
     steps, every = sc.run.steps, sc.run.record_every
     check_memory(simulation_bytes(sc, steps, every),
                  f"simulate: {steps} steps every {every} on domain.size = {list(sc.grid.shape)}",
                  hint="fewer --steps, a larger --every or a smaller domain.size")
-    out = prepare_output(default_output(out, (sc.name, "name"), ("simulate", "")))
+    out = default_output(out, (sc.name, "name"), ("simulate", ""),
+                         (overrides_tag(overrides, flags), ""))
+    with staged_output(out, force, "simulate") as stage:
+        snapshots, scheme = _simulate_into(sc, stage, steps, every)
+    click.echo(f"wrote {out / 'field.nc'} and {out / 'figures' / 'snapshots.png'} "
+               f"({snapshots} snapshots, scheme {scheme})")
+
+
+def _simulate_into(sc: Any, out: Path, steps: int, every: int) -> tuple[int, str]:
+    """Simulate ``sc``'s true field; write ``out/field.nc`` and its strip; (snapshots, scheme)."""
+    from fieldseek.experiment.netcdf import save_dataset, snapshots_dataset
+    from fieldseek.plotting import save_snapshot_strip
+    from fieldseek.truth import make_truth_stepper, simulate_field, snapshot_steps
+
     stepper = make_truth_stepper(sc)
     if stepper.substeps > 1:
         click.echo(f"note: dt = {sc.field.dt:g} exceeds the stability limit "
@@ -81,8 +96,7 @@ def simulate(scenario: str, steps: int | None, record_every: int | None,
     save_dataset(ds, out / "field.nc")
     save_snapshot_strip(sc.grid, times, frames, out / "figures" / "snapshots.png",
                         title=f"{sc.name}: true field")
-    click.echo(f"wrote {out / 'field.nc'} and {out / 'figures' / 'snapshots.png'} "
-               f"({len(times)} snapshots, scheme {stepper.scheme})")
+    return len(times), stepper.scheme
 
 
 @cli.command()
@@ -173,16 +187,18 @@ def _strategy_name(text: str) -> str:
 @click.option("--steps", type=click.IntRange(min=1), default=None,
               help="Step budget K (default: the scenario's run.steps).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Output folder (default: runs/<scenario>-<strategy>-<seed>).")
+              help="Output folder (default: runs/<scenario>-<strategy>-<method>-<seed>, and "
+                   "-set<hash> of the --set and --steps values when given).")
 @click.option("--method", default=None,
               help="Reconstruction method (mapper), e.g. paper, plume, enkf "
                    "(default: the scenario's estimation.method).")
 @click.option("--no-animation", is_flag=True, help="Skip the GIF (it takes a few seconds).")
 @override_option
+@force_option
 @plugin_option
 def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None,
         out: Path | None, method: str | None, no_animation: bool,
-        overrides: tuple[str, ...], plugins: tuple[str, ...]) -> None:
+        overrides: tuple[str, ...], force: bool, plugins: tuple[str, ...]) -> None:
     """Run one episode on SCENARIO; write summary.json, result.nc and figures."""
     from fieldseek.experiment.io import write_json
     from fieldseek.experiment.limits import check_episode
@@ -199,19 +215,21 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
     budget_name = f"run.steps = {budget}" if steps is None else f"--steps {budget}"
     check_episode(sc, budget, what=f"run: {budget_name} on domain.size = "
                   f"{list(sc.grid.shape)} with run.record_every = {sc.run.record_every}")
-    out = prepare_output(default_output(out, (sc.name, "name"), (strategy, "--strategy"),
-                                        (str(seed), "--seed")))
-    try:
-        with _progress_bar(budget, "episode") as bar:
-            res = run_episode(sc, progress=lambda done, total: bar.update(1))
-    except ScenarioError:
-        raise
-    except Exception as err:  # noqa: BLE001 - a failing episode is one line, exit 1
-        raise failure(f"the episode ({sc.name} / {strategy} / seed {seed})", err) from None
-    summary = {**res.summary(), "scenario_source": scenario, "overrides": list(overrides)}
-    res.save(out / "result.nc")
-    figs = save_run_figures(res, out / "figures", animation=not no_animation)
-    write_json(out / "summary.json", summary)
+    out = default_output(out, (sc.name, "name"), (strategy, "--strategy"),
+                         (sc.estimation.method, "--method"), (str(seed), "--seed"),
+                         (overrides_tag(overrides, flags, NAMED_RUN_KEYS), ""))
+    with staged_output(out, force, "run") as stage:
+        try:
+            with _progress_bar(budget, "episode") as bar:
+                res = run_episode(sc, progress=lambda done, total: bar.update(1))
+        except ScenarioError:
+            raise
+        except Exception as err:  # noqa: BLE001 - a failing episode is one line, exit 1
+            raise failure(f"the episode ({sc.name} / {strategy} / seed {seed})", err) from None
+        summary = {**res.summary(), "scenario_source": scenario, "overrides": list(overrides)}
+        res.save(stage / "result.nc")
+        figs = save_run_figures(res, stage / "figures", animation=not no_animation)
+        write_json(stage / "summary.json", summary)
     click.echo(f"{sc.name} / {strategy} / {res.estimation_method} / seed {seed}: "
                f"{res.steps} steps, final mapping error "
                f"{summary['final_mapping_error']:.1f} (normalised "
@@ -221,6 +239,10 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
     _echo_run_notes(summary)
     click.echo(f"wrote {out / 'summary.json'}, {out / 'result.nc'} and "
                f"{len(figs)} figures in {out / 'figures'}")
+
+
+#: Scenario keys a run's default folder names (the others given go into its overrides tag).
+NAMED_RUN_KEYS = ("planner.strategy", "estimation.method", "run.seed")
 
 
 def _echo_run_notes(summary: dict[str, Any]) -> None:
@@ -255,26 +277,25 @@ def _echo_run_notes(summary: dict[str, Any]) -> None:
                    "to comparison.json (besides " + ", ".join(f"{x:g}" for x in ERROR_TARGETS)
                    + ").")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Output folder (default: runs/<scenario>-compare).")
+              help="Output folder (default: runs/<scenario>-compare-<strategies>-<methods>-"
+                   "<N>seeds, and -set<hash> of the --set values when given).")
 @override_option
+@force_option
 @plugin_option
 def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
             methods: str | None, error_target: float, out: Path | None,
-            overrides: tuple[str, ...], plugins: tuple[str, ...]) -> None:
+            overrides: tuple[str, ...], force: bool, plugins: tuple[str, ...]) -> None:
     """Compare strategies over many seeds on SCENARIO (the paper's Fig. 5 with statistics)."""
     import os
 
-    from fieldseek.experiment.io import write_json
     from fieldseek.experiment.limits import check_memory, comparison_bytes, worker_count
-    from fieldseek.plotting import plot_mapping_error, plot_paired_differences
-    from fieldseek.studies.compare import arm_scenarios, compare_strategies
+    from fieldseek.studies.compare import arm_scenarios
 
     load_cli_plugins(plugins)
     sc = cli_scenario(scenario, overrides)
     strategy_list = _strategy_names(strategies)
     method_list = None if methods is None else _method_names(methods)
     variants = arm_scenarios(sc, strategy_list, method_list)  # bad input: before any output
-    seed_list = list(range(seeds))
     arms = len(strategy_list) * (1 if method_list is None else len(method_list))
     runs = arms * seeds
     if workers is None:
@@ -287,7 +308,33 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
                  f"compare: {arms} strategies x methods x --seeds {seeds} of run.steps = "
                  f"{sc.run.steps} on domain.size = {list(sc.grid.shape)}",
                  hint="fewer --seeds or --workers, or a smaller scenario")
-    out = prepare_output(default_output(out, (sc.name, "name"), ("compare", "")))
+    out = default_output(out, (sc.name, "name"), ("compare", ""),
+                         ("_".join(strategy_list), "--strategies"),
+                         ("_".join(method_list or [sc.estimation.method]), "--methods"),
+                         (f"{seeds}seeds", "--seeds"), (overrides_tag(overrides), ""))
+    with staged_output(out, force, "compare") as stage:
+        doc = _compare_into(stage, sc, strategy_list, method_list, seeds, workers, variants,
+                            plugins, error_target, overrides)
+    _echo_comparison(doc, out, error_target, sc.planner.confidence)
+    if doc.get("failed"):
+        from fieldseek.studies.compare import FailedRun, failed_list
+
+        failures = [FailedRun(f["arm"], f["seed"], None, f["error"]) for f in doc["failed"]]
+        raise RunFailure(f"{len(failures)} of {runs} runs failed (their seeds are left out of "
+                         f"every arm; all listed in comparison.json \"failed\"): "
+                         f"{failed_list(failures)}")
+
+
+def _compare_into(out: Path, sc: Any, strategy_list: list[str], method_list: list[str] | None,
+                  seeds: int, workers: int, variants: Any, plugins: tuple[str, ...],
+                  error_target: float, overrides: tuple[str, ...]) -> dict[str, Any]:
+    """Run the comparison; write ``out/comparison.json`` and its figures; return the doc."""
+    from fieldseek.experiment.io import write_json
+    from fieldseek.plotting import plot_mapping_error, plot_paired_differences
+    from fieldseek.studies.compare import compare_strategies
+
+    seed_list = list(range(seeds))
+    runs = len(variants) * seeds
     if seeds == 1:
         note("note: --seeds 1 gives no confidence interval (it is the mean itself) and no "
              "paired test (its p-values are null in comparison.json)")
@@ -313,6 +360,14 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
                              for p in pairs}, out / "figures" / "paired_differences.png",
                             title=f"{sc.name}: paired differences over {seeds} seeds")
     write_json(out / "comparison.json", {**doc, "overrides": list(overrides)})
+    return doc
+
+
+def _echo_comparison(doc: dict[str, Any], out: Path, error_target: float,
+                     confidence: float) -> None:
+    """Print each arm's line, the paired differences and where the files went."""
+    names = list(doc["strategies"])
+    pairs = {**doc["paired"], **doc.get("paired_methods", {})}
     width = max(len(n) for n in names)
     for n in names:
         f = doc["strategies"][n]["final_mapping_error"]
@@ -323,19 +378,12 @@ def compare(scenario: str, strategies: str, seeds: int, workers: int | None,
                    f"{e['mean']:.3f}; steps to {error_target:g}: median {_step(t['median'])} "
                    f"[{_step(t['ci95'][0])}, {_step(t['ci95'][1])}] ({t['reached']}/{t['n']} "
                    "reached)" + _confidence_note(doc["strategies"][n]["steps_to_confidence"],
-                                                  sc.planner.confidence))
+                                                  confidence))
     for pair, p in pairs.items():
         click.echo(f"  {pair}: mean {p['mean_difference']:.1f}, 95% CI "
                    f"[{p['ci95'][0]:.1f}, {p['ci95'][1]:.1f}], paired t p = {p['t_pvalue']:.2g}")
     click.echo(f"wrote {out / 'comparison.json'} and {out / 'figures'}/"
                "{mapping_error,paired_differences}.png")
-    if doc.get("failed"):
-        from fieldseek.studies.compare import FailedRun, failed_list
-
-        failures = [FailedRun(f["arm"], f["seed"], None, f["error"]) for f in doc["failed"]]
-        raise RunFailure(f"{len(failures)} of {runs} runs failed (their seeds are left out of "
-                         f"every arm; all listed in comparison.json \"failed\"): "
-                         f"{failed_list(failures)}")
 
 
 def _confidence_note(c: dict[str, Any], threshold: float) -> str:

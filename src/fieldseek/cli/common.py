@@ -3,13 +3,23 @@
 Bad input (an argument, option, key or value; an output folder that cannot be written) is one
 line and exit status :data:`EXIT_BAD_INPUT`; a failure while working (an episode that raised,
 a lost worker) is one line and :data:`EXIT_FAILURE` (:class:`RunFailure`).
+
+Output folders never mix two runs: a default folder is named after what makes a run differ
+(:func:`default_output`, :func:`overrides_tag`), a non-empty folder is refused unless
+``--force`` (:func:`force_option`), and a command writes into :func:`staged_output`, which
+replaces the folder's files by the new ones only when the command succeeded.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
 import os
+import shutil
 import sys
-from collections.abc import Callable, Mapping
+import tempfile
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -22,6 +32,10 @@ __all__ = [
     "EXIT_FAILURE",
     "RunFailure",
     "default_output",
+    "force_option",
+    "overrides_tag",
+    "refuse_used_folder",
+    "staged_output",
     "load_cli_plugins",
     "note",
     "one_line",
@@ -71,7 +85,8 @@ def default_output(out: Path | None, *parts: tuple[str, str]) -> Path:
         The ``--out`` option.
     *parts : tuple of (str, str)
         ``(value, key)`` pairs, e.g. ``(scenario.name, "name")``; each value becomes a safe
-        file name (:func:`fieldseek.experiment.io.safe_file_name`).
+        file name (:func:`fieldseek.experiment.io.safe_file_name`); an empty value is left
+        out (e.g. an :func:`overrides_tag` of no overrides).
 
     Returns
     -------
@@ -88,10 +103,163 @@ def default_output(out: Path | None, *parts: tuple[str, str]) -> Path:
     if out is not None:
         return out
     try:
-        name = "-".join(safe_file_name(value, key) for value, key in parts)
+        name = "-".join(safe_file_name(value, key) for value, key in parts if value)
     except ValueError as err:
         raise ScenarioError(str(err)) from None
     return Path("runs") / name
+
+
+#: Characters of the hex digest in a default folder's overrides tag (``set3f2a1b``).
+TAG_DIGITS = 6
+#: A file naming the command that wrote an output folder (``--force`` replaces only those).
+OUTPUT_MARKER = ".fieldseek-output.json"
+#: Files that mark a folder written by a fieldseek command (before the marker existed too).
+KNOWN_OUTPUTS = (OUTPUT_MARKER, "summary.json", "result.nc", "comparison.json", "field.nc",
+                 "sweep.json", "reconstruction.nc")
+#: Prefix of the folder inside an output folder a command writes into before it succeeds.
+STAGE_PREFIX = ".fieldseek-new-"
+#: Prefix of the folder the files of an earlier run are moved to while they are replaced.
+OLD_PREFIX = ".fieldseek-old-"
+
+
+def overrides_tag(overrides: tuple[str, ...], flags: Mapping[str, Any] | None = None,
+                  named: tuple[str, ...] = ()) -> str:
+    """``""``, or ``set`` and a short stable hash of the overrides a folder's name does not show.
+
+    Parameters
+    ----------
+    overrides : tuple of str
+        The ``--set KEY=VALUE`` arguments.
+    flags : mapping, optional
+        Dotted key → value of flags that set scenario keys (None: not given).
+    named : tuple of str, optional
+        Dotted keys the folder name shows already (``planner.strategy``, ...): left out.
+
+    Returns
+    -------
+    str
+        E.g. ``"set3f2a1b"``: the first :data:`TAG_DIGITS` hex digits of the SHA-256 of the
+        keys and values in effect (a later ``--set`` of a key wins, as in the scenario), so the
+        same overrides in any order give the same tag; ``""`` when there are none.
+    """
+    pairs = dict(parse_override(text) for text in overrides)
+    pairs.update({k: v for k, v in (flags or {}).items() if v is not None})
+    pairs = {k: v for k, v in pairs.items() if k not in named}
+    if not pairs:
+        return ""
+    text = json.dumps(pairs, sort_keys=True, separators=(",", ":"), default=str)
+    return "set" + hashlib.sha256(text.encode()).hexdigest()[:TAG_DIGITS]
+
+
+def force_option(fn: F) -> F:
+    """The ``--force`` flag (replace a folder that holds an earlier run), as a decorator."""
+    return click.option(
+        "--force", is_flag=True,
+        help="Replace the files of an earlier run in the output folder (refused without "
+             "it); the old files go only once the new run has succeeded.")(fn)
+
+
+def _leftover(entry: Path) -> bool:
+    """A staging or old folder a killed command left behind."""
+    return entry.name.startswith((STAGE_PREFIX, OLD_PREFIX))
+
+
+def refuse_used_folder(out: Path, force: bool, option: str = "--out") -> None:
+    """Refuse an output folder that holds files, unless ``force`` and fieldseek wrote them.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder (need not exist).
+    force : bool
+        The ``--force`` flag.
+    option : str, optional
+        The option named in the error.
+
+    Raises
+    ------
+    click.ClickException
+        One line naming the folder and ``--force`` (exit status 2): without ``force`` when
+        the folder holds anything; with it when the folder holds no fieldseek output (it
+        could be any folder: ``--force`` replaces only what a fieldseek command wrote).
+    """
+    if not out.is_dir():
+        return
+    entries = [e for e in out.iterdir() if not _leftover(e)]
+    if not entries:
+        return
+    if not force:
+        raise click.ClickException(f"{option} {out}: the folder holds an earlier run's files "
+                                   "(give --force to replace them, or another folder)")
+    if not any((out / name).exists() for name in KNOWN_OUTPUTS):
+        raise click.ClickException(f"{option} {out}: the folder is not empty and holds no "
+                                   "fieldseek output; --force replaces only those, so give "
+                                   "an empty or new folder")
+
+
+def _move_entries(source: Path, target: Path, keep: tuple[Path, ...] = ()) -> None:
+    """Move every entry of ``source`` (but ``keep``) into ``target`` (same file system)."""
+    for entry in list(source.iterdir()):
+        if entry not in keep:
+            os.replace(entry, target / entry.name)
+
+
+@contextlib.contextmanager
+def staged_output(out: Path, force: bool, command: str, option: str = "--out") -> Iterator[Path]:
+    """A folder to write a command's files into; they replace ``out``'s when the block succeeds.
+
+    The shared route of every command that writes an output folder (``run``, ``compare``,
+    ``simulate``; the coming ``reconstruct``): the folder is checked (:func:`prepare_output`,
+    :func:`refuse_used_folder`) before the block, the block writes into a staging folder
+    inside ``out``, and on success the files of an earlier run (only with ``force``) are moved
+    aside and removed and the new ones take their place, so ``out`` never holds files of two
+    runs. When the block raises, the staging folder is removed and ``out`` is as it was.
+
+    Parameters
+    ----------
+    out : Path
+        The output folder.
+    force : bool
+        The ``--force`` flag.
+    command : str
+        The command's name, recorded in the folder's :data:`OUTPUT_MARKER`.
+    option : str, optional
+        The option named in errors.
+
+    Yields
+    ------
+    Path
+        The staging folder (write there; name files by their final path in ``out``).
+
+    Raises
+    ------
+    click.ClickException
+        When the folder is refused (exit status 2), before the block runs.
+    """
+    from fieldseek._version import __version__
+
+    refuse_used_folder(out, force, option)
+    existed = out.exists()
+    prepare_output(out, option)
+    for entry in out.iterdir():
+        if _leftover(entry):
+            shutil.rmtree(entry, ignore_errors=True)
+    stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out))
+    try:
+        yield stage
+        (stage / OUTPUT_MARKER).write_text(json.dumps(
+            {"command": command, "fieldseek_version": __version__}) + "\n", encoding="utf-8")
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        if not existed:
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
+    old = Path(tempfile.mkdtemp(prefix=OLD_PREFIX, dir=out))
+    _move_entries(out, old, keep=(stage, old))
+    _move_entries(stage, out)
+    stage.rmdir()
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def prepare_output(out: Path, option: str = "--out") -> Path:

@@ -8,6 +8,8 @@ raises :class:`~fieldseek.scenario.ScenarioError`, the rest :class:`click.ClickE
 from __future__ import annotations
 
 import contextlib
+import json
+import shutil
 from pathlib import Path
 
 import click
@@ -19,11 +21,18 @@ from fieldseek.cli.common import (
     note,
     plugin_option,
     prepare_output,
+    refuse_used_folder,
 )
 from fieldseek.studies.backends import BackendError, make_backend
 from fieldseek.studies.report import build_table, render_markdown, write_tables
-from fieldseek.studies.sweep import Sweep, SweepError, load_sweep
-from fieldseek.studies.sweep_runs import folder_lock, iter_records, read_manifest, run_sweep
+from fieldseek.studies.sweep import MANIFEST, Sweep, SweepError, load_sweep
+from fieldseek.studies.sweep_runs import (
+    LOCK,
+    folder_lock,
+    iter_records,
+    read_manifest,
+    run_sweep,
+)
 
 __all__ = ["report", "sweep"]
 
@@ -45,14 +54,18 @@ __all__ = ["report", "sweep"]
               help="Run again the runs recorded as errors.")
 @click.option("--progress/--no-progress", default=None,
               help="Show a progress bar (default: when stderr is a terminal).")
+@click.option("--force", is_flag=True,
+              help="Start over: remove the runs recorded in DIR (by this or another sweep) "
+                   "instead of resuming; a folder of another sweep is refused without it.")
 @plugin_option
 def sweep(sweep_file: Path, out: Path | None, workers: int | None, dask_local: int | None,
           scheduler: str | None, save_results: bool, retry_failed: bool,
-          progress: bool | None, plugins: tuple[str, ...]) -> None:
+          progress: bool | None, force: bool, plugins: tuple[str, ...]) -> None:
     """Run the parameter sweep SWEEP.toml, resumably; write DIR/table.csv and print the table.
 
     Every run's record goes to DIR/runs/<key>.json as it completes; re-running the same command
-    skips the runs already recorded.
+    skips the runs already recorded (the sweep may have gained seeds or axis values; its
+    scenario and overrides must be the same). --force starts over instead.
     """
     from fieldseek.experiment.limits import check_memory, worker_count
 
@@ -79,12 +92,16 @@ def sweep(sweep_file: Path, out: Path | None, workers: int | None, dask_local: i
                      f"sweep {spec.name}: {at_once} episode(s) at once of its largest cell",
                      hint="fewer workers, or smaller cells (run.steps, domain.size, "
                           "run.record_every)")
-    out = prepare_output(default_output(out, (spec.name, "sweep: name")))
+    out = default_output(out, (spec.name, "sweep: name"))
+    resumable = _check_sweep_folder(out, spec, force)
+    out = prepare_output(out)
     with contextlib.ExitStack() as stack:
         try:  # the lock before the back-end: a busy folder starts no worker
             stack.enter_context(folder_lock(out))
         except SweepError as err:
             raise click.ClickException(str(err)) from None
+        if force and not resumable:
+            _clear_sweep_folder(out)
         try:
             backend = stack.enter_context(make_backend(
                 workers=workers, dask_local=dask_local, scheduler=scheduler, plugins=plugins))
@@ -105,6 +122,66 @@ def sweep(sweep_file: Path, out: Path | None, workers: int | None, dask_local: i
         raise RunFailure(f"{table.failed} of {table.total} runs failed: {failed_runs(out, spec)}"
                          f"; their errors are in {out / 'runs'} (status \"error\"); "
                          "--retry-failed runs them again")
+
+
+def _check_sweep_folder(out: Path, spec: Sweep, force: bool) -> bool:
+    """Whether ``out`` holds nothing but this sweep's records (a resume), else refuse it.
+
+    A folder of the same sweep resumes (seeds and axis values may have been added); a folder
+    of a sweep with another scenario or other overrides, or any other non-empty folder, is
+    refused unless ``force`` (then it is cleared: :func:`_clear_sweep_folder`; a non-empty
+    folder without any fieldseek output is refused even then).
+
+    Parameters
+    ----------
+    out : Path
+        The sweep's folder.
+    spec : Sweep
+        The sweep.
+    force : bool
+        ``--force``.
+
+    Returns
+    -------
+    bool
+        True when the folder is empty or holds this sweep (and ``force`` is not given).
+
+    Raises
+    ------
+    click.ClickException
+        One line naming the folder and --force (exit status 2).
+    """
+    if not out.is_dir() or not [e for e in out.iterdir() if e.name != LOCK]:
+        return True
+    if not force and (out / MANIFEST).is_file():
+        try:
+            before = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            before = {}
+        now = spec.to_manifest()
+        if all(before.get(key) == now[key] for key in SAME_SWEEP_KEYS):
+            return True
+        raise click.ClickException(f"--out {out}: the folder holds the records of another "
+                                   "sweep (its scenario or overrides differ); give --force "
+                                   "to remove them and start over, or another folder")
+    refuse_used_folder(out, force)
+    return False
+
+
+#: Manifest entries two sweeps share when one resumes the other's folder (results depend on
+#: them; the name, seeds and axis values may differ: each run's record has its own key).
+SAME_SWEEP_KEYS = ("format", "scenario_tree", "overrides", "base_dir")
+
+
+def _clear_sweep_folder(out: Path) -> None:
+    """Remove everything in ``out`` but its lock (held by the caller)."""
+    for entry in out.iterdir():
+        if entry.name == LOCK:
+            continue
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry)
+        else:
+            entry.unlink()
 
 
 #: Failed runs a sweep names in its one-line exit (the rest are counted).
