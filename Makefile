@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 EXTRAS := dev,bench,envs
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench figures clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -25,6 +25,10 @@ test: lint
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
+
+# Redraw docs/figures (the paper's Figs. 3-5 in a minute; the studies' figures take longer)
+figures: $(STAMP)
+	$(BIN)/python benchmarks/docs_figures.py --out docs/figures
 
 clean:
 	rm -rf runs .pytest_cache .mypy_cache .ruff_cache

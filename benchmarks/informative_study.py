@@ -2,7 +2,7 @@
 
 Run: ``.venv/bin/python benchmarks/informative_study.py [--seeds 20] [--workers 1]
 [--method plume] [--budgets 150,300,600] [--scenarios paper,three-sources,advection,
-non-gaussian] [--first-seed 0] [--figures docs/figures]``.
+non-gaussian] [--first-seed 0] [--out DIR]``.
 
 Each (scenario, strategy, seed) is run once, for the largest budget; a smaller budget's
 numbers are read from that run's first steps. Nothing an episode does depends on its budget
@@ -14,7 +14,8 @@ normalised e_M of 0.05 (with its order-statistic 95% CI; "never" counts as +inf)
 seeds in which every true source was found; then the paired difference informative −
 proposed of the final e_M (mean [95% CI]) and the ratio of the median steps. For each
 scenario it draws e_M(k) with 95% bands (every strategy, the largest budget) into
-``<figures>/informative_em_<scenario>.png``. Every number comes from episodes run here.
+``DIR/informative_em_<scenario>.png`` when ``--out DIR`` is given (``make figures``
+gives ``docs/figures``). Every number comes from episodes run here.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ import fieldseek as fs
 from fieldseek.studies.stats import median_with_interval, paired_comparison, summarize
 
 HERE = Path(__file__).resolve().parent
+#: The mapper of the study (its figures carry no suffix; another's are ``..._<method>.png``).
+DEFAULT_METHOD = "plume"
 STRATEGIES = ("informative", "proposed", "lawnmower", "random")
 TARGET = 0.05
 CONFIDENCE = 0.95
@@ -89,10 +92,11 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--method", default="plume")
+    parser.add_argument("--method", default=DEFAULT_METHOD)
     parser.add_argument("--budgets", default="150,300,600")
     parser.add_argument("--scenarios", default="paper,three-sources,advection,non-gaussian")
-    parser.add_argument("--figures", default=str(HERE.parent / "docs" / "figures"))
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="folder for the e_M figures (default: none drawn)")
     args = parser.parse_args()
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     budgets = tuple(int(b) for b in args.budgets.split(","))
@@ -124,14 +128,16 @@ def main() -> None:
                 ratio = f"{mi / mp:.2f}" if np.isfinite(mi) and np.isfinite(mp) else "—"
                 paired.append(f"| {name} | {steps} | {pc.mean_difference:+.4f} "
                               f"[{pc.ci95[0]:+.4f}, {pc.ci95[1]:+.4f}] | {ratio} |")
-            _figure(name, runs, max(budgets), Path(args.figures))
+            if args.out is not None:
+                _figure(name, runs, max(budgets), Path(args.out), args.method)
     print("\n| scenario | steps | informative − proposed, final e_M / Σ|z| [95% CI] | "
           "median steps ratio |")
     print("|---|---|---|---|")
     print("\n".join(paired))
 
 
-def _figure(name: str, runs: dict[str, list[dict[str, Any]]], steps: int, folder: Path) -> None:
+def _figure(name: str, runs: dict[str, list[dict[str, Any]]], steps: int, folder: Path,
+            method: str) -> None:
     from fieldseek.plotting import plot_mapping_error
 
     curves, bands = {}, {}
@@ -139,8 +145,10 @@ def _figure(name: str, runs: dict[str, list[dict[str, Any]]], steps: int, folder
         mean, lo, hi = band([r["curve"] for r in rs], steps + 1)
         curves[st], bands[st] = mean, (lo, hi)
     folder.mkdir(parents=True, exist_ok=True)
-    path = plot_mapping_error(curves, folder / f"informative_em_{name}.png", bands=bands,
-                              title=f"{name}: mean e_M(k), 95% band ({len(rs)} seeds)")
+    suffix = "" if method == DEFAULT_METHOD else f"_{method}"
+    path = plot_mapping_error(curves, folder / f"informative_em_{name}{suffix}.png", bands=bands,
+                              title=f"{name} / {', '.join(curves)} / mapper {method}:\n"
+                                    f"mean e_M(k), 95% band ({len(rs)} seeds)")
     print(f"figure: {path}", flush=True)
 
 

@@ -19,7 +19,7 @@ with STUDY among
     ratio for grid mappers;
 ``curves``
     the mean e_M(k) per mapper with 95 % bands on ``paper`` (``proposed``), drawn to
-    ``docs/figures/reconstruction_error.png``.
+    ``DIR/reconstruction_error.png`` (``--out DIR``; without it the study is skipped).
 
 Default: all. Every number comes from episodes run by this script; nothing is cached.
 """
@@ -229,7 +229,7 @@ def cost(seeds: Sequence[int], methods: Sequence[str]) -> None:
         print(f"| {m} | {a:.3f} | {worst:.1f} | {b:.3f} | {b / a:.1f} |", flush=True)
 
 
-def curves(seeds: Sequence[int], workers: int, methods: Sequence[str]) -> None:
+def curves(seeds: Sequence[int], workers: int, methods: Sequence[str], folder: Path) -> None:
     from fieldseek.plotting import plot_mapping_error
 
     sc = fs.load_scenario("paper")
@@ -240,7 +240,7 @@ def curves(seeds: Sequence[int], workers: int, methods: Sequence[str]) -> None:
         mean[m] = table_.mean(axis=0)
         stats = [summarize(table_[:, k]) for k in range(table_.shape[1])]
         bands[m] = (np.array([s.ci95[0] for s in stats]), np.array([s.ci95[1] for s in stats]))
-    path = HERE.parent / "docs" / "figures" / "reconstruction_error.png"
+    path = folder / "reconstruction_error.png"
     plot_mapping_error(mean, path, sc.field.dt, bands,
                        title=f"paper / proposed: mean e_M per mapper over {len(seeds)} seeds "
                              "(95% band)")
@@ -255,7 +255,12 @@ def main() -> None:
     parser.add_argument("--only", default="",
                         help="perseed: comma-separated scenario names (default: all)")
     parser.add_argument("--methods", default=",".join(fs.available_mappers()))
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="curves: the folder for reconstruction_error.png (needed by it)")
     args = parser.parse_args()
+    if "curves" in args.studies and args.out is None:
+        args.studies = [st for st in args.studies if st != "curves"]
+        print("note: the curves study draws a figure; give --out DIR to run it")
     seeds = list(range(args.seeds))
     methods = [m for m in args.methods.split(",") if m]
     if "paper" not in methods:
@@ -270,7 +275,7 @@ def main() -> None:
         elif study == "cost":
             cost(seeds, methods)
         elif study == "curves":
-            curves(seeds, args.workers, methods)
+            curves(seeds, args.workers, methods, Path(args.out))
         else:
             raise SystemExit(f"unknown study {study!r}")
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import zlib
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -22,6 +22,7 @@ from fieldseek.field.grid import FloatArray, Grid  # noqa: E402
 
 if TYPE_CHECKING:
     from fieldseek.experiment.result import EpisodeResult
+    from fieldseek.studies.report import AxisSeries
     from fieldseek.studies.sweep import Sweep
 
 #: Resolution of saved figures, dots per inch.
@@ -104,6 +105,52 @@ def mark_sources(ax: plt.Axes, positions: FloatArray) -> None:
         ax.plot(pos[:, 0], pos[:, 1], "c+", ms=10, mew=2, label="true source")
 
 
+#: Errors whose largest positive value is at least this many times their smallest get a log
+#: axis (a decade: the late differences the tables discuss are invisible on a linear one).
+LOG_SPAN = 10.0
+#: Head-room above the largest curve on a linear error axis, and each side on a log one.
+AXIS_MARGIN = 1.15
+
+
+def error_axis(ax: plt.Axes, values: list[FloatArray]) -> None:
+    """Scale ``ax``'s y axis for errors: log when they span :data:`LOG_SPAN`, else from 0.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    values : list of ndarray
+        The curves drawn (NaN and non-positive values are ignored for the log range).
+    """
+    finite = [np.asarray(v, dtype=np.float64) for v in values if len(v)]
+    flat = np.concatenate(finite) if finite else np.zeros(1)
+    positive = flat[np.isfinite(flat) & (flat > 0.0)]
+    if positive.size and positive.max() >= LOG_SPAN * positive.min():
+        ax.set_yscale("log")
+        ax.set_ylim(positive.min() / AXIS_MARGIN, positive.max() * AXIS_MARGIN)
+        return
+    top = float(positive.max()) if positive.size else 1.0
+    ax.set_ylim(0.0, AXIS_MARGIN * top)
+
+
+def legend_outside(ax: plt.Axes, **kwargs: object) -> None:
+    """The legend of ``ax`` to the right of its axes, clear of the data.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    **kwargs
+        Passed to :meth:`matplotlib.axes.Axes.legend` (e.g. ``title``, ``fontsize``).
+    """
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kwargs)
+
+
+def run_title(result: EpisodeResult) -> str:
+    """``scenario / strategy / mapper``: what every figure of one run names."""
+    return f"{result.scenario} / {result.strategy} / {result.estimation_method}"
+
+
 def save_figure(fig: Figure, path: str | Path) -> Path:
     """Save and close a figure atomically as PNG."""
     try:
@@ -161,21 +208,26 @@ def _mode_colours(modes: np.ndarray) -> list[str]:
 
 
 def plot_trajectory(result: EpisodeResult, path: str | Path, panels: int = 3) -> Path:
+    """The paper's Fig. 3 (:func:`draw_trajectory`) written to ``path`` (PNG); returns it."""
+    return save_figure(draw_trajectory(result, panels), path)
+
+
+def draw_trajectory(result: EpisodeResult, panels: int = 3) -> Figure:
     """The paper's Fig. 3: the centre's path over the truth, beside reconstruction snapshots.
+
+    Every panel has a colourbar; the true sources are marked on the truth.
 
     Parameters
     ----------
     result : EpisodeResult
         A finished episode.
-    path : str or Path
-        PNG to write.
     panels : int, optional
         Number of reconstruction snapshots (spread over the run, the last included).
 
     Returns
     -------
-    Path
-        The written file.
+    Figure
+        The figure (close it, or save it with :func:`save_figure`).
     """
     grid = result.grid
     picks = np.unique(np.linspace(0, len(result.snapshot_steps) - 1,
@@ -196,7 +248,6 @@ def plot_trajectory(result: EpisodeResult, path: str | Path, panels: int = 3) ->
     if len(result.destinations):
         ax.scatter(result.destinations[:, 0], result.destinations[:, 1], marker="x", s=40,
                    c="magenta", label="destination")
-    ax.legend(loc="upper left", fontsize=7)
     modes = set(result.mode.tolist())
     legend = ("seek black, explore red" if modes <= set(MODE_COLOURS)
               else f"{', '.join(sorted(modes))} steps in white")
@@ -207,13 +258,33 @@ def plot_trajectory(result: EpisodeResult, path: str | Path, panels: int = 3) ->
         step = int(result.snapshot_steps[k])
         a.plot(result.center[: step + 1, 0], result.center[: step + 1, 1], lw=0.6, c="white")
         a.set_title(f"{result.estimation_method} map, k = {step}")
-    fig.tight_layout()
-    return save_figure(fig, path)
+    # below the panels, clear of the path and of the colourbars
+    fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncol=4, fontsize=9,
+               frameon=False)
+    fig.suptitle(f"{run_title(result)}: the formation's path and the map")
+    fig.tight_layout(rect=(0.0, 0.1, 1.0, 1.0))
+    return fig
 
 
 def plot_concentration(result: EpisodeResult, path: str | Path) -> Path:
-    """The paper's Fig. 4: concentration at the formation centre along the trajectory."""
-    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    """The paper's Fig. 4 (:func:`draw_concentration`) written to ``path`` (PNG); returns it."""
+    return save_figure(draw_concentration(result), path)
+
+
+def draw_concentration(result: EpisodeResult) -> Figure:
+    """The paper's Fig. 4: concentration at the formation centre along the trajectory.
+
+    Parameters
+    ----------
+    result : EpisodeResult
+        A finished episode.
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
+    fig, ax = plt.subplots(figsize=(8.4, 3.6))
     steps = np.arange(result.steps + 1)
     ax.plot(steps, result.value_true, c="black", lw=1.2, label="true z(r_c)")
     ax.plot(steps, result.value_estimate, c="tab:blue", lw=0.8, label="filter estimate")
@@ -224,36 +295,44 @@ def plot_concentration(result: EpisodeResult, path: str | Path) -> Path:
         ax.axvline(int(k), c="gold", lw=1.0, ls="--")
     ax.set_xlabel("step k")
     ax.set_ylabel("concentration at r_c")
-    ax.set_title(f"{result.scenario} / {result.strategy}: dashed lines mark declared sources")
-    ax.legend()
+    ax.set_title(f"{run_title(result)}: dashed lines mark declared sources", fontsize=10)
+    legend_outside(ax, fontsize=8)
     fig.tight_layout()
-    return save_figure(fig, path)
+    return fig
 
 
 def plot_mapping_error(curves: dict[str, FloatArray], path: str | Path, dt: float = 1.0,
                        bands: dict[str, tuple[FloatArray, FloatArray]] | None = None,
                        title: str = "mapping error e_M(k), eq. (11)") -> Path:
+    """The paper's Fig. 5 (:func:`draw_mapping_error`) written to ``path`` (PNG); returns it."""
+    return save_figure(draw_mapping_error(curves, dt, bands, title), path)
+
+
+def draw_mapping_error(curves: dict[str, FloatArray], dt: float = 1.0,
+                       bands: dict[str, tuple[FloatArray, FloatArray]] | None = None,
+                       title: str = "mapping error e_M(k), eq. (11)") -> Figure:
     """The paper's Fig. 5: mapping error over time, one line per strategy.
+
+    The y axis is logarithmic when the curves span a decade (:func:`error_axis`), and the
+    legend sits right of the axes.
 
     Parameters
     ----------
     curves : dict of str to ndarray, shape (K+1,)
         Mapping error per strategy (a mean curve in comparisons).
-    path : str or Path
-        PNG to write.
     dt : float, optional
         Step length, to label the axis in steps.
     bands : dict of str to (lo, hi), optional
         95% bands per strategy.
     title : str, optional
-        Axes title.
+        Axes title (name the scenario, the strategies and the mapper).
 
     Returns
     -------
-    Path
-        The written file.
+    Figure
+        The figure.
     """
-    fig, ax = plt.subplots(figsize=(7.0, 4.0))
+    fig, ax = plt.subplots(figsize=(8.4, 4.0))
     others = sorted({n.split("+", 1)[0] for n in curves} - set(STRATEGY_COLOURS))
     methods = list(dict.fromkeys(n.split("+", 1)[1] for n in curves if "+" in n))
     for name, curve in curves.items():
@@ -266,18 +345,22 @@ def plot_mapping_error(curves: dict[str, FloatArray], path: str | Path, dt: floa
             lo, hi = bands[name]
             # e_M >= 0: a t-band of few seeds may reach below; it is drawn from zero up
             ax.fill_between(steps, np.maximum(lo, 0.0), hi, color=colour, alpha=0.2, lw=0)
-    top = max((float(np.nanmax(c)) for c in curves.values() if len(c)), default=1.0)
-    ax.set_ylim(0.0, 1.15 * top if top > 0 else 1.0)  # the means in view, not a wide band
+    error_axis(ax, list(curves.values()))  # the means in view, not a wide band
     ax.set_xlabel("step k")
     ax.set_ylabel("e_M = Σ |z − ẑ|")
-    ax.set_title(title)
-    ax.legend()
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, which="both" if ax.get_yscale() == "log" else "major")
+    legend_outside(ax)
     fig.tight_layout()
-    return save_figure(fig, path)
+    return fig
 
 
-#: Resolution of animation frames, dots per inch.
-ANIMATION_DPI = 72
+#: Resolution of animation frames, dots per inch (with ANIMATION_SIZE: 864 x 432 pixels).
+ANIMATION_DPI = 90
+#: Size of an animation frame, inches.
+ANIMATION_SIZE = (9.6, 4.8)
+#: Font size of an animation's text, points (readable at the frame's own size).
+ANIMATION_FONT = 12
 
 
 def save_animation(result: EpisodeResult, path: str | Path, fps: int = 8) -> Path:
@@ -300,20 +383,20 @@ def save_animation(result: EpisodeResult, path: str | Path, fps: int = 8) -> Pat
     Path
         The written file.
     """
+    with plt.rc_context({"font.size": ANIMATION_FONT}):  # ticks too are made inside
+        images = _animation_frames(result)
+    return write_atomic(path, lambda tmp: images[0].save(
+        tmp, format="GIF", save_all=True, append_images=images[1:],
+        duration=int(1000 / fps), loop=0))
+
+
+def _animation_frames(result: EpisodeResult) -> list[Any]:
+    """Every frame of :func:`save_animation`, drawn on one figure, quantised by Pillow."""
     from PIL import Image
 
-    grid = result.grid
-    vmax = float(result.truth_snapshots.max()) or 1.0
-    fig, (left, right) = plt.subplots(1, 2, figsize=(8.4, 4.2), dpi=ANIMATION_DPI)
-    panels = []
-    for ax, frames, label in ((left, result.truth_snapshots, "truth"),
-                              (right, result.estimate_snapshots,
-                               f"{result.estimation_method} map")):
-        show_field(ax, grid, frames[0], vmax)
-        (dot,) = ax.plot([], [], "o", ms=3, c="red")
-        panels.append((ax.images[0], frames, dot))
-        ax.set_title(label)
-    (trail,) = right.plot([], [], lw=0.6, c="white")
+    fig, (left, right) = plt.subplots(1, 2, figsize=ANIMATION_SIZE, dpi=ANIMATION_DPI)
+    panels = _animation_panels(result, left, right)
+    (trail,) = right.plot([], [], lw=0.8, c="white")
     images = []
     try:
         for n, step in enumerate(result.snapshot_steps.tolist()):
@@ -321,15 +404,31 @@ def save_animation(result: EpisodeResult, path: str | Path, fps: int = 8) -> Pat
                 img.set_data(frames[n].T)
                 dot.set_data(result.robots[step, :, 0], result.robots[step, :, 1])
             trail.set_data(result.center[: step + 1, 0], result.center[: step + 1, 1])
-            fig.suptitle(f"{result.scenario} / {result.strategy}, k = {step}")
+            fig.suptitle(f"{run_title(result)}, k = {step}", fontsize=ANIMATION_FONT + 1)
+            if n == 0:
+                fig.tight_layout()
             fig.canvas.draw()
             rgb = np.asarray(fig.canvas.buffer_rgba())[..., :3]  # type: ignore[attr-defined]
             images.append(Image.fromarray(rgb).quantize(method=Image.Quantize.FASTOCTREE))
     finally:
         plt.close(fig)
-    return write_atomic(path, lambda tmp: images[0].save(
-        tmp, format="GIF", save_all=True, append_images=images[1:],
-        duration=int(1000 / fps), loop=0))
+    return images
+
+
+def _animation_panels(result: EpisodeResult, left: plt.Axes,
+                      right: plt.Axes) -> list[tuple[Any, FloatArray, Any]]:
+    """Truth and map panels of the animation at the first snapshot: (image, frames, dots)."""
+    grid = result.grid
+    vmax = float(result.truth_snapshots.max()) or 1.0
+    panels = []
+    for ax, frames, label in ((left, result.truth_snapshots, "truth"),
+                              (right, result.estimate_snapshots,
+                               f"{result.estimation_method} map")):
+        show_field(ax, grid, frames[0], vmax)
+        (dot,) = ax.plot([], [], "o", ms=4, c="red")
+        panels.append((ax.images[0], frames, dot))
+        ax.set_title(label)
+    return panels
 
 
 #: Colour map of the error and standard-deviation maps (sequential, zero at white).
@@ -387,10 +486,10 @@ def plot_map_quality(result: EpisodeResult, path: str | Path) -> Path:
         if len(result.source_estimates):
             ax.plot(result.source_estimates[:, 0], result.source_estimates[:, 1], "gx", ms=8,
                     mew=2, label="mapper's source")
-    axes[0].legend(loc="upper left", fontsize=8)
-    fig.suptitle(f"{result.scenario} / {result.strategy} / {result.estimation_method}: "
-                 f"the map at t = {k * result.dt:g} (step {k})")
-    fig.tight_layout()
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=9,
+               frameon=False)
+    fig.suptitle(f"{run_title(result)}: the map at t = {k * result.dt:g} (step {k})")
+    fig.tight_layout(rect=(0.0, 0.09, 1.0, 1.0))
     return save_figure(fig, path)
 
 
@@ -409,7 +508,23 @@ def plot_coverage(result: EpisodeResult, path: str | Path) -> Path:
     Path
         The written file.
     """
-    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    return save_figure(draw_coverage(result), path)
+
+
+def draw_coverage(result: EpisodeResult) -> Figure:
+    """Visited fraction of Ω and normalised mapping error over the run.
+
+    Parameters
+    ----------
+    result : EpisodeResult
+        A finished episode.
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
+    fig, ax = plt.subplots(figsize=(8.4, 3.6))
     steps = np.arange(result.steps + 1)
     colour = strategy_colour(result.strategy)
     ax.plot(steps, result.coverage, c=colour, lw=1.4, label="coverage (visited fraction)")
@@ -418,11 +533,11 @@ def plot_coverage(result: EpisodeResult, path: str | Path) -> Path:
     ax.set_ylim(0.0, max(1.05, float(np.nanmax(result.normalized_error)) * 1.05))
     ax.set_xlabel("step k")
     ax.set_ylabel("fraction")
-    ax.set_title(f"{result.scenario} / {result.strategy}: coverage and mapping error")
+    ax.set_title(f"{run_title(result)}: coverage and mapping error", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend()
+    legend_outside(ax, fontsize=8)
     fig.tight_layout()
-    return save_figure(fig, path)
+    return fig
 
 
 def plot_paired_differences(differences: dict[str, FloatArray], path: str | Path,
@@ -482,33 +597,65 @@ def draw_sweep_figures(out_dir: str | Path, sweep: Sweep | None = None) -> list[
     from fieldseek.studies.sweep_runs import read_manifest
 
     sweep = read_manifest(out_dir) if sweep is None else sweep
-    paths = []
-    for series in axis_series(out_dir, sweep):
-        fig, ax = plt.subplots(figsize=(6.0, 4.0))
-        lines = list(series.lines)
-        for n_line, (line, stats) in enumerate(series.lines.items()):
-            means = [s.mean for s in stats]
-            lo = [s.mean - s.ci95[0] for s in stats]
-            hi = [s.ci95[1] - s.mean for s in stats]
-            # categorical x: offset the lines a little so their error bars do not overlap
-            shift = 0.0 if series.numeric else 0.06 * (n_line - (len(lines) - 1) / 2)
-            ax.errorbar([x + shift for x in series.xs], means, yerr=[lo, hi], marker="o",
-                        capsize=4, label=line or None,
-                        linestyle="-" if series.numeric else "none",
-                        color=strategy_colour(line, lines) if line else None)
-        if not series.numeric or len(series.xs) <= 12:
-            ax.set_xticks(series.xs, series.labels)
-        ax.set_xlabel(series.axis)
-        ax.set_ylabel("final mapping error $e_M$ (mean, 95% CI)")
-        ax.set_title(f"{sweep.name}: {len(sweep.seeds)} seeds per cell"
-                     + (f", pooled over {', '.join(series.pooled)}" if series.pooled else ""),
-                     fontsize=10)
-        if lines != [""]:
-            ax.legend(title="planner.strategy")
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        paths.append(save_figure(fig, Path(out_dir) / "figures" / f"{series.axis}.png"))
-    return paths
+    return [save_figure(draw_sweep_axis(series, sweep),
+                        Path(out_dir) / "figures" / f"{series.axis}.png")
+            for series in axis_series(out_dir, sweep)]
+
+
+def _fixed(sweep: Sweep, key: str, default: str) -> str | None:
+    """A key's value in every run of ``sweep`` (None when it is an axis)."""
+    if key in {name for name, _ in sweep.axes}:
+        return None
+    return str(sweep.overrides.get(key, default))
+
+
+def draw_sweep_axis(series: AxisSeries, sweep: Sweep) -> Figure:
+    """Mean final e_M with 95 % error bars against one axis of a sweep.
+
+    Parameters
+    ----------
+    series : AxisSeries
+        The axis' statistics (:func:`fieldseek.studies.report.axis_series`).
+    sweep : Sweep
+        The sweep (its title names the strategy and mapper unless they are axes).
+
+    Returns
+    -------
+    Figure
+        The figure: log y axis when the means span a decade, legend right of the axes.
+    """
+    fig, ax = plt.subplots(figsize=(7.4, 4.0))
+    lines = list(series.lines)
+    drawn = []
+    for n_line, (line, stats) in enumerate(series.lines.items()):
+        means = [s.mean for s in stats]
+        lo = [s.mean - s.ci95[0] for s in stats]
+        hi = [s.ci95[1] - s.mean for s in stats]
+        drawn.append(np.asarray(means, dtype=np.float64))
+        # categorical x: offset the lines a little so their error bars do not overlap
+        shift = 0.0 if series.numeric else 0.06 * (n_line - (len(lines) - 1) / 2)
+        ax.errorbar([x + shift for x in series.xs], means, yerr=[lo, hi], marker="o",
+                    capsize=4, label=line or None,
+                    linestyle="-" if series.numeric else "none",
+                    color=strategy_colour(line, lines) if line else None)
+    if not series.numeric or len(series.xs) <= 12:
+        ax.set_xticks(series.xs, series.labels)
+    error_axis(ax, drawn)
+    ax.set_xlabel(series.axis)
+    ax.set_ylabel("final mapping error $e_M$ (mean, 95% CI)")
+    fixed = [f"{label} {value}" for label, value in (
+        ("strategy", _fixed(sweep, "planner.strategy", sweep.base.planner.strategy)),
+        ("mapper", _fixed(sweep, "estimation.method", sweep.base.estimation.method)))
+        if value is not None]
+    ax.set_title(f"{sweep.name}" + (f" ({', '.join(fixed)})" if fixed else "")
+                 + f": {len(sweep.seeds)} seeds per cell"
+                 + (f",\npooled over {', '.join(series.pooled)}" if series.pooled else ""),
+                 fontsize=10)
+    if lines != [""]:
+        legend_outside(ax, title="planner.strategy")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
 
 
 def save_run_figures(result: EpisodeResult, folder: str | Path,
@@ -535,7 +682,8 @@ def save_run_figures(result: EpisodeResult, folder: str | Path,
         plot_trajectory(result, folder / "trajectory.png"),
         plot_concentration(result, folder / "concentration.png"),
         plot_mapping_error({result.strategy: result.mapping_error}, folder / "mapping_error.png",
-                           result.dt),
+                           result.dt, title=f"{run_title(result)}: mapping error e_M(k), "
+                                            "eq. (11)"),
         plot_map_quality(result, folder / "map_quality.png"),
         plot_coverage(result, folder / "coverage.png"),
     ]

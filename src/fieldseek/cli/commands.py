@@ -352,13 +352,17 @@ def _compare_into(out: Path, sc: Any, strategy_list: list[str], method_list: lis
     curves = {n: np.array(doc["strategies"][n]["mean_curve"]) for n in names}
     bands = {n: (np.array(doc["strategies"][n]["band95"][0]),
                  np.array(doc["strategies"][n]["band95"][1])) for n in names}
+    what = (f"{sc.name} / {', '.join(strategy_list)} / "
+            + (f"mapper {sc.estimation.method}" if method_list is None
+               else f"mappers {', '.join(method_list)}"))
+    n_seeds = len(doc["seeds"])
     plot_mapping_error(curves, out / "figures" / "mapping_error.png", sc.field.dt, bands,
-                       title=f"{sc.name}: mean mapping error over {seeds} seeds (95% band)")
+                       title=f"{what}:\nmean mapping error over {n_seeds} seeds (95% band)")
     pairs = {**doc["paired"], **doc.get("paired_methods", {})}
     values = {n: np.array(doc["strategies"][n]["final_mapping_error"]["values"]) for n in names}
     plot_paired_differences({p: values[p.split(" - ")[0]] - values[p.split(" - ")[1]]
                              for p in pairs}, out / "figures" / "paired_differences.png",
-                            title=f"{sc.name}: paired differences over {seeds} seeds")
+                            title=f"{what}:\npaired differences over {n_seeds} seeds")
     write_json(out / "comparison.json", {**doc, "overrides": list(overrides)})
     return doc
 

@@ -8,6 +8,7 @@ base's (:func:`load_scenario`).
 from __future__ import annotations
 
 import copy
+import re
 import tomllib
 from collections.abc import Mapping
 from importlib import resources
@@ -163,8 +164,18 @@ def scenario_template(name: str) -> str:
 
 
 def scenario_summary(name: str) -> str:
-    """The first comment line of a built-in scenario's file (what it is), or ``""``."""
+    """The first sentence of a built-in scenario's leading comment (what it is), or ``""``.
+
+    The comment may run over several lines; the sentence ends at a full stop followed by a
+    capital letter or at the comment's end (``v . grad z`` does not end it).
+    """
+    words: list[str] = []
     for line in scenario_template(name).splitlines():
-        if line.startswith("#"):
-            return line.lstrip("# ").strip()
-    return ""
+        if not line.startswith("#"):
+            if words:
+                break
+            continue
+        words.append(line.lstrip("#").strip())
+    text = " ".join(w for w in words if w)
+    end = re.search(r"\.\s+(?=[A-Z])", text)
+    return text[: end.start() + 1] if end else text
