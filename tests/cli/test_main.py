@@ -168,3 +168,12 @@ def test_ctrl_c_exits_130_with_one_line(tmp_path):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "interrupted" in lines[0], err
     assert not (out / "summary.json").exists()
+
+
+def test_scenarios_prints_each_description_up_to_a_whole_sentence(capsys):
+    from fieldseek.cli.commands import main
+
+    assert main(["scenarios"]) == 0
+    rows = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()}
+    assert rows["advection"].rstrip().endswith("grad z).")  # the comment's two lines, whole
+    assert rows["paper"].rstrip().endswith("of the paper.")  # not its next sentence
