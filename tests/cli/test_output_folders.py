@@ -170,3 +170,14 @@ def test_a_sweep_resumes_its_own_folder_and_refuses_another_sweeps(tiny, tmp_pat
     assert len(files(tmp_path / "sw" / "runs")) == 2  # the first sweep's records are gone
     manifest = json.loads((tmp_path / "sw" / "sweep.json").read_text())
     assert manifest["name"] == "other" and manifest["overrides"] == {"robots.count": 4}
+
+
+def test_force_refuses_a_run_folder_holding_a_file_of_the_users(tiny, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", tiny, "--no-animation", "--out", str(out)]) == 0
+    (out / "notes.txt").write_text("mine")
+    before = files(out)
+    assert main(["run", tiny, "--no-animation", "--force", "--out", str(out)]) == 2
+    err = lines(capsys.readouterr().err)
+    assert len(err) == 1 and "'notes.txt'" in err[0], err
+    assert files(out) == before

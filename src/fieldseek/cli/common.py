@@ -116,6 +116,10 @@ OUTPUT_MARKER = ".fieldseek-output.json"
 #: Files that mark a folder written by a fieldseek command (before the marker existed too).
 KNOWN_OUTPUTS = (OUTPUT_MARKER, "summary.json", "result.nc", "comparison.json", "field.nc",
                  "sweep.json", "reconstruction.nc")
+#: Every entry a fieldseek command writes in its folder: ``--force`` replaces a folder that
+#: holds nothing else (a file of the user's beside them refuses it, so it is never removed).
+COMMAND_ENTRIES = frozenset({*KNOWN_OUTPUTS, "figures", "runs", "table.csv", "table.md",
+                             ".sweep.lock"})
 #: Prefix of the folder inside an output folder a command writes into before it succeeds.
 STAGE_PREFIX = ".fieldseek-new-"
 #: Prefix of the folder the files of an earlier run are moved to while they are replaced.
@@ -180,8 +184,9 @@ def refuse_used_folder(out: Path, force: bool, option: str = "--out") -> None:
     ------
     click.ClickException
         One line naming the folder and ``--force`` (exit status 2): without ``force`` when
-        the folder holds anything; with it when the folder holds no fieldseek output (it
-        could be any folder: ``--force`` replaces only what a fieldseek command wrote).
+        the folder holds anything; with it when the folder holds no fieldseek output, or an
+        entry no fieldseek command writes (:data:`COMMAND_ENTRIES`): ``--force`` replaces
+        only a folder of fieldseek output, never a file of the user's.
     """
     if not out.is_dir():
         return
@@ -195,6 +200,12 @@ def refuse_used_folder(out: Path, force: bool, option: str = "--out") -> None:
         raise click.ClickException(f"{option} {out}: the folder is not empty and holds no "
                                    "fieldseek output; --force replaces only those, so give "
                                    "an empty or new folder")
+    foreign = sorted(e.name for e in entries if e.name not in COMMAND_ENTRIES)
+    if foreign:
+        raise click.ClickException(f"{option} {out}: the folder also holds {foreign[0]!r}, "
+                                   "which no fieldseek command writes; --force replaces only "
+                                   "a folder of fieldseek output, so move it or give another "
+                                   "folder")
 
 
 def _move_entries(source: Path, target: Path, keep: tuple[Path, ...] = ()) -> None:
