@@ -208,7 +208,22 @@ def _mode_colours(modes: np.ndarray) -> list[str]:
 
 
 def plot_trajectory(result: EpisodeResult, path: str | Path, panels: int = 3) -> Path:
-    """The paper's Fig. 3 (:func:`draw_trajectory`) written to ``path`` (PNG); returns it."""
+    """The paper's Fig. 3 (:func:`draw_trajectory`) written as a PNG.
+
+    Parameters
+    ----------
+    result : EpisodeResult
+        A finished episode.
+    path : str or Path
+        PNG to write.
+    panels : int, optional
+        Number of reconstruction snapshots.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
     return save_figure(draw_trajectory(result, panels), path)
 
 
@@ -304,7 +319,26 @@ def draw_concentration(result: EpisodeResult) -> Figure:
 def plot_mapping_error(curves: dict[str, FloatArray], path: str | Path, dt: float = 1.0,
                        bands: dict[str, tuple[FloatArray, FloatArray]] | None = None,
                        title: str = "mapping error e_M(k), eq. (11)") -> Path:
-    """The paper's Fig. 5 (:func:`draw_mapping_error`) written to ``path`` (PNG); returns it."""
+    """The paper's Fig. 5 (:func:`draw_mapping_error`) written as a PNG.
+
+    Parameters
+    ----------
+    curves : dict of str to ndarray, shape (K+1,)
+        Mapping error per strategy (a mean curve in comparisons).
+    path : str or Path
+        PNG to write.
+    dt : float, optional
+        Step length, to label the axis in steps.
+    bands : dict of str to (lo, hi), optional
+        95% bands per strategy.
+    title : str, optional
+        Axes title.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
     return save_figure(draw_mapping_error(curves, dt, bands, title), path)
 
 

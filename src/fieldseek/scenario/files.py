@@ -168,6 +168,16 @@ def scenario_summary(name: str) -> str:
 
     The comment may run over several lines; the sentence ends at a full stop followed by a
     capital letter or at the comment's end (``v . grad z`` does not end it).
+
+    Parameters
+    ----------
+    name : str
+        A built-in scenario's name.
+
+    Returns
+    -------
+    str
+        The sentence, on one line.
     """
     words: list[str] = []
     for line in scenario_template(name).splitlines():
