@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["EpisodeError", "ScenarioError"]
+__all__ = ["DataFileError", "EpisodeError", "ScenarioError"]
 
 
 class ScenarioError(ValueError):
@@ -17,4 +17,12 @@ class EpisodeError(RuntimeError):
 
     The command line reports it in one line with exit status 1: the input was valid, the run
     failed.
+    """
+
+
+class DataFileError(ScenarioError):
+    """A data file (a result, a readings table) cannot be used; the message says why.
+
+    It names the file and the column, row, variable or value at fault. Bad input like a bad
+    key: one line, exit status 2.
     """

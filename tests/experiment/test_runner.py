@@ -63,7 +63,7 @@ def test_netcdf_round_trip_is_exact(small_scenario, tmp_path):
     import xarray as xr
     with xr.open_dataset(path) as ds:
         assert ds.attrs["strategy"] == "proposed" and ds.attrs["seed"] == 6
-        assert ds["truth_snapshots"].dims == ("snapshot", "x", "y")
+        assert ds["truth_snapshots"].dims == ("time", "y", "x")  # CF order; x across
         assert "flag_meanings" in ds["mode"].attrs
 
 

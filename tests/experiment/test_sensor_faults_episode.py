@@ -131,11 +131,16 @@ def test_bad_sensor_keys_are_refused_in_one_line_naming_the_key(small_scenario, 
     assert named in str(info.value) and "\n" not in str(info.value)
 
 
-def test_a_result_file_from_before_the_fault_fields_still_loads(small_scenario, tmp_path):
+def test_a_result_file_from_before_the_fault_fields_is_refused_naming_what_it_lacks(
+        small_scenario, tmp_path):
+    # Files of an older layout are refused in one line (they also lack the CF layout and the
+    # reading log): the file and the first missing variable are named, not a KeyError.
+    from fieldseek.errors import DataFileError
+
     res = fs.run_episode(small_scenario.with_overrides({"run.steps": 10}), seed=0)
     ds = res.to_dataset().drop_vars(["rejected_readings", "excluded_robots"])
     ds.to_netcdf(tmp_path / "old.nc", engine="netcdf4")
-    old = fs.EpisodeResult.load(tmp_path / "old.nc")
-    assert old.rejected_readings.tolist() == [0] * 11
-    assert old.excluded_robots.tolist() == [-1] * 4
-    np.testing.assert_array_equal(old.mapping_error, res.mapping_error)
+    with pytest.raises(DataFileError) as info:
+        fs.EpisodeResult.load(tmp_path / "old.nc")
+    message = str(info.value)
+    assert "old.nc" in message and "'rejected_readings'" in message and "\n" not in message

@@ -258,7 +258,8 @@ def batch_step_kernel(lo: int, hi: int, control: SlotControl, truths: FloatArray
                               health.model_previous[b], health.ring[b], health.ring_head[b],
                               health.ring_fill[b]),
                 VisitedBuffers(visited.mask[b], visited.sums[b]),
-                sk.Record(tables[b], record.robots[b]), settings)
+                sk.Record(tables[b], record.robots[b], record.log_values[b],
+                          record.log_at[b], record.log_status[b]), settings)
             row = tables[b, k]
             out.bad[b] = not (math.isfinite(row[sk.VALUE_TRUE])
                               and math.isfinite(row[sk.MAPPING_ERROR]))

@@ -205,7 +205,10 @@ class FieldSeekVectorEnv(VectorEnv):
         self._visited = VisitedBuffers(np.zeros((n_env, nx, ny), dtype=bool),
                                        np.zeros((n_env, 3), dtype=np.int64))
         self._record = sk.Record(np.zeros((n_env, k1, len(sk.COLUMNS))),
-                                 np.zeros((n_env, k1, n, 2)))
+                                 np.zeros((n_env, k1, n, 2)),
+                                 # no reading log in a batch: zero rows
+                                 np.zeros((n_env, 0, 0)), np.zeros((n_env, 0, 0, 2)),
+                                 np.zeros((n_env, 0, 0), dtype=np.int8))
         tracker, agent = SourceTracker(sc), self._agent
         self._agent_settings = AgentSettings(
             agent.floats, agent.crop, agent.box, np.stack([tracker.starts, tracker.velocities]),

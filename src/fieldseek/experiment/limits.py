@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import os
 
+from fieldseek.experiment.readings import reading_bytes
 from fieldseek.experiment.step_kernels import COLUMNS
+from fieldseek.robots.sensors import camera_patch_side
 from fieldseek.scenario import MAX_SEED, Scenario, ScenarioError
 
 __all__ = [
@@ -28,6 +30,7 @@ __all__ = [
     "check_memory",
     "comparison_bytes",
     "episode_bytes",
+    "reading_slots",
     "format_bytes",
     "memory_limit",
     "simulation_bytes",
@@ -107,8 +110,11 @@ def episode_bytes(scenario: Scenario, steps: int | None = None) -> int:
     -------
     int
         Table (K+1, 15) and robots (K+1, N, 2) float64, the mode column, three snapshot stacks
-        of (nx, ny) float64 (the runner keeps one spare snapshot), the working grids and, for
-        the ``enkf`` mapper, two grids per ensemble member.
+        of (nx, ny) float64 (the runner keeps one spare snapshot), the working grids, for
+        the ``enkf`` mapper two grids per ensemble member, and the reading log: (K+1) x
+        :func:`reading_slots` slots, in the runner and in the result
+        (:func:`~fieldseek.experiment.readings.reading_bytes`; a camera's patch makes it
+        large: a 9 x 9 patch on 4 robots logs 324 readings a step, ~24 kB).
     """
     k = scenario.run.steps if steps is None else int(steps)
     rows = k + 1
@@ -121,7 +127,26 @@ def episode_bytes(scenario: Scenario, steps: int | None = None) -> int:
     if getattr(estimation, "method", "paper") == "enkf":  # the ensemble and its forecast
         members = ENSEMBLE_COPIES * int(getattr(estimation, "ensemble", 0))
     return (rows * per_step + SNAPSHOT_STACKS * snapshots * grid
-            + (WORKING_GRIDS + members) * grid)
+            + (WORKING_GRIDS + members) * grid + reading_bytes(k, reading_slots(scenario)))
+
+
+def reading_slots(scenario: Scenario) -> int:
+    """Reading slots per step of ``scenario``'s team: N, or N x a camera patch's nodes.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (``robots.count``, ``robots.sensing``, ``robots.camera_half_width``).
+
+    Returns
+    -------
+    int
+        N·S, the readings the runner logs per step at most.
+    """
+    robots = scenario.robots
+    per = (camera_patch_side(robots.camera_half_width, scenario.grid.spacing) ** 2
+           if robots.sensing == "camera" else 1)
+    return robots.count * per
 
 
 def simulation_bytes(scenario: Scenario, steps: int, record_every: int) -> int:

@@ -1,10 +1,17 @@
 """EpisodeResult: every array an episode records, its summary, and netCDF I/O.
 
-The netCDF layout (CF-1.8 style) has dimensions ``step`` (K+1), ``robot`` (N), ``xy`` (2),
-``snapshot`` (T), ``x`` and ``y`` (the grid), ``destination`` (M), ``source`` (S) and
-``true_source`` (Q). The mode is stored as a byte flag with CF ``flag_values`` and
-``flag_meanings``; global attributes name the scenario, strategy, seed and version, and carry the
-scenario's key tree as JSON.
+The netCDF layout follows CF-1.8 and what xarray expects (:mod:`fieldseek.experiment.netcdf`):
+dimensions ``step`` (K+1, coordinate ``step``, with the auxiliary ``step_time`` in s),
+``robot`` (N), ``xy`` (2, labelled ``"x"``, ``"y"``: ``ds.center.sel(xy="x")``), ``time``
+(the T snapshots: a CF time coordinate in s), ``x`` and ``y`` (the grid's nodes, m),
+``destination`` (M), ``source`` (S), ``source_estimate``, ``true_source`` (Q) and ``reading``
+(every reading, :mod:`fieldseek.experiment.readings`). Every field is on ``(time, y, x)``, so
+``ds.truth_snapshots.sel(time=150.0).plot()`` draws x across; in memory the stacks stay
+``[t, i, j]`` = ``(t, x, y)`` (DESIGN.md §3) and are transposed at the file boundary only.
+The mode is a byte flag with CF ``flag_values`` and ``flag_meanings``; global attributes name
+the scenario, strategy, seed and version, and carry the scenario's key tree as JSON.
+:meth:`EpisodeResult.load` refuses, in one line, a file that is not a result of this layout
+(an older one, or a ``field.nc`` of ``fieldseek simulate``), naming the file and what it lacks.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import numpy as np
 import xarray as xr
 
 from fieldseek._version import __version__
+from fieldseek.errors import DataFileError
 from fieldseek.experiment.metrics import (
     ERROR_TARGETS,
     SourceMatch,
@@ -25,14 +33,23 @@ from fieldseek.experiment.metrics import (
     path_length,
     steps_to_error,
 )
-from fieldseek.experiment.netcdf import NETCDF_ENGINE, grid_coords, save_dataset
+from fieldseek.experiment.netcdf import (
+    field_to_file,
+    file_to_field,
+    grid_coords,
+    open_checked,
+    save_dataset,
+    time_coord,
+)
+from fieldseek.experiment.readings import READING_VARIABLES, ReadingLog
 from fieldseek.field.grid import FloatArray, Grid
 
-#: (name, dims, units, long name) of every array variable.
 #: Units in files: a domain unit is written as a metre and a time unit as a second (CF needs
 #: a unit; fieldseek's own are unnamed); concentration is in the scenario's own units ("1").
 _LENGTH, _TIME, _SPEED, _PER_LENGTH, _AREA_RATE = "m", "s", "m s-1", "m-1", "m2 s-1"
-#: (name, dims, units, long name) of every array variable.
+#: The dimensions of a snapshot stack in a file (in memory: (time, x, y)).
+FIELD_DIMS = ("time", "y", "x")
+#: (name, dims in the file, units, long name) of every array variable.
 _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("mapping_error", ("step",), "1", "mapping error e_M of eq. (11)"),
     ("normalized_error", ("step",), "1", "mapping error over sum of |z|"),
@@ -54,10 +71,10 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("true_sources", ("true_source", "xy"), _LENGTH, "true plume centres at step 0"),
     ("true_source_velocity", ("true_source", "xy"), _SPEED,
      "velocity of each true plume centre"),
-    ("snapshot_steps", ("snapshot",), "1", "step of each snapshot"),
-    ("truth_snapshots", ("snapshot", "x", "y"), "1", "true field"),
-    ("estimate_snapshots", ("snapshot", "x", "y"), "1", "reconstructed field"),
-    ("std_snapshots", ("snapshot", "x", "y"), "1",
+    ("snapshot_steps", ("time",), "1", "step of each snapshot"),
+    ("truth_snapshots", FIELD_DIMS, "1", "true field"),
+    ("estimate_snapshots", FIELD_DIMS, "1", "reconstructed field"),
+    ("std_snapshots", FIELD_DIMS, "1",
      "standard deviation of the reconstruction (NaN: the method has none)"),
     ("diffusion_estimate", ("step",), _AREA_RATE, "diffusion coefficient theta used by the mapper"),
     ("advection_estimate", ("step", "xy"), _SPEED, "wind velocity v used by the mapper"),
@@ -68,8 +85,10 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("excluded_robots", ("robot",), "1",
      "step each robot's sensor was excluded as frozen (-1: never)"),
 )
-#: Variables a file written before they existed may lack, with how to fill them in.
-_OPTIONAL = {"rejected_readings": ("step", 0), "excluded_robots": ("robot", -1)}
+#: Variables a result may go without: a mapper without σ stores no σ stack.
+_OPTIONAL = frozenset({"std_snapshots"})
+#: Labels of the ``xy`` dimension (``ds.center.sel(xy="x")``).
+XY_LABELS = ("x", "y")
 #: Two-sigma coverage: the fraction of nodes with |z - ẑ| <= CALIBRATION_SIGMAS σ.
 CALIBRATION_SIGMAS = 2.0
 _MODES_ATTR = "mode_names"
@@ -144,6 +163,9 @@ class EpisodeResult:
         Readings the cooperative filter's innovation gate rejected at each step.
     excluded_robots : ndarray of int64, shape (N,)
         Step at which each robot's sensor was found frozen and excluded (-1: never).
+    readings : ReadingLog
+        Every reading of the run: time, robot, position, value, noise std and whether it
+        was used, rejected or missing (:mod:`fieldseek.experiment.readings`).
     """
 
     scenario: str
@@ -187,6 +209,7 @@ class EpisodeResult:
     confidence_step: int = -1
     rejected_readings: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     excluded_robots: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    readings: ReadingLog = field(default_factory=ReadingLog.empty)
 
     @property
     def steps(self) -> int:
@@ -309,30 +332,36 @@ class EpisodeResult:
             "steps_to_error": {f"{x:g}": self.steps_to_error(x) for x in ERROR_TARGETS},
             "rejected_readings": int(np.sum(self.rejected_readings)),
             "excluded_robots": [int(k) for k in self.excluded_robots],
+            "readings": self.readings.counts(),
             "wall_seconds": wall,
             "steps_per_second": self.steps / wall if wall > 0 else float("inf"),
         }
 
     def to_dataset(self) -> xr.Dataset:
         """The result as an xarray dataset (see the module docstring for the layout)."""
-        data: dict[str, Any] = {
-            name: xr.DataArray(np.asarray(getattr(self, name)), dims=dims,
-                               attrs={"units": units, "long_name": long})
-            for name, dims, units, long in _VARIABLES
-        }
+        data: dict[str, Any] = {}
+        for name, dims, units, long in _VARIABLES:
+            value = getattr(self, name)
+            if value is None:  # a mapper without σ: no σ stack
+                continue
+            value = field_to_file(value) if dims == FIELD_DIMS else np.asarray(value)
+            data[name] = xr.DataArray(value, dims=dims, attrs={"units": units,
+                                                               "long_name": long})
         names = sorted(set(self.mode.tolist()))
         codes = np.array([names.index(m) for m in self.mode.tolist()], dtype=np.int8)
         data["mode"] = xr.DataArray(codes, dims="step", attrs={
             "long_name": "planner mode", "flag_values": np.arange(len(names), dtype=np.int8),
             "flag_meanings": " ".join(names)})
+        data.update(self.readings.data_vars())
         coords: dict[str, Any] = dict(grid_coords(self.grid))
-        coords["step"] = xr.DataArray(np.arange(self.steps + 1), dims="step",
-                                      attrs={"long_name": "time step k"})
-        coords["time"] = xr.DataArray(np.arange(self.steps + 1) * self.dt, dims="step",
-                                      attrs={"units": _TIME, "long_name": "simulation time"})
-        # Label the snapshots by their step, so that ``ds.sel(snapshot=300)`` works.
-        coords["snapshot"] = xr.DataArray(np.asarray(self.snapshot_steps), dims="snapshot",
-                                          attrs={"long_name": "step of the snapshot"})
+        steps = np.arange(self.steps + 1)
+        coords["step"] = xr.DataArray(steps, dims="step",
+                                      attrs={"units": "1", "long_name": "time step k"})
+        coords["step_time"] = xr.DataArray(steps * self.dt, dims="step",
+                                           attrs={"units": _TIME, "long_name": "time of step k"})
+        coords["time"] = time_coord(np.asarray(self.snapshot_steps) * self.dt)
+        coords["xy"] = xr.DataArray(list(XY_LABELS), dims="xy",
+                                    attrs={"long_name": "vector component"})
         attrs = {"Conventions": "CF-1.8", "title": "fieldseek episode",
                  "scenario": self.scenario, "strategy": self.strategy, "seed": int(self.seed),
                  "estimation_method": self.estimation_method,
@@ -349,19 +378,40 @@ class EpisodeResult:
 
     @classmethod
     def load(cls, path: str | Path) -> EpisodeResult:
-        """Read a result written by :meth:`save`."""
-        with xr.open_dataset(path, engine=NETCDF_ENGINE) as ds:
-            ds = ds.load()
+        """Read a result written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            A ``result.nc``.
+
+        Returns
+        -------
+        EpisodeResult
+            Equal to the saved one (:meth:`equals`); the snapshot stacks keep their dtype.
+
+        Raises
+        ------
+        DataFileError
+            In one line naming the file: not a readable netCDF file, or not a result of this
+            layout (the first missing variable named; a ``field.nc`` is recognised as one).
+        """
+        required = ["mode", *(n for n, *_ in _VARIABLES if n not in _OPTIONAL),
+                    *(n for _, n, *_ in READING_VARIABLES)]
+        ds = open_checked(path, required, what="an episode result",
+                          dims={"truth_snapshots": FIELD_DIMS})
         meanings = str(ds["mode"].attrs["flag_meanings"]).split(" ")
         mode = np.array([meanings[int(c)] for c in ds["mode"].values])
         x = ds["x"].values
         grid = Grid(int(ds.sizes["x"]), int(ds.sizes["y"]), float(ds.attrs["spacing"]))
         if len(x) > 1 and not np.isclose(x[1] - x[0], grid.spacing):
-            raise ValueError(f"{path}: x coordinates do not match the stored spacing")
-        arrays = {name: ds[name].values for name, *_ in _VARIABLES if name in ds}
-        for name, (dim, fill) in _OPTIONAL.items():
-            if name not in arrays:
-                arrays[name] = np.full(ds.sizes[dim], fill, dtype=np.int64)
+            raise DataFileError(f"{path}: x coordinates do not match the stored spacing")
+        arrays: dict[str, Any] = {}
+        for name, dims, *_ in _VARIABLES:
+            if name in ds:
+                values = ds[name].values
+                arrays[name] = file_to_field(values) if dims == FIELD_DIMS else values
+        arrays.setdefault("std_snapshots", None)
         return cls(scenario=str(ds.attrs["scenario"]), strategy=str(ds.attrs["strategy"]),
                    seed=int(ds.attrs["seed"]), dt=float(ds.attrs["dt"]), grid=grid,
                    mode=mode, wall_seconds=float(ds.attrs["wall_seconds"]),
@@ -369,7 +419,8 @@ class EpisodeResult:
                    speed_clamps=int(ds.attrs["speed_clamps"]),
                    end_reason=str(ds.attrs["end_reason"]),
                    confidence_step=int(ds.attrs["confidence_step"]),
-                   scenario_tree=json.loads(str(ds.attrs["scenario_toml_json"])), **arrays)
+                   scenario_tree=json.loads(str(ds.attrs["scenario_toml_json"])),
+                   readings=ReadingLog.from_dataset(ds), **arrays)
 
     def equals(self, other: EpisodeResult, *, ignore_wall_time: bool = True) -> bool:
         """True when every recorded array and attribute is identical, bit for bit."""
@@ -377,7 +428,13 @@ class EpisodeResult:
             if ignore_wall_time and f.name == "wall_seconds":
                 continue
             a, b = getattr(self, f.name), getattr(other, f.name)
-            if isinstance(a, np.ndarray):
+            if isinstance(a, ReadingLog):
+                if not (isinstance(b, ReadingLog) and a.equals(b)):
+                    return False
+            elif a is None or b is None:
+                if a is not b:
+                    return False
+            elif isinstance(a, np.ndarray):
                 nan_ok = a.dtype.kind == "f"  # NaN marks "no σ": equal to itself here
                 if a.shape != b.shape or not np.array_equal(a, b, equal_nan=nan_ok):
                     return False

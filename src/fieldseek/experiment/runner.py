@@ -43,6 +43,7 @@ from fieldseek.estimation.mapper import (
 from fieldseek.estimation.paper.fill import NO_FILL
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.limits import check_episode
+from fieldseek.experiment.readings import ReadingBuffers
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.field.grid import FloatArray
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
@@ -77,17 +78,18 @@ class _Recorder:
     truth_snapshots: FloatArray
     estimate_snapshots: FloatArray
     std_snapshots: FloatArray
+    log: ReadingBuffers  # every slot's reading of every step, written by the observe kernel
     snapshots_taken: int = 0
 
     @classmethod
     def allocate(cls, steps: int, robots: int, shape: tuple[int, int],
-                 record_every: int) -> _Recorder:
+                 record_every: int, slots: int) -> _Recorder:
         n = steps + 1
         marks = snapshot_steps(steps, record_every)
         stack = (len(marks) + 1, *shape)
         return cls(np.zeros((n, len(sk.COLUMNS))), np.zeros((n, robots, 2)),
                    np.empty(n, dtype=object), marks, np.zeros(stack), np.zeros(stack),
-                   np.zeros(stack))
+                   np.zeros(stack), ReadingBuffers.allocate(n, slots))
 
     def column(self, index: int, n: int) -> FloatArray:
         """Steps 0..n-1 of one column of the table (a contiguous copy)."""
@@ -274,7 +276,7 @@ class _EpisodeLoop:
         self.visited_buffers = self.visited.kernel_buffers()  # marked by observe_kernel
         self.ctx = self._planning_context()
         self.rec = _Recorder.allocate(budget, sc.robots.count, sc.grid.shape,
-                                      sc.run.record_every)
+                                      sc.run.record_every, self.readings.size)
         if self.paper_fast_path:  # no σ: no expected error, from the first step on
             self.rec.table[:, sk.EXPECTED_ERROR] = np.nan
         self.bind_kernel_groups()
@@ -376,7 +378,7 @@ class _EpisodeLoop:
         """
         self.team = sk.Team(self.positions, self.offsets, self.active)
         self.health_buffers = self.health.kernel_buffers()
-        self.record = sk.Record(self.rec.table, self.rec.robots)
+        self.record = sk.Record(self.rec.table, self.rec.robots, *self.rec.log)
         self.observe_fields = sk.spread(self.team, self.sensors, self.belief,
                                         self.health_buffers, self.visited_buffers, self.record,
                                         self.settings)
@@ -580,4 +582,5 @@ class _EpisodeLoop:
             speed_clamps=self.speed_clamps, end_reason=self.end_reason,
             expected_error=col(sk.EXPECTED_ERROR, n), confidence_step=self.confidence_step,
             rejected_readings=rec.table[:n, sk.REJECTED].astype(np.int64),
+            readings=rec.log.logged(n, self.per_robot, sc.field.dt, sc.robots.noise_std),
             excluded_robots=self.health.excluded_step.copy())

@@ -43,6 +43,12 @@ import numpy as np
 from fieldseek.estimation.kalman import predict_in_place, update_in_place
 from fieldseek.estimation.paper.fill import fill_kernel, overwrite_nodes_kernel
 from fieldseek.experiment.metrics import error_sums_kernel
+from fieldseek.experiment.readings import (
+    READING_ABSENT,
+    READING_MISSING,
+    READING_REJECTED,
+    READING_USED,
+)
 from fieldseek.field.grid import BoolArray, FloatArray, bilinear_kernel, polygon_mask_kernel
 from fieldseek.planning.visited import VisitedBuffers, mark_kernel
 from fieldseek.robots.dynamics import euler_kernel
@@ -84,6 +90,7 @@ COLUMNS = ("mapping_error", "normalized_error", "rmse", "centre_x", "centre_y",
 #: last step was in a burst.
 (FOOTPRINT, MIN_READINGS, FILL_MODE, CAMERA, SIDE, STUCK_STEP, MIN_TRUSTED,
  BURST_STATE) = range(8)
+
 
 
 class Team(NamedTuple):
@@ -172,16 +179,30 @@ class FilterBuffers(NamedTuple):
 class Record(NamedTuple):
     """What the observe kernel records of each step.
 
+    The reading log (``log_values``, ``log_at``, ``log_status``) may have zero rows
+    (shape ``(0, 0)``, ``(0, 0, 2)``, ``(0, 0)``): nothing is logged then.
+
     Parameters
     ----------
     table : ndarray, shape (K+1, len(COLUMNS))
         One row per step of the quantities :data:`COLUMNS` names.
     robots : ndarray, shape (K+1, N, 2)
         The robot positions at each step, domain units.
+    log_values : ndarray, shape (K+1, N·S)
+        Each slot's reading as the sensor reported it (before the sensor-health test and
+        the filter's gate), concentration units; NaN where missing.
+    log_at : ndarray, shape (K+1, N·S, 2)
+        Where each slot's reading was taken, domain units.
+    log_status : ndarray of int8, shape (K+1, N·S)
+        A status of :mod:`fieldseek.experiment.readings`, or ``READING_ABSENT`` (no
+        reading: a lost robot's slot, or a camera slot outside Ω).
     """
 
     table: FloatArray
     robots: FloatArray
+    log_values: FloatArray
+    log_at: FloatArray
+    log_status: np.ndarray
 
 
 class KernelSettings(NamedTuple):
@@ -297,6 +318,30 @@ def _active_rows(a: FloatArray, active: BoolArray) -> FloatArray:
     return a[active]
 
 
+@numba.njit(cache=True)
+def _log_raw(readings: FloatArray, sensed_at: FloatArray, k: int, record: Record) -> None:
+    """Copy step ``k``'s readings as reported, and where they were taken, into the log."""
+    for s in range(readings.shape[0]):
+        record.log_values[k, s] = readings[s]
+        record.log_at[k, s, 0], record.log_at[k, s, 1] = sensed_at[s, 0], sensed_at[s, 1]
+
+
+@numba.njit(cache=True)
+def _log_status(readings: FloatArray, sensed_at: FloatArray, active: BoolArray, per: int,
+                k: int, record: Record) -> None:
+    """Each logged slot's status once the health test and the filter's gate have run."""
+    status = record.log_status
+    for s in range(readings.shape[0]):
+        if not active[s // per] or np.isnan(sensed_at[s, 0]):
+            status[k, s] = READING_ABSENT
+        elif np.isnan(record.log_values[k, s]):
+            status[k, s] = READING_MISSING
+        elif np.isnan(readings[s]):
+            status[k, s] = READING_REJECTED
+        else:
+            status[k, s] = READING_USED
+
+
 @numba.njit(cache=True, inline="always")
 def observe_kernel(truth: FloatArray, estimate: FloatArray, k: int, team: Team,
                    sensors: SensorBuffers, belief: FilterBuffers, health: HealthBuffers,
@@ -354,6 +399,9 @@ def observe_kernel(truth: FloatArray, estimate: FloatArray, k: int, team: Team,
     fault_kernel(readings, per, floats[NOISE_STD], sensors.normals, sensors.uniforms,
                  floats[DROPOUT], active, fault_draws[first:], floats[OUTLIER_RATE],
                  floats[OUTLIER_AMP], stuck, phase, sensors.frozen, burst)
+    logging = record.log_values.shape[0] > 0
+    if logging:
+        _log_raw(readings, sensed_at, k, record)
     if floats[FROZEN_RATIO] > 0.0:
         frozen_check_kernel(readings, per, positions, active, health.trusted, health.previous,
                             health.model_previous, health.ring, health.ring_head,
@@ -365,6 +413,8 @@ def observe_kernel(truth: FloatArray, estimate: FloatArray, k: int, team: Team,
         belief.mean, belief.cov, belief.centre, cx, cy, sensed_at, readings,
         floats[MEASUREMENT_VAR], floats[FOOTPRINT_VAR], ints[MIN_READINGS], floats[GATE2],
         floats[MODEL_VAR], belief.scratch_mean, belief.scratch_cov)
+    if logging:
+        _log_status(readings, sensed_at, active, per, k, record)
     if floats[FROZEN_RATIO] > 0.0:
         remember_model_kernel(belief.mean, belief.centre, positions, readings, per,
                               health.model_previous)
@@ -405,6 +455,7 @@ def observe_entry(truth: FloatArray, estimate: FloatArray, k: int, positions: Fl
                   excluded_step: np.ndarray, previous: FloatArray, model_previous: FloatArray,
                   ring: FloatArray, ring_head: np.ndarray, ring_fill: np.ndarray,
                   mask: BoolArray, sums: np.ndarray, table: FloatArray, robots: FloatArray,
+                  log_values: FloatArray, log_at: FloatArray, log_status: np.ndarray,
                   floats: FloatArray, ints: np.ndarray) -> None:
     """:func:`observe_kernel` called from Python: its groups come as their fields, in order.
 
@@ -427,7 +478,7 @@ def observe_entry(truth: FloatArray, estimate: FloatArray, k: int, positions: Fl
         The fields of :class:`~fieldseek.robots.sensor_health.HealthBuffers`.
     mask, sums : ndarray
         The fields of :class:`~fieldseek.planning.visited.VisitedBuffers`.
-    table, robots : ndarray
+    table, robots, log_values, log_at, log_status : ndarray
         The fields of :class:`Record`.
     floats, ints : ndarray
         The fields of :class:`KernelSettings`.
@@ -438,7 +489,8 @@ def observe_entry(truth: FloatArray, estimate: FloatArray, k: int, positions: Fl
                    FilterBuffers(mean, cov, centre, scratch_mean, scratch_cov),
                    HealthBuffers(trusted, excluded_step, previous, model_previous, ring,
                                  ring_head, ring_fill),
-                   VisitedBuffers(mask, sums), Record(table, robots),
+                   VisitedBuffers(mask, sums),
+                   Record(table, robots, log_values, log_at, log_status),
                    KernelSettings(floats, ints))
 
 
