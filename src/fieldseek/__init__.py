@@ -12,6 +12,7 @@ The public API::
 from fieldseek._version import __version__
 from fieldseek.errors import EpisodeError
 from fieldseek.estimation.registry import available_mappers, build_mapper, register_mapper
+from fieldseek.experiment.reconstruct import Reconstruction, reconstruct
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.experiment.runner import run_episode
 from fieldseek.planning.registry import available_strategies, build_planner, register_strategy
@@ -19,8 +20,9 @@ from fieldseek.scenario import Scenario, ScenarioError, builtin_scenarios, load_
 from fieldseek.truth import simulate_field
 
 __all__ = [
-    "EpisodeError", "EpisodeResult", "Scenario", "ScenarioError", "__version__",
+    "EpisodeError", "EpisodeResult", "Reconstruction", "Scenario", "ScenarioError",
+    "__version__",
     "available_mappers", "available_strategies", "build_mapper", "build_planner",
     "builtin_scenarios", "load_scenario", "register_mapper", "register_strategy",
-    "run_episode", "simulate_field",
+    "reconstruct", "run_episode", "simulate_field",
 ]

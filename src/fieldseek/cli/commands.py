@@ -345,10 +345,12 @@ def _step(k: float | None) -> str:
 
 
 def _register_study_commands() -> None:
+    from fieldseek.cli.reconstruct import reconstruct
     from fieldseek.cli.sweep import report, sweep
 
     cli.add_command(sweep)
     cli.add_command(report)
+    cli.add_command(reconstruct)
 
 
 _register_study_commands()
