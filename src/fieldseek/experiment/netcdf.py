@@ -181,6 +181,18 @@ def save_dataset(ds: xr.Dataset, path: str | Path) -> Path:
     array (cfchecker reads no variable-length strings) and named in the ``coordinates``
     attribute of the variables on it, so that CF readers take it for the labels it is and
     xarray reads it back as the dimension's index (``ds.center.sel(xy="x")``).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The dataset (not modified).
+    path : str or Path
+        The file to write.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
     ds = ds.copy(deep=False)
     labels = [str(n) for n, c in ds.coords.items() if n in ds.dims and c.dtype.kind in "USO"]
