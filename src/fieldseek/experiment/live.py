@@ -21,17 +21,21 @@ Point and footprint sensing (one reading per robot and step) are supported.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from fieldseek.estimation.kalman import predict_in_place, update_in_place
 from fieldseek.estimation.mapper import Mapper, Readings, expected_error_terms
 from fieldseek.estimation.paper.fill import NO_FILL
 from fieldseek.experiment import step_kernels as sk
-from fieldseek.experiment.readings import READING_MISSING, READING_REJECTED, READING_USED
+from fieldseek.experiment.assimilate import (
+    MIN_FILTER_NOISE_STD,
+    TeamFilter,
+    reading_status,
+    team_centre,
+)
 from fieldseek.experiment.result import EpisodeResult
-from fieldseek.experiment.runner import MIN_FILTER_NOISE_STD, _EpisodeLoop
+from fieldseek.experiment.runner import _EpisodeLoop
 from fieldseek.experiment.session import EpisodeSession
 from fieldseek.field.grid import FloatArray
 from fieldseek.planning.base import Command, Observation, Planner
@@ -86,6 +90,11 @@ class _LiveLoop(_EpisodeLoop):
         self.paper_fast_path = False  # the mapper's own update and forecast
         self.ints[sk.FILL_MODE] = NO_FILL
         self.pending_std = self.sc.robots.noise_std
+        # the filter's hyperparameters as the runner's, on the loop's own belief and test
+        built = TeamFilter.build(self.sc, self.sc.robots.noise_std, self.kf_centre, 1)
+        self.team_filter = replace(built, mean=self.kf_mean, cov=self.kf_cov,
+                                   centre=self.kf_centre, scratch_mean=self.belief.scratch_mean,
+                                   scratch_cov=self.belief.scratch_cov, health=self.health)
 
     def _check_finite(self, k: int, row: FloatArray) -> None:
         if not math.isfinite(row[sk.VALUE]):
@@ -97,18 +106,9 @@ class _LiveLoop(_EpisodeLoop):
         log = rec.log
         log.values[k] = values
         log.at[k] = pos
-        self.health.check(values, pos, act, self.kf_mean, self.kf_centre, k)
-        cx, cy = _centre(pos, act)
         std = max(self.pending_std, MIN_FILTER_NOISE_STD)
-        _, _, rejected = update_in_place(
-            self.kf_mean, self.kf_cov, self.kf_centre, cx, cy, pos, values, std * std,
-            self.floats[sk.FOOTPRINT_VAR], int(self.ints[sk.MIN_READINGS]),
-            self.floats[sk.GATE2], self.floats[sk.MODEL_VAR], self.belief.scratch_mean,
-            self.belief.scratch_cov)
-        self.health.remember(self.kf_mean, self.kf_centre, pos, values)
-        log.status[k] = np.where(~act, sk.READING_ABSENT, np.where(
-            np.isnan(log.values[k]), READING_MISSING,
-            np.where(np.isnan(values), READING_REJECTED, READING_USED)))
+        cx, cy, rejected = self.team_filter.observe(k, pos, act, pos, values, std)
+        log.status[k] = np.where(act, reading_status(log.values[k], values), sk.READING_ABSENT)
         if act.sum() >= 3:
             self.visited.mark_polygon(pos[act])
         row = rec.table[k]
@@ -139,16 +139,6 @@ class _LiveLoop(_EpisodeLoop):
 
     def _advance_truth(self) -> None:
         """No truth to step."""
-
-
-def _centre(positions: FloatArray, active: np.ndarray) -> tuple[float, float]:
-    """Mean of the active robots (in index order, as the step kernel sums)."""
-    sx, sy, m = 0.0, 0.0, 0
-    for i in np.flatnonzero(active):
-        sx += float(positions[i, 0])
-        sy += float(positions[i, 1])
-        m += 1
-    return sx / m, sy / m
 
 
 class LiveSession(EpisodeSession):
@@ -253,13 +243,8 @@ class LiveSession(EpisodeSession):
         k = self._fed
         if k > 0:  # the filter's prediction across the move the robots made
             cx, cy = loop.rec.table[k - 1, sk.CENTRE_X], loop.rec.table[k - 1, sk.CENTRE_Y]
-            nx, ny = _centre(pos, loop.active)
-            mx, my = nx - cx, ny - cy
-            f = loop.floats
-            predict_in_place(loop.kf_mean, loop.kf_cov, loop.kf_centre, mx, my,
-                             mx - f[sk.WIND_X] * f[sk.DT], my - f[sk.WIND_Y] * f[sk.DT],
-                             f[sk.THETA_DT], f[sk.PROCESS_NOISE:sk.PROCESS_NOISE + 6],
-                             loop.belief.scratch_mean, loop.belief.scratch_cov)
+            nx, ny = team_centre(pos, loop.active)
+            loop.team_filter.predict(nx - cx, ny - cy)
         loop.positions[:] = pos
         loop.readings[:] = vals
         loop.pending_std = self.scenario.robots.noise_std if noise_std is None else noise_std

@@ -30,36 +30,26 @@ import xarray as xr
 
 from fieldseek._version import __version__
 from fieldseek.errors import DataFileError
-from fieldseek.estimation.kalman import (
-    CAMERA_MODEL_ERROR,
-    CooperativeKF,
-    predict_in_place,
-    update_in_place,
-)
-from fieldseek.estimation.kalman import init as kf_init
 from fieldseek.estimation.mapper import Mapper, MappingContext, Readings, has_std, needs_truth
+from fieldseek.experiment.assimilate import (
+    MIN_FILTER_NOISE_STD,
+    TeamFilter,
+    reading_status,
+    team_centre,
+)
+from fieldseek.experiment.limits import reading_slots
 from fieldseek.experiment.metrics import error_sums_kernel
 from fieldseek.experiment.netcdf import field_to_file, grid_coords, save_dataset, time_coord
 from fieldseek.experiment.reading_files import LoggedReadings, read_readings
-from fieldseek.experiment.readings import (
-    READING_MISSING,
-    READING_REJECTED,
-    READING_USED,
-    ReadingLog,
-)
+from fieldseek.experiment.readings import READING_MISSING, ReadingLog
 from fieldseek.experiment.result import EpisodeResult
 from fieldseek.field.grid import FloatArray, Grid
-from fieldseek.robots.sensor_health import SensorHealth
-from fieldseek.robots.sensors import SensingMode, SensorModel
 from fieldseek.scenario import Scenario, load_scenario
 from fieldseek.scenario.schema import scenario_from_dict
 from fieldseek.truth import snapshot_steps
 
-__all__ = ["MIN_FILTER_NOISE_STD", "Reconstruction", "logged_readings", "reconstruct",
+__all__ = ["Reconstruction", "logged_readings", "reconstruct",
            "reconstruct_logged", "reconstruction_scenario", "replay"]
-
-#: As the runner's: the smallest measurement standard deviation given to the filter.
-MIN_FILTER_NOISE_STD = 1e-4
 
 
 @dataclass(frozen=True)
@@ -235,14 +225,62 @@ def _team(log: ReadingLog, steps: np.ndarray, last: int, n: int,
     return _Team(positions, active, bounds, slot)
 
 
-def _centre(positions: FloatArray, active: np.ndarray) -> tuple[float, float]:
-    """Mean of the active robots, summed in index order as the step kernel sums it."""
-    sx, sy, m = 0.0, 0.0, 0
-    for i in np.flatnonzero(active):
-        sx += float(positions[i, 0])
-        sy += float(positions[i, 1])
-        m += 1
-    return sx / m, sy / m
+@dataclass
+class _Frames:
+    """The frames a replay keeps, filled as it reaches their steps."""
+
+    marks: list[int]
+    estimate: FloatArray  # (T, nx, ny)
+    std: FloatArray | None
+    taken: int = 0
+
+    def offer(self, k: int, state: Any) -> None:
+        """Keep the map (and σ) of step ``k`` when it is the next frame's."""
+        if self.taken < len(self.marks) and k == self.marks[self.taken]:
+            self.estimate[self.taken] = state.mean
+            if self.std is not None:
+                self.std[self.taken] = state.std
+            self.taken += 1
+
+
+def _frame_steps(sc: Scenario, last: int, frames: np.ndarray | None) -> list[int]:
+    """The frame steps: given ones within 0..last, or every ``run.record_every``; and last."""
+    wanted = snapshot_steps(last, sc.run.record_every) if frames is None else frames
+    return sorted({int(k) for k in wanted if 0 <= k <= last} | {last})
+
+
+def _mapping_context(sc: Scenario, noise: float, last: int) -> MappingContext:
+    """The mapper's context as the runner builds it (the readings' noise, the budget)."""
+    f, est = sc.field, sc.estimation
+    return MappingContext(
+        grid=sc.grid, boundary=sc.domain.boundary, scheme=f.scheme, dt=f.dt,
+        diffusion=f.diffusion, advection=np.asarray(f.advection, dtype=np.float64),
+        noise_std=max(noise, MIN_FILTER_NOISE_STD), steps=max(last, sc.run.steps),
+        identify=est.identify, prior_diffusion=est.prior_diffusion,
+        prior_advection=np.asarray(est.prior_advection, dtype=np.float64))
+
+
+def _noise(sc: Scenario, log: ReadingLog) -> tuple[FloatArray, float]:
+    """Each reading's noise std (the scenario's where none is given) and one for the team."""
+    std = np.where(np.isnan(log.std), sc.robots.noise_std, log.std)
+    same = bool((std == std[0]).all())
+    return std, float(std[0]) if same else float(np.sqrt(np.mean(std ** 2)))
+
+
+def _mapper_readings(k: int, team: _Team, values: FloatArray, sensed: FloatArray, per: int,
+                     noise: float, centre: tuple[float, float], flt: TeamFilter,
+                     declared: tuple[np.ndarray, FloatArray]) -> Readings:
+    """Step ``k``'s readings as the runner hands them to a mapper (``_EpisodeLoop._readings``)."""
+    active, positions = team.active[k], team.positions[k]
+    if per == 1:
+        where, vals, sensors = positions[active], values[active], None
+    else:
+        take = np.repeat(active, per) & ~np.isnan(sensed[:, 0])
+        where, vals, sensors = sensed[take], values[take], positions[active]
+    steps, places = declared
+    return Readings(step=k, positions=where, values=vals, noise_std=noise,
+                    centre=np.array(centre), filter_mean=flt.mean.copy(),
+                    declared=places[steps < k], sensors=sensors)
 
 
 def replay(sc: Scenario, logged: LoggedReadings, mapper: Mapper, *, seed: int,
@@ -265,7 +303,7 @@ def replay(sc: Scenario, logged: LoggedReadings, mapper: Mapper, *, seed: int,
     Returns
     -------
     Reconstruction
-        Its ``truth`` is None (:func:`reconstruct` adds it).
+        Its ``truth`` is None (:func:`reconstruct_logged` adds it).
     list of int
         The frame steps.
     """
@@ -273,102 +311,54 @@ def replay(sc: Scenario, logged: LoggedReadings, mapper: Mapper, *, seed: int,
         raise DataFileError(f"mapper {mapper.name!r} reads the true field (an oracle): it "
                             "cannot reconstruct from readings")
     _check_inside(logged, sc)
-    log, dt, n = logged.log, sc.field.dt, sc.robots.count
-    steps = _steps_of(log, dt)
+    log, n, res = logged.log, sc.robots.count, logged.result
+    steps = _steps_of(log, sc.field.dt)
     last = int(steps[-1])
-    marks = sorted({int(k) for k in (snapshot_steps(last, sc.run.record_every)
-                                      if frames is None else frames) if 0 <= k <= last} | {last})
-    res = logged.result
+    marks = _frame_steps(sc, last, frames)
     team = _team(log, steps, last, n, None if res is None else res.robots)
-    robots, f = sc.robots, sc.field
-    sensing: SensingMode = ("footprint" if robots.sensing == "footprint" else
-                            "camera" if robots.sensing == "camera" else "point")
-    sensor = SensorModel(robots.noise_std, sensing, robots.footprint_half_width,
-                         robots.dropout, robots.camera_half_width)
-    per = sensor.slots_per_robot(sc.grid.spacing)
-    std = np.where(np.isnan(log.std), robots.noise_std, log.std)
-    noise = float(std[0]) if (std == std[0]).all() else float(np.sqrt(np.mean(std ** 2)))
-    camera = sensing == "camera"
-    kf = CooperativeKF(measurement_std=max(noise, MIN_FILTER_NOISE_STD),
-                       footprint_variance=sensor.footprint_variance(sc.grid.spacing),
-                       model_error=CAMERA_MODEL_ERROR if camera else 0.0)
-    est = sc.estimation
-    ctx = MappingContext(
-        grid=sc.grid, boundary=sc.domain.boundary, scheme=f.scheme, dt=dt,
-        diffusion=f.diffusion, advection=np.asarray(f.advection, dtype=np.float64),
-        noise_std=max(noise, MIN_FILTER_NOISE_STD), steps=max(last, sc.run.steps),
-        identify=est.identify,
-        prior_diffusion=est.prior_diffusion,
-        prior_advection=np.asarray(est.prior_advection, dtype=np.float64))
+    per = reading_slots(sc) // n
+    std, noise = _noise(sc, log)
+    ctx = _mapping_context(sc, noise, last)
     mapper_seq = np.random.SeedSequence(seed).spawn(4)[2]  # the runner's mapper stream
     state = mapper.init(ctx, np.random.default_rng(mapper_seq))
-    start = team.positions[0][team.active[0]] if team.active[0].any() else team.positions[0]
-    belief = kf_init(kf, start.mean(axis=0))
-    mean, cov, centre = belief.mean, belief.cov, belief.centre
-    scratch_mean, scratch_cov = np.empty_like(mean), np.empty_like(cov)
-    health = SensorHealth(n, per, robots.noise_std)
-    if res is not None:
-        declared_at, declared = res.source_steps, res.sources_found
-    else:
-        declared_at, declared = np.zeros(0, np.int64), np.zeros((0, 2))
-    keep_std = has_std(mapper)
+    first = team.positions[0][team.active[0]] if team.active[0].any() else team.positions[0]
+    flt = TeamFilter.build(sc, noise, first.mean(axis=0), per)
+    declared = ((res.source_steps, res.sources_found) if res is not None
+                else (np.zeros(0, np.int64), np.zeros((0, 2))))
     shape = (len(marks), *sc.grid.shape)
-    estimate, sigma = np.zeros(shape), (np.zeros(shape) if keep_std else None)
+    kept = _Frames(marks, np.zeros(shape), np.zeros(shape) if has_std(mapper) else None)
     theta, wind = np.zeros(last + 1), np.zeros((last + 1, 2))
     status = log.status.copy()
-    values = np.full(n * per, np.nan)
-    sensed = np.full((n * per, 2), np.nan)
-    frame = 0
-    wind_x, wind_y = float(f.advection[0]), float(f.advection[1])
+    values, sensed = np.full(n * per, np.nan), np.full((n * per, 2), np.nan)
     for k in range(last + 1):
         lo, hi = team.bounds[k], team.bounds[k + 1]
         active, positions = team.active[k], team.positions[k]
-        values[:] = np.nan
-        sensed[:] = np.nan
+        values[:], sensed[:] = np.nan, np.nan
         slots = log.robot[lo:hi] * per + np.minimum(team.slot[lo:hi], per - 1)
         raw = np.where(log.status[lo:hi] == READING_MISSING, np.nan, log.value[lo:hi])
         values[slots], sensed[slots, 0], sensed[slots, 1] = raw, log.x[lo:hi], log.y[lo:hi]
         if active.any():
-            health.check(values, positions, active, mean, centre, k)
-            cx, cy = _centre(positions, active)
-            update_in_place(mean, cov, centre, cx, cy, sensed, values,
-                            kf.measurement_std ** 2, kf.footprint_variance, kf.min_readings,
-                            kf.gate2, kf.model_var, scratch_mean, scratch_cov)
-            health.remember(mean, centre, positions, values)
+            cx, cy, _ = flt.observe(k, positions, active, sensed, values)
         else:
-            cx, cy = float(centre[0]), float(centre[1])
-        after = values[slots]
-        status[lo:hi] = np.where(np.isnan(raw), READING_MISSING,
-                                 np.where(np.isnan(after), READING_REJECTED, READING_USED))
-        if per == 1:
-            where, vals, sensors = positions[active], values[active], None
-        else:
-            take = np.repeat(active, per) & ~np.isnan(sensed[:, 0])
-            where, vals, sensors = sensed[take], values[take], positions[active]
-        readings = Readings(step=k, positions=where, values=vals, noise_std=ctx.noise_std,
-                            centre=np.array([cx, cy]), filter_mean=mean.copy(),
-                            declared=declared[declared_at < k], sensors=sensors)
-        state = mapper.update(state, readings, ctx)
+            cx, cy = float(flt.centre[0]), float(flt.centre[1])
+        status[lo:hi] = reading_status(raw, values[slots])
+        state = mapper.update(state, _mapper_readings(k, team, values, sensed, per,
+                                                      ctx.noise_std, (cx, cy), flt,
+                                                      declared), ctx)
         theta[k], wind[k] = state.diffusion, state.advection
-        if frame < len(marks) and k == marks[frame]:
-            estimate[frame] = state.mean
-            if sigma is not None:
-                sigma[frame] = state.std
-            frame += 1
+        kept.offer(k, state)
         if k == last:
             break
         state = mapper.forecast(state, ctx)
-        nx, ny = _centre(team.positions[k + 1], active) if active.any() else (cx, cy)
-        mx, my = nx - cx, ny - cy
-        predict_in_place(mean, cov, centre, mx, my, mx - wind_x * dt, my - wind_y * dt,
-                         f.diffusion * dt, kf.intensity * dt, scratch_mean, scratch_cov)
-    replayed = ReadingLog(log.time, log.robot, log.x, log.y, log.value, std, status)
+        nx, ny = team_centre(team.positions[k + 1], active) if active.any() else (cx, cy)
+        flt.predict(nx - cx, ny - cy)
     out = Reconstruction(
-        scenario=sc.name, method=mapper.name, grid=sc.grid, dt=dt,
-        steps=np.asarray(marks, dtype=np.int64), estimate=estimate, std=sigma, truth=None,
-        diffusion_estimate=theta, advection_estimate=wind,
+        scenario=sc.name, method=mapper.name, grid=sc.grid, dt=sc.field.dt,
+        steps=np.asarray(marks, dtype=np.int64), estimate=kept.estimate, std=kept.std,
+        truth=None, diffusion_estimate=theta, advection_estimate=wind,
         source_estimates=np.asarray(state.sources, dtype=np.float64).reshape(-1, 2),
-        readings=replayed, source=logged.source)
+        readings=ReadingLog(log.time, log.robot, log.x, log.y, log.value, std, status),
+        source=logged.source)
     return out, marks
 
 
