@@ -307,3 +307,75 @@ def test_found_means_within_one_view_scope_width_of_the_formation():
         assert res.source_errors[0] == pytest.approx(7.0)
         assert res.summary()["true_sources_found"] == found
         assert res.summary()["false_declarations"] == 1 - found
+
+
+class _CountingState:
+    """A plume state that notes the step of every read of its σ."""
+
+    def __init__(self, inner, reads):
+        self.inner, self.reads, self.step = inner, reads, 0
+
+    @property
+    def std(self):
+        self.reads.append(self.step)
+        return self.inner.std
+
+    def __getattr__(self, name):  # mean, unseen_std, unseen_expected, diffusion, ...
+        return getattr(self.inner, name)
+
+
+class _CountingMapper:
+    """The plume mapper, its state wrapped in :class:`_CountingState`."""
+
+    name = "plume"
+
+    def __init__(self, inner):
+        self.inner, self.reads = inner, []
+
+    def init(self, ctx, rng):
+        return _CountingState(self.inner.init(ctx, rng), self.reads)
+
+    def update(self, state, readings, ctx):
+        state.inner, state.step = self.inner.update(state.inner, readings, ctx), readings.step
+        return state
+
+    def forecast(self, state, ctx):
+        state.inner = self.inner.forecast(state.inner, ctx)
+        return state
+
+
+def _plume_scenario(small_scenario, **overrides):
+    return small_scenario.with_overrides({"estimation.method": "plume", "run.steps": 25,
+                                          "run.record_every": 10, **overrides})
+
+
+@pytest.mark.slow
+def test_the_sigma_is_read_only_at_snapshots_and_at_the_end(small_scenario):
+    sc = _plume_scenario(small_scenario)
+    mapper = _CountingMapper(sc.estimation.mapper)
+    res = fs.run_episode(sc, strategy="proposed", seed=3, mapper=mapper)
+    asked = {0, 10, 20, 25}  # the snapshots and the last step
+    assert set(mapper.reads) == asked
+    assert set(np.flatnonzero(np.isfinite(res.expected_error))) == asked
+    assert list(res.snapshot_steps) == [0, 10, 20, 25]
+    every = _plume_scenario(small_scenario, **{"run.expected_error_every": 4})
+    res4 = fs.run_episode(every, strategy="proposed", seed=3)
+    assert set(np.flatnonzero(np.isfinite(res4.expected_error))) == asked | {4, 8, 12, 16, 24}
+    # the same values where both computed them, and the same map and path
+    np.testing.assert_array_equal(res4.expected_error[sorted(asked)],
+                                  res.expected_error[sorted(asked)])
+    np.testing.assert_array_equal(res4.robots, res.robots)
+
+
+@pytest.mark.slow
+def test_confidence_stops_at_the_first_step_whose_expected_error_is_below_it(small_scenario):
+    every = _plume_scenario(small_scenario, **{"run.expected_error_every": 1,
+                                               "run.steps": 60})
+    free = fs.run_episode(every, strategy="proposed", seed=1)
+    assert np.isfinite(free.expected_error).all()
+    threshold = float(np.quantile(free.expected_error, 0.3))  # crossed within the run
+    k = int(np.argmax(free.expected_error <= threshold))
+    sc = _plume_scenario(small_scenario, **{"planner.confidence": threshold, "run.steps": 60})
+    stopped = fs.run_episode(sc, strategy="proposed", seed=1)
+    assert stopped.confidence_step == k and stopped.steps == k
+    np.testing.assert_array_equal(stopped.expected_error, free.expected_error[: k + 1])

@@ -38,6 +38,7 @@ from fieldseek.estimation.mapper import (
     compiled,
     expected_error_terms,
     fused_fill,
+    has_std,
     needs_truth,
 )
 from fieldseek.estimation.paper.fill import NO_FILL
@@ -275,10 +276,11 @@ class _EpisodeLoop:
         self.ctx = self._planning_context()
         self.rec = _Recorder.allocate(budget, sc.robots.count, sc.grid.shape,
                                       sc.run.record_every)
-        if self.paper_fast_path:  # no σ: no expected error, from the first step on
-            self.rec.table[:, sk.EXPECTED_ERROR] = np.nan
+        # The expected error is NaN except where it is computed (see _expected_at).
+        self.rec.table[:, sk.EXPECTED_ERROR] = np.nan
         self.bind_kernel_groups()
         self.snapshot_set = frozenset(self.rec.snapshot_marks)
+        self.expected_every = self._expected_interval()
         self.events: list[tuple[int, Command]] = []
         self.declared = np.zeros((0, 2))
         self.speed_clamps = 0
@@ -407,7 +409,8 @@ class _EpisodeLoop:
             sk.error_row_kernel(self.truth, state.mean, row)
             row[sk.DIFFUSION] = state.diffusion
             row[sk.ADVECTION_X], row[sk.ADVECTION_Y] = state.advection
-            row[sk.EXPECTED_ERROR] = sk.expected_error(state.mean, *expected_error_terms(state))
+            if self._expected_at(k):
+                self._record_expected(k)
         self._check_finite(k, row)
         if k in self.snapshot_set:
             rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path
@@ -416,6 +419,36 @@ class _EpisodeLoop:
                            value=float(self.kf_mean[0]), gradient=self.kf_mean[1:3].copy(),
                            gradient_cov=self.kf_cov[1:3, 1:3].copy(), visited=self.visited,
                            map=state, value_std=float(row[sk.VALUE_STD]))
+
+    def _expected_interval(self) -> int:
+        """Every how many steps the expected error is computed (0: at snapshots only).
+
+        ``planner.confidence`` reads it every step; otherwise ``run.expected_error_every``
+        (default 0). A mapper without σ never computes it (its column stays NaN).
+        """
+        if self.paper_fast_path or not has_std(self.mapper):
+            return -1
+        if self.sc.planner.confidence > 0.0:
+            return 1
+        return self.sc.run.expected_error_every
+
+    def _expected_at(self, k: int) -> bool:
+        """Whether step ``k`` computes the σ-based expected error.
+
+        At every snapshot, every ``expected_every`` steps when that is positive, and at the
+        last step (:meth:`result`); computing it reads the mapper's σ, which a mapper may
+        compute only when asked (``plume``: ~30% of its step at 100², half at 400²).
+        """
+        every = self.expected_every
+        if every < 0:
+            return False
+        return k in self.snapshot_set or (every > 0 and k % every == 0)
+
+    def _record_expected(self, k: int) -> None:
+        """Write the map's expected normalised e_M of step ``k`` into its row."""
+        state = self.map_state
+        self.rec.table[k, sk.EXPECTED_ERROR] = sk.expected_error(
+            state.mean, *expected_error_terms(state))
 
     def _readings(self, k: int) -> Readings:
         """The readings of step ``k`` by the reporting robots, as a mapper takes them."""
@@ -544,6 +577,8 @@ class _EpisodeLoop:
         if self.paper_fast_path:  # constant parameters: written once, not every step
             rec.table[:n, sk.DIFFUSION] = state.diffusion
             rec.table[:n, sk.ADVECTION_X : sk.ADVECTION_Y + 1] = state.advection
+        if self.expected_every >= 0 and math.isnan(rec.table[last, sk.EXPECTED_ERROR]):
+            self._record_expected(last)  # the state is still the one observed at ``last``
         if rec.snapshot_marks[rec.snapshots_taken - 1] != last:
             rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path
                          else state.std)
