@@ -11,11 +11,14 @@ import os
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
-from fieldseek.scenario import Scenario, ScenarioError, load_scenario
+from fieldseek.errors import ScenarioError
+
+if TYPE_CHECKING:  # the scenario package loads every method (~2 s): with the first command
+    from fieldseek.scenario import Scenario
 
 __all__ = [
     "EXIT_BAD_INPUT",
@@ -242,4 +245,6 @@ def cli_scenario(name: str, overrides: tuple[str, ...],
     """
     pairs = dict(parse_override(text) for text in overrides)
     pairs.update({key: value for key, value in (flags or {}).items() if value is not None})
+    from fieldseek.scenario import load_scenario
+
     return load_scenario(name, pairs)

@@ -7,7 +7,6 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from fieldseek.field.grid import FloatArray
 
@@ -113,6 +112,8 @@ def match_sources(declared: FloatArray, true: FloatArray) -> FloatArray:
         return np.zeros(0)
     t = t.reshape(-1, 2)[None, :, :] if t.ndim < 3 else t
     cost = np.linalg.norm(d[:, None, :] - t, axis=2)
+    from scipy.optimize import linear_sum_assignment  # 0.4 s to import: only when used
+
     rows, cols = linear_sum_assignment(cost)
     return cost[rows, cols]
 

@@ -12,10 +12,9 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
 
 from fieldseek._version import __version__
 from fieldseek.experiment.metrics import (
@@ -25,8 +24,10 @@ from fieldseek.experiment.metrics import (
     path_length,
     steps_to_error,
 )
-from fieldseek.experiment.netcdf import NETCDF_ENGINE, grid_coords, save_dataset
 from fieldseek.field.grid import FloatArray, Grid
+
+if TYPE_CHECKING:  # xarray (and pandas) load with the first write or read, not the episode
+    import xarray as xr
 
 #: (name, dims, units, long name) of every array variable.
 #: Units in files: a domain unit is written as a metre and a time unit as a second (CF needs
@@ -315,6 +316,10 @@ class EpisodeResult:
 
     def to_dataset(self) -> xr.Dataset:
         """The result as an xarray dataset (see the module docstring for the layout)."""
+        import xarray as xr
+
+        from fieldseek.experiment.netcdf import grid_coords
+
         data: dict[str, Any] = {
             name: xr.DataArray(np.asarray(getattr(self, name)), dims=dims,
                                attrs={"units": units, "long_name": long})
@@ -345,11 +350,17 @@ class EpisodeResult:
 
     def save(self, path: str | Path) -> Path:
         """Write the result to netCDF atomically; return the path."""
+        from fieldseek.experiment.netcdf import save_dataset
+
         return save_dataset(self.to_dataset(), path)
 
     @classmethod
     def load(cls, path: str | Path) -> EpisodeResult:
         """Read a result written by :meth:`save`."""
+        import xarray as xr
+
+        from fieldseek.experiment.netcdf import NETCDF_ENGINE
+
         with xr.open_dataset(path, engine=NETCDF_ENGINE) as ds:
             ds = ds.load()
         meanings = str(ds["mode"].attrs["flag_meanings"]).split(" ")

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import stats as sps
 
 #: Confidence level of the reported intervals.
 CONFIDENCE = 0.95
@@ -60,6 +59,8 @@ def summarize(values: ArrayLike, confidence: float = CONFIDENCE) -> Summary:
     if n == 1:
         return Summary(1, mean, 0.0, (mean, mean))
     std = float(x.std(ddof=1))
+    from scipy import stats as sps  # ~1 s to import (scipy.optimize, ndimage): when used
+
     half = float(sps.t.ppf(0.5 + confidence / 2.0, n - 1)) * std / np.sqrt(n)
     return Summary(n, mean, std, (mean - half, mean + half))
 
@@ -108,6 +109,8 @@ def paired_comparison(a: ArrayLike, b: ArrayLike) -> PairedComparison:
     x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     d = x - y
     s = summarize(d)
+    from scipy import stats as sps
+
     t_p = float(sps.ttest_rel(x, y).pvalue) if d.size > 1 and np.any(d != d[0]) else float("nan")
     w_p = float(sps.wilcoxon(x, y).pvalue) if d.size > 1 and np.any(d != 0) else float("nan")
     return PairedComparison(s.n, s.mean, s.ci95, t_p, w_p, int(np.sum(d < 0)))
@@ -169,6 +172,8 @@ def median_with_interval(values: ArrayLike, confidence: float = CONFIDENCE) -> M
     # the largest j with P(B <= j - 1) <= alpha/2 is binom.ppf(alpha/2) (clamped), and the
     # upper bound mirrors it.
     alpha = 1.0 - confidence
+    from scipy import stats as sps
+
     j = int(sps.binom.ppf(alpha / 2.0, n, 0.5))
     if sps.binom.cdf(j - 1, n, 0.5) > alpha / 2.0:
         j -= 1
