@@ -32,7 +32,8 @@ def test_snapshot_count_matches_the_runner_marks(steps, every):
 def test_episode_estimate_covers_what_an_episode_holds(small_scenario):
     res = fs.run_episode(small_scenario)
     held = (res.truth_snapshots.nbytes + res.estimate_snapshots.nbytes + res.robots.nbytes
-            + res.std_snapshots.nbytes + res.mapping_error.nbytes * 15)
+            + res.mapping_error.nbytes * 15)
+    assert res.std_snapshots is None  # the paper mapper has no σ
     estimate = limits.episode_bytes(small_scenario)
     assert held < estimate < held * 10
 

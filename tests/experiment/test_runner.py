@@ -379,3 +379,39 @@ def test_confidence_stops_at_the_first_step_whose_expected_error_is_below_it(sma
     stopped = fs.run_episode(sc, strategy="proposed", seed=1)
     assert stopped.confidence_step == k and stopped.steps == k
     np.testing.assert_array_equal(stopped.expected_error, free.expected_error[: k + 1])
+
+
+def test_snapshots_are_float32_unless_asked_and_the_final_fields_float64(small_scenario,
+                                                                          tmp_path):
+    lean = fs.run_episode(small_scenario, seed=2)
+    exact = fs.run_episode(small_scenario.with_overrides({"run.precision": "float64"}), seed=2)
+    assert lean.truth_snapshots.dtype == lean.estimate_snapshots.dtype == np.float32
+    assert exact.truth_snapshots.dtype == np.float64
+    # the paper mapper has no σ: no stack at all (not a NaN one), and the readers cope
+    assert lean.std_snapshots is None and exact.std_snapshots is None
+    assert np.isnan(lean.estimate_std_final).all() and np.isnan(lean.calibration).all()
+    assert lean.summary()["final_std_mean"] is None
+    # the precision changes only the stacks: the same episode, the same float64 finals
+    np.testing.assert_array_equal(lean.mapping_error, exact.mapping_error)
+    for name in ("truth_final", "estimate_final"):
+        assert getattr(lean, name).dtype == np.float64
+        np.testing.assert_array_equal(getattr(lean, name), getattr(exact, name))
+    np.testing.assert_array_equal(lean.truth_snapshots, exact.truth_snapshots.astype(np.float32))
+    back = fs.EpisodeResult.load(lean.save(tmp_path / "lean.nc"))
+    assert back.equals(lean) and back.truth_snapshots.dtype == np.float32
+    assert back.std_snapshots is None and back.truth_final.dtype == np.float64
+    with pytest.raises(fs.ScenarioError, match=r"^run\.precision = 'float16'"):
+        small_scenario.with_overrides({"run.precision": "float16"})
+
+
+@pytest.mark.slow
+def test_a_mapper_with_sigma_keeps_a_float32_sigma_stack_and_a_float64_final(small_scenario,
+                                                                             tmp_path):
+    res = fs.run_episode(_plume_scenario(small_scenario), seed=0)
+    assert res.std_snapshots is not None and res.std_snapshots.dtype == np.float32
+    assert res.std_snapshots.shape == res.truth_snapshots.shape
+    assert res.estimate_std_final.dtype == np.float64
+    np.testing.assert_allclose(res.std_snapshots[-1], res.estimate_std_final, rtol=1e-6)
+    assert 0.0 <= res.summary()["final_calibration"] <= 1.0
+    back = fs.EpisodeResult.load(res.save(tmp_path / "plume.nc"))
+    assert back.equals(res)

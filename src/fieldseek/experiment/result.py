@@ -59,7 +59,11 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("truth_snapshots", ("snapshot", "x", "y"), "1", "true field"),
     ("estimate_snapshots", ("snapshot", "x", "y"), "1", "reconstructed field"),
     ("std_snapshots", ("snapshot", "x", "y"), "1",
-     "standard deviation of the reconstruction (NaN: the method has none)"),
+     "standard deviation of the reconstruction (absent: the method has none)"),
+    ("final_truth", ("x", "y"), "1", "true field at the last step (float64)"),
+    ("final_estimate", ("x", "y"), "1", "reconstructed field at the last step (float64)"),
+    ("final_std", ("x", "y"), "1",
+     "standard deviation of the reconstruction at the last step (float64)"),
     ("diffusion_estimate", ("step",), _AREA_RATE, "diffusion coefficient theta used by the mapper"),
     ("advection_estimate", ("step", "xy"), _SPEED, "wind velocity v used by the mapper"),
     ("source_estimates", ("source_estimate", "xy"), _LENGTH, "the mapper's sources at the end"),
@@ -119,15 +123,20 @@ class EpisodeResult:
     snapshot_steps : ndarray, shape (T,)
         Steps of the snapshots.
     truth_snapshots, estimate_snapshots : ndarray, shape (T, nx, ny)
-        Truth and reconstruction every ``record_every`` steps and at the last step.
+        Truth and reconstruction every ``record_every`` steps and at the last step, in the
+        floating type of ``run.precision`` (float32 by default).
     wall_seconds : float
         Wall time of the loop, seconds.
     scenario_tree : dict
         The scenario's key tree, for provenance.
     estimation_method : str
         The mapper's name (``estimation.method``).
-    std_snapshots : ndarray, shape (T, nx, ny)
-        The mapper's per-node standard deviation at the snapshots (NaN where it has none).
+    std_snapshots : ndarray, shape (T, nx, ny), or None
+        The mapper's per-node standard deviation at the snapshots (``run.precision``); None
+        for a mapper without σ.
+    final_truth, final_estimate, final_std : ndarray, shape (nx, ny), optional
+        The fields of the last step in float64 (``final_std`` None without σ); None in a
+        result built without them, whose final fields are then its last snapshot's.
     diffusion_estimate : ndarray, shape (K+1,); advection_estimate : ndarray, shape (K+1, 2)
         The θ and v the mapper used at each step (estimated, or the scenario's).
     source_estimates : ndarray, shape (S, 2)
@@ -178,7 +187,7 @@ class EpisodeResult:
     wall_seconds: float
     scenario_tree: dict[str, Any]
     estimation_method: str = "paper"
-    std_snapshots: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    std_snapshots: FloatArray | None = None
     diffusion_estimate: FloatArray = field(default_factory=lambda: np.zeros(0))
     advection_estimate: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     source_estimates: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
@@ -188,6 +197,9 @@ class EpisodeResult:
     confidence_step: int = -1
     rejected_readings: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     excluded_robots: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    final_truth: FloatArray | None = None
+    final_estimate: FloatArray | None = None
+    final_std: FloatArray | None = None
 
     @property
     def steps(self) -> int:
@@ -196,18 +208,20 @@ class EpisodeResult:
 
     @property
     def truth_final(self) -> FloatArray:
-        """True field at the last step, shape (nx, ny)."""
-        return self.truth_snapshots[-1]
+        """True field at the last step, shape (nx, ny), float64."""
+        return _final(self.final_truth, self.truth_snapshots)
 
     @property
     def estimate_final(self) -> FloatArray:
-        """Reconstruction at the last step, shape (nx, ny)."""
-        return self.estimate_snapshots[-1]
+        """Reconstruction at the last step, shape (nx, ny), float64."""
+        return _final(self.final_estimate, self.estimate_snapshots)
 
     @property
     def estimate_std_final(self) -> FloatArray:
-        """The mapper's per-node standard deviation at the last step, shape (nx, ny)."""
-        return self.std_snapshots[-1]
+        """The mapper's per-node σ at the last step, shape (nx, ny), float64; NaN without σ."""
+        if self.std_snapshots is None and self.final_std is None:
+            return np.full(self.grid.shape, np.nan)
+        return _final(self.final_std, self.std_snapshots)
 
     @property
     def calibration(self) -> FloatArray:
@@ -215,6 +229,8 @@ class EpisodeResult:
 
         A calibrated σ puts this near 0.95 (for Gaussian errors).
         """
+        if self.std_snapshots is None:
+            return np.full(len(self.snapshot_steps), np.nan)
         err = np.abs(self.truth_snapshots - self.estimate_snapshots)
         inside = err <= CALIBRATION_SIGMAS * self.std_snapshots
         out = inside.mean(axis=(1, 2))
@@ -323,7 +339,7 @@ class EpisodeResult:
         data: dict[str, Any] = {
             name: xr.DataArray(np.asarray(getattr(self, name)), dims=dims,
                                attrs={"units": units, "long_name": long})
-            for name, dims, units, long in _VARIABLES
+            for name, dims, units, long in _VARIABLES if getattr(self, name) is not None
         }
         names = sorted(set(self.mode.tolist()))
         codes = np.array([names.index(m) for m in self.mode.tolist()], dtype=np.int8)
@@ -388,6 +404,8 @@ class EpisodeResult:
             if ignore_wall_time and f.name == "wall_seconds":
                 continue
             a, b = getattr(self, f.name), getattr(other, f.name)
+            if (a is None) != (b is None):
+                return False
             if isinstance(a, np.ndarray):
                 nan_ok = a.dtype.kind == "f"  # NaN marks "no σ": equal to itself here
                 if a.shape != b.shape or not np.array_equal(a, b, equal_nan=nan_ok):
@@ -395,6 +413,14 @@ class EpisodeResult:
             elif a != b:
                 return False
         return True
+
+
+def _final(exact: FloatArray | None, stack: FloatArray | None) -> FloatArray:
+    """A final field: the float64 one when recorded, else the stack's last, as float64."""
+    if exact is not None:
+        return exact
+    assert stack is not None  # the callers check the σ stack; the others always exist
+    return np.asarray(stack[-1], dtype=np.float64)
 
 
 def _finite_or_none(x: float) -> float | None:

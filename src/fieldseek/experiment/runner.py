@@ -24,7 +24,6 @@ import functools
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -44,7 +43,9 @@ from fieldseek.estimation.mapper import (
 from fieldseek.estimation.paper.fill import NO_FILL
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.limits import check_episode
+from fieldseek.experiment.recorder import Recorder
 from fieldseek.experiment.result import EpisodeResult
+from fieldseek.experiment.threads import single_threaded_blas
 from fieldseek.field.grid import FloatArray
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
 from fieldseek.planning.visited import VisitedMap
@@ -54,7 +55,7 @@ from fieldseek.robots.sensor_health import FROZEN_RATIO, MIN_TRUSTED, SensorHeal
 from fieldseek.robots.sensors import SensingMode, SensorModel, camera_patch_side
 from fieldseek.scenario import Scenario, load_scenario
 from fieldseek.scenario.schema import check_confidence, checked_run_value
-from fieldseek.truth import initial_field, make_truth_stepper, snapshot_steps
+from fieldseek.truth import initial_field, make_truth_stepper
 
 #: Smallest measurement standard deviation given to the filter (a noiseless scenario would
 #: otherwise make its innovation covariance singular), concentration units.
@@ -65,44 +66,6 @@ ProgressCallback = Callable[[int, int], None]
 
 #: A commanded speed above ``(1 + SPEED_TOLERANCE) v_c`` is clamped to v_c and counted.
 SPEED_TOLERANCE = 1e-9
-
-
-@dataclass
-class _Recorder:
-    """Preallocated per-step arrays; observes the loop, never feeds anything back."""
-
-    table: FloatArray  # (K+1, len(COLUMNS)): the scalars of each step, see step_kernels
-    robots: FloatArray
-    mode: np.ndarray  # dtype object: a planner's mode names are free strings
-    snapshot_marks: list[int]
-    truth_snapshots: FloatArray
-    estimate_snapshots: FloatArray
-    std_snapshots: FloatArray
-    snapshots_taken: int = 0
-
-    @classmethod
-    def allocate(cls, steps: int, robots: int, shape: tuple[int, int],
-                 record_every: int) -> _Recorder:
-        n = steps + 1
-        marks = snapshot_steps(steps, record_every)
-        stack = (len(marks) + 1, *shape)
-        return cls(np.zeros((n, len(sk.COLUMNS))), np.zeros((n, robots, 2)),
-                   np.empty(n, dtype=object), marks, np.zeros(stack), np.zeros(stack),
-                   np.zeros(stack))
-
-    def column(self, index: int, n: int) -> FloatArray:
-        """Steps 0..n-1 of one column of the table (a contiguous copy)."""
-        return self.table[:n, index].copy()
-
-    def pair(self, first: int, n: int) -> FloatArray:
-        """Steps 0..n-1 of two adjacent columns as an (n, 2) array (x, y)."""
-        return self.table[:n, first : first + 2].copy()
-
-    def snapshot(self, truth: FloatArray, estimate: FloatArray, std: FloatArray) -> None:
-        self.truth_snapshots[self.snapshots_taken] = truth
-        self.estimate_snapshots[self.snapshots_taken] = estimate
-        self.std_snapshots[self.snapshots_taken] = std
-        self.snapshots_taken += 1
 
 
 def _true_source_motion(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
@@ -243,9 +206,10 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
     load_step_kernels()
     load_step_kernels(mapper)
     loop = _EpisodeLoop(scenario, planner, mapper, seed, budget)
-    start = time.perf_counter()
-    last = loop.run(progress)
-    wall = time.perf_counter() - start
+    with single_threaded_blas():  # small fits: BLAS threads only oversubscribe (threads.py)
+        start = time.perf_counter()
+        last = loop.run(progress)
+        wall = time.perf_counter() - start
     return loop.result(planner.name, seed, last, wall)
 
 
@@ -274,8 +238,9 @@ class _EpisodeLoop:
         self.visited = VisitedMap(sc.grid)
         self.visited_buffers = self.visited.kernel_buffers()  # marked by observe_kernel
         self.ctx = self._planning_context()
-        self.rec = _Recorder.allocate(budget, sc.robots.count, sc.grid.shape,
-                                      sc.run.record_every)
+        self.with_std = not self.paper_fast_path and has_std(mapper)
+        self.rec = Recorder.allocate(budget, sc.robots.count, sc.grid.shape,
+                                      sc.run.record_every, sc.run.precision, self.with_std)
         # The expected error is NaN except where it is computed (see _expected_at).
         self.rec.table[:, sk.EXPECTED_ERROR] = np.nan
         self.bind_kernel_groups()
@@ -309,7 +274,6 @@ class _EpisodeLoop:
         fill = fused_fill(self.mapper)
         self.paper_fast_path = fill is not None
         self.ints[sk.FILL_MODE] = NO_FILL if fill is None else fill
-        self.nan_std = np.full(sc.grid.shape, np.nan)
         # Only an oracle (the paper's "truth" fill, for studies) is handed the true field.
         self.wants_oracle = needs_truth(self.mapper)
 
@@ -413,8 +377,7 @@ class _EpisodeLoop:
                 self._record_expected(k)
         self._check_finite(k, row)
         if k in self.snapshot_set:
-            rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path
-                         else state.std)
+            rec.snapshot(self.truth, state.mean, state.std if self.with_std else None)
         return Observation(step=k, centre=row[sk.CENTRE_X : sk.CENTRE_Y + 1].copy(),
                            value=float(self.kf_mean[0]), gradient=self.kf_mean[1:3].copy(),
                            gradient_cov=self.kf_cov[1:3, 1:3].copy(), visited=self.visited,
@@ -426,7 +389,7 @@ class _EpisodeLoop:
         ``planner.confidence`` reads it every step; otherwise ``run.expected_error_every``
         (default 0). A mapper without σ never computes it (its column stays NaN).
         """
-        if self.paper_fast_path or not has_std(self.mapper):
+        if not self.with_std:
             return -1
         if self.sc.planner.confidence > 0.0:
             return 1
@@ -579,9 +542,9 @@ class _EpisodeLoop:
             rec.table[:n, sk.ADVECTION_X : sk.ADVECTION_Y + 1] = state.advection
         if self.expected_every >= 0 and math.isnan(rec.table[last, sk.EXPECTED_ERROR]):
             self._record_expected(last)  # the state is still the one observed at ``last``
+        std = state.std if self.with_std else None
         if rec.snapshot_marks[rec.snapshots_taken - 1] != last:
-            rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path
-                         else state.std)
+            rec.snapshot(self.truth, state.mean, std)
             marks = [*rec.snapshot_marks[: rec.snapshots_taken - 1], last]
         else:
             marks = rec.snapshot_marks[: rec.snapshots_taken]
@@ -605,14 +568,17 @@ class _EpisodeLoop:
             source_values=np.array([s.value for s in found], dtype=np.float64),
             true_sources=true_pos, true_source_velocity=true_vel,
             snapshot_steps=np.array(marks, dtype=np.int64),
-            truth_snapshots=rec.truth_snapshots[:t],  # the recorder is dropped: no copy
-            estimate_snapshots=rec.estimate_snapshots[:t],
+            truth_snapshots=rec.truth_snapshots.first(t),  # views: the recorder is dropped
+            estimate_snapshots=rec.estimate_snapshots.first(t),
             wall_seconds=wall, scenario_tree=sc.raw,
-            estimation_method=self.mapper.name, std_snapshots=rec.std_snapshots[:t],
+            estimation_method=self.mapper.name,
+            std_snapshots=None if rec.std_snapshots is None else rec.std_snapshots.first(t),
             diffusion_estimate=col(sk.DIFFUSION, n),
             advection_estimate=pair(sk.ADVECTION_X, n),
             source_estimates=np.asarray(state.sources, dtype=np.float64).reshape(-1, 2),
             speed_clamps=self.speed_clamps, end_reason=self.end_reason,
             expected_error=col(sk.EXPECTED_ERROR, n), confidence_step=self.confidence_step,
             rejected_readings=rec.table[:n, sk.REJECTED].astype(np.int64),
-            excluded_robots=self.health.excluded_step.copy())
+            excluded_robots=self.health.excluded_step.copy(),
+            final_truth=self.truth.copy(), final_estimate=np.array(state.mean, np.float64),
+            final_std=None if std is None else np.array(std, np.float64))

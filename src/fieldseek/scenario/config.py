@@ -178,6 +178,9 @@ class RunConfig:
     steps: int = option(300, integer(1), "step budget K")
     seed: int = option(0, integer(0, MAX_SEED), "seed of the episode's randomness")
     record_every: int = option(10, integer(1), "snapshot interval, steps")
+    precision: str = option("float32", choice("float32", "float64"),
+                            "floating type of the snapshot stacks (the final fields and "
+                            "the per-step columns are float64)")
     expected_error_every: int = option(
         0, integer(0), "also record the mapper's expected error every this many steps "
         "(0: at snapshots and the last step only; planner.confidence: every step)")

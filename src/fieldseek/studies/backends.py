@@ -119,7 +119,7 @@ def watch_parent(driver: int | None = None) -> None:
 
 
 def worker_setup(plugins: tuple[str, ...] = (), driver: int | None = None) -> None:
-    """Initializer of every pool worker: watch the driver, ignore Ctrl-C, import plugins.
+    """Initializer of every pool worker: watch the driver, ignore Ctrl-C, one BLAS thread.
 
     Ctrl-C in a terminal sends SIGINT to the whole process group; the driver handles it (it
     stops the pool and prints one line), so the workers ignore it instead of each printing a
@@ -135,6 +135,9 @@ def worker_setup(plugins: tuple[str, ...] = (), driver: int | None = None) -> No
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     watch_parent(driver)
+    from fieldseek.experiment.threads import pin_worker
+
+    pin_worker()  # one BLAS thread per worker: the pool already uses every core
     if plugins:
         from fieldseek.plugins import PluginError, load_plugins
 
