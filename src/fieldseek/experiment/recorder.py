@@ -62,7 +62,15 @@ class SnapshotStack:
         return self.file is not None
 
     def put(self, slot: int, field: FloatArray) -> None:
-        """Store ``field`` (shape (nx, ny)) in ``slot``, converted to the stack's type."""
+        """Store a field in a slot, converted to the stack's type.
+
+        Parameters
+        ----------
+        slot : int
+            Slot index.
+        field : ndarray, shape (nx, ny)
+            The field, concentration units.
+        """
         if self.memory is not None:
             self.memory[slot] = field
             return
@@ -140,16 +148,50 @@ class Recorder:
                    stack[2] if with_std else None)
 
     def column(self, index: int, n: int) -> FloatArray:
-        """Steps 0..n-1 of one column of the table (a contiguous copy)."""
+        """Steps 0..n-1 of one column of the table.
+
+        Parameters
+        ----------
+        index : int
+            Column index (``step_kernels.COLUMNS``).
+        n : int
+            Steps to take.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            A contiguous copy.
+        """
         return self.table[:n, index].copy()
 
     def pair(self, first: int, n: int) -> FloatArray:
-        """Steps 0..n-1 of two adjacent columns as an (n, 2) array (x, y)."""
+        """Steps 0..n-1 of two adjacent columns (x, y).
+
+        Parameters
+        ----------
+        first : int
+            Index of the x column; y is the next.
+        n : int
+            Steps to take.
+
+        Returns
+        -------
+        ndarray, shape (n, 2)
+            A copy.
+        """
         return self.table[:n, first : first + 2].copy()
 
     def snapshot(self, truth: FloatArray, estimate: FloatArray,
                  std: FloatArray | None) -> None:
-        """Store the fields of this step in the next slot (σ when the stack exists)."""
+        """Store the fields of this step in the next slot.
+
+        Parameters
+        ----------
+        truth, estimate : ndarray, shape (nx, ny)
+            True field and map, concentration units.
+        std : ndarray, shape (nx, ny), or None
+            The map's σ (stored when the recorder keeps a σ stack).
+        """
         slot = self.snapshots_taken
         self.truth_snapshots.put(slot, truth)
         self.estimate_snapshots.put(slot, estimate)
