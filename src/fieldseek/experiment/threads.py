@@ -16,8 +16,10 @@ a plugin's parallel kernel takes ``NUMBA_NUM_THREADS`` or ``numba.set_num_thread
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import sys
+from typing import Any
 
 __all__ = ["BLAS_THREADS", "THREAD_VARIABLES", "pin_worker", "single_threaded_blas"]
 
@@ -27,19 +29,33 @@ BLAS_THREADS = 1
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+@functools.lru_cache(maxsize=1)
+def _controller(modules_loaded: int) -> Any:
+    """A ``threadpoolctl.ThreadpoolController`` of the libraries loaded now.
+
+    Building one scans the process's shared libraries (~3.6 ms, a third of a 300-step
+    ``paper`` episode); it is kept while no Python module has been imported since
+    (``modules_loaded`` is ``len(sys.modules)``): a BLAS loads with a module (numpy,
+    ``scipy.linalg``).
+    """
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
 def single_threaded_blas() -> contextlib.AbstractContextManager[object]:
     """A context in which every loaded BLAS library runs :data:`BLAS_THREADS` thread.
 
     Returns
     -------
     contextlib.AbstractContextManager
-        ``threadpoolctl.threadpool_limits`` for the BLAS libraries loaded now (numpy's and,
-        once a mapper has imported ``scipy.linalg``, scipy's); the previous counts come back
-        on exit. Entering it costs a few milliseconds (a scan of the loaded libraries).
+        A ``threadpoolctl`` limit for the BLAS libraries loaded now (numpy's and, once a
+        mapper has imported ``scipy.linalg``, scipy's); the previous counts come back on
+        exit. Entering it costs ~15 µs (the controller is kept between episodes).
     """
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=BLAS_THREADS, user_api="blas")
+    limiter: contextlib.AbstractContextManager[object] = _controller(len(sys.modules)).limit(
+        limits=BLAS_THREADS, user_api="blas")
+    return limiter
 
 
 def pin_worker() -> None:
