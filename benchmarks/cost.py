@@ -13,7 +13,8 @@ two sides interleaved, best of a few rounds. Printed with its target:
   (``run.expected_error_every = 1``, what the runner did before) against the default (σ at
   snapshots and the end); at 100² and 400².
 * The 8-source plume episode with OpenBLAS's default threads against one thread (the
-  runner's pin disabled in the first: ``single_threaded_blas`` replaced by a null context).
+  runner's pin disabled in the first: ``single_threaded_blas`` replaced by a null context),
+  interleaved episode by episode in one subprocess.
 * ``fieldseek compare paper --seeds 4 --workers 1`` with the defaults / ``--methods paper``
   (target ≤ 2), wall time of the two commands.
 * Peak RSS of a 400-step 1000² episode with the default mapper (target ≤ 600 MiB), in a
@@ -103,24 +104,31 @@ def sigma_share(size: int, steps: int) -> dict[str, float]:
 
 
 _THREAD_PROBE = """
-import contextlib, json, sys
+import contextlib, json
 import fieldseek as fs
 from fieldseek.experiment import runner
-if sys.argv[1] == "unpinned":
-    runner.single_threaded_blas = contextlib.nullcontext
+cases = {"unpinned": contextlib.nullcontext, "pinned": runner.single_threaded_blas}
 sc = fs.load_scenario("paper").with_overrides({"field.sources": %s,
                                                "estimation.plume.max_sources": 8})
 fs.run_episode(sc, seed=0, steps=5)
-print(min(fs.run_episode(sc, seed=s, steps=%d).wall_seconds for s in range(%d)))
+best = dict.fromkeys(cases, float("inf"))
+for seed in range(%d):  # interleaved: a slow spell of the machine hits both alike
+    for name, pin in cases.items():
+        runner.single_threaded_blas = pin
+        best[name] = min(best[name], fs.run_episode(sc, seed=seed, steps=%d).wall_seconds)
+print(json.dumps(best))
 """
 
 
 def thread_ratio(steps: int) -> dict[str, float]:
-    """Seconds of the 8-source plume episode with the default BLAS threads and with one."""
-    code = _THREAD_PROBE % (json.dumps(EIGHT_SOURCES), steps, ROUNDS)
-    out: dict[str, float] = {}
-    for case in ("unpinned", "pinned"):
-        out[case] = float(_python(f"import sys; sys.argv = ['', {case!r}]\n{code}"))
+    """Seconds of the 8-source plume episode with the default BLAS threads and with one.
+
+    One subprocess runs both, interleaved episode by episode: "unpinned" replaces the
+    runner's ``single_threaded_blas`` by a null context (OpenBLAS's default threads).
+    """
+    out: dict[str, float] = json.loads(
+        _python(_THREAD_PROBE % (json.dumps(EIGHT_SOURCES), ROUNDS, steps)))
+    import numpy  # noqa: F401  (its BLAS, to read the default thread count)
     from threadpoolctl import threadpool_info
 
     out["openblas_default_threads"] = max(lib["num_threads"] for lib in threadpool_info())
