@@ -21,11 +21,14 @@ import sys
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
-from fieldseek.scenario import Scenario, ScenarioError, load_scenario
+from fieldseek.errors import ScenarioError
+
+if TYPE_CHECKING:  # the scenario package loads every method (~2 s): with the first command
+    from fieldseek.scenario import Scenario
 
 __all__ = [
     "EXIT_BAD_INPUT",
@@ -421,4 +424,6 @@ def cli_scenario(name: str, overrides: tuple[str, ...],
     """
     pairs = dict(parse_override(text) for text in overrides)
     pairs.update({key: value for key, value in (flags or {}).items() if value is not None})
+    from fieldseek.scenario import load_scenario
+
     return load_scenario(name, pairs)

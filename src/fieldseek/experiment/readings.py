@@ -24,12 +24,14 @@ variables ``reading_time``, ``reading_robot``, ``reading_x``, ``reading_y``,
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
-import xarray as xr
 
 from fieldseek.field.grid import FloatArray
+
+if TYPE_CHECKING:  # xarray loads with a result's write or read, not the episode
+    import xarray as xr
 
 __all__ = ["READING_ABSENT", "READING_MISSING", "READING_REJECTED", "READING_STATUS_NAMES",
            "READING_USED", "READING_VARIABLES", "ReadingBuffers", "ReadingLog",
@@ -134,6 +136,8 @@ class ReadingLog:
 
     def data_vars(self) -> dict[str, xr.DataArray]:
         """The log as netCDF variables on the dimension ``reading`` (CF attributes)."""
+        import xarray as xr
+
         out: dict[str, xr.DataArray] = {}
         for column, name, units, long in READING_VARIABLES:
             attrs: dict[str, Any] = {"long_name": long}

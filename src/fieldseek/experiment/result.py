@@ -19,10 +19,9 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
 
 from fieldseek._version import __version__
 from fieldseek.errors import DataFileError
@@ -33,16 +32,11 @@ from fieldseek.experiment.metrics import (
     path_length,
     steps_to_error,
 )
-from fieldseek.experiment.netcdf import (
-    field_to_file,
-    file_to_field,
-    grid_coords,
-    open_checked,
-    save_dataset,
-    time_coord,
-)
 from fieldseek.experiment.readings import READING_VARIABLES, ReadingLog
 from fieldseek.field.grid import FloatArray, Grid
+
+if TYPE_CHECKING:  # xarray (and pandas) load with the first write or read, not the episode
+    import xarray as xr
 
 #: Units in files: a domain unit is written as a metre and a time unit as a second (CF needs
 #: a unit; fieldseek's own are unnamed); concentration is in the scenario's own units ("1").
@@ -75,7 +69,11 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
     ("truth_snapshots", FIELD_DIMS, "1", "true field"),
     ("estimate_snapshots", FIELD_DIMS, "1", "reconstructed field"),
     ("std_snapshots", FIELD_DIMS, "1",
-     "standard deviation of the reconstruction (NaN: the method has none)"),
+     "standard deviation of the reconstruction (absent: the method has none)"),
+    ("final_truth", FIELD_DIMS[1:], "1", "true field at the last step (float64)"),
+    ("final_estimate", FIELD_DIMS[1:], "1", "reconstructed field at the last step (float64)"),
+    ("final_std", FIELD_DIMS[1:], "1",
+     "standard deviation of the reconstruction at the last step (float64)"),
     ("diffusion_estimate", ("step",), _AREA_RATE, "diffusion coefficient theta used by the mapper"),
     ("advection_estimate", ("step", "xy"), _SPEED, "wind velocity v used by the mapper"),
     ("source_estimates", ("source_estimate", "xy"), _LENGTH, "the mapper's sources at the end"),
@@ -86,7 +84,7 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
      "step each robot's sensor was excluded as frozen (-1: never)"),
 )
 #: Variables a result may go without: a mapper without σ stores no σ stack.
-_OPTIONAL = frozenset({"std_snapshots"})
+_OPTIONAL = frozenset({"std_snapshots", "final_truth", "final_estimate", "final_std"})
 #: Labels of the ``xy`` dimension (``ds.center.sel(xy="x")``).
 XY_LABELS = ("x", "y")
 #: Two-sigma coverage: the fraction of nodes with |z - ẑ| <= CALIBRATION_SIGMAS σ.
@@ -137,15 +135,20 @@ class EpisodeResult:
     snapshot_steps : ndarray, shape (T,)
         Steps of the snapshots.
     truth_snapshots, estimate_snapshots : ndarray, shape (T, nx, ny)
-        Truth and reconstruction every ``record_every`` steps and at the last step.
+        Truth and reconstruction every ``record_every`` steps and at the last step, in the
+        floating type of ``run.precision`` (float32 by default).
     wall_seconds : float
         Wall time of the loop, seconds.
     scenario_tree : dict
         The scenario's key tree, for provenance.
     estimation_method : str
         The mapper's name (``estimation.method``).
-    std_snapshots : ndarray, shape (T, nx, ny)
-        The mapper's per-node standard deviation at the snapshots (NaN where it has none).
+    std_snapshots : ndarray, shape (T, nx, ny), or None
+        The mapper's per-node standard deviation at the snapshots (``run.precision``); None
+        for a mapper without σ.
+    final_truth, final_estimate, final_std : ndarray, shape (nx, ny), optional
+        The fields of the last step in float64 (``final_std`` None without σ); None in a
+        result built without them, whose final fields are then its last snapshot's.
     diffusion_estimate : ndarray, shape (K+1,); advection_estimate : ndarray, shape (K+1, 2)
         The θ and v the mapper used at each step (estimated, or the scenario's).
     source_estimates : ndarray, shape (S, 2)
@@ -199,7 +202,7 @@ class EpisodeResult:
     wall_seconds: float
     scenario_tree: dict[str, Any]
     estimation_method: str = "paper"
-    std_snapshots: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    std_snapshots: FloatArray | None = None
     diffusion_estimate: FloatArray = field(default_factory=lambda: np.zeros(0))
     advection_estimate: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     source_estimates: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
@@ -210,6 +213,9 @@ class EpisodeResult:
     rejected_readings: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     excluded_robots: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     readings: ReadingLog = field(default_factory=ReadingLog.empty)
+    final_truth: FloatArray | None = None
+    final_estimate: FloatArray | None = None
+    final_std: FloatArray | None = None
 
     @property
     def steps(self) -> int:
@@ -218,18 +224,20 @@ class EpisodeResult:
 
     @property
     def truth_final(self) -> FloatArray:
-        """True field at the last step, shape (nx, ny)."""
-        return self.truth_snapshots[-1]
+        """True field at the last step, shape (nx, ny), float64."""
+        return _final(self.final_truth, self.truth_snapshots)
 
     @property
     def estimate_final(self) -> FloatArray:
-        """Reconstruction at the last step, shape (nx, ny)."""
-        return self.estimate_snapshots[-1]
+        """Reconstruction at the last step, shape (nx, ny), float64."""
+        return _final(self.final_estimate, self.estimate_snapshots)
 
     @property
     def estimate_std_final(self) -> FloatArray:
-        """The mapper's per-node standard deviation at the last step, shape (nx, ny)."""
-        return self.std_snapshots[-1]
+        """The mapper's per-node σ at the last step, shape (nx, ny), float64; NaN without σ."""
+        if self.std_snapshots is None and self.final_std is None:
+            return np.full(self.grid.shape, np.nan)
+        return _final(self.final_std, self.std_snapshots)
 
     @property
     def calibration(self) -> FloatArray:
@@ -237,6 +245,8 @@ class EpisodeResult:
 
         A calibrated σ puts this near 0.95 (for Gaussian errors).
         """
+        if self.std_snapshots is None:
+            return np.full(len(self.snapshot_steps), np.nan)
         err = np.abs(self.truth_snapshots - self.estimate_snapshots)
         inside = err <= CALIBRATION_SIGMAS * self.std_snapshots
         out = inside.mean(axis=(1, 2))
@@ -339,12 +349,16 @@ class EpisodeResult:
 
     def to_dataset(self) -> xr.Dataset:
         """The result as an xarray dataset (see the module docstring for the layout)."""
+        import xarray as xr
+
+        from fieldseek.experiment.netcdf import field_to_file, grid_coords, time_coord
+
         data: dict[str, Any] = {}
         for name, dims, units, long in _VARIABLES:
             value = getattr(self, name)
             if value is None:  # a mapper without σ: no σ stack
                 continue
-            value = field_to_file(value) if dims == FIELD_DIMS else np.asarray(value)
+            value = field_to_file(value) if dims[-2:] == FIELD_DIMS[-2:] else np.asarray(value)
             data[name] = xr.DataArray(value, dims=dims, attrs={"units": units,
                                                                "long_name": long})
         names = sorted(set(self.mode.tolist()))
@@ -374,6 +388,8 @@ class EpisodeResult:
 
     def save(self, path: str | Path) -> Path:
         """Write the result to netCDF atomically; return the path."""
+        from fieldseek.experiment.netcdf import save_dataset
+
         return save_dataset(self.to_dataset(), path)
 
     @classmethod
@@ -396,6 +412,8 @@ class EpisodeResult:
             In one line naming the file: not a readable netCDF file, or not a result of this
             layout (the first missing variable named; a ``field.nc`` is recognised as one).
         """
+        from fieldseek.experiment.netcdf import file_to_field, open_checked
+
         required = ["mode", *(n for n, *_ in _VARIABLES if n not in _OPTIONAL),
                     *(n for _, n, *_ in READING_VARIABLES)]
         ds = open_checked(path, required, what="an episode result",
@@ -410,7 +428,7 @@ class EpisodeResult:
         for name, dims, *_ in _VARIABLES:
             if name in ds:
                 values = ds[name].values
-                arrays[name] = file_to_field(values) if dims == FIELD_DIMS else values
+                arrays[name] = file_to_field(values) if dims[-2:] == FIELD_DIMS[-2:] else values
         arrays.setdefault("std_snapshots", None)
         return cls(scenario=str(ds.attrs["scenario"]), strategy=str(ds.attrs["strategy"]),
                    seed=int(ds.attrs["seed"]), dt=float(ds.attrs["dt"]), grid=grid,
@@ -441,6 +459,14 @@ class EpisodeResult:
             elif a != b:
                 return False
         return True
+
+
+def _final(exact: FloatArray | None, stack: FloatArray | None) -> FloatArray:
+    """A final field: the float64 one when recorded, else the stack's last, as float64."""
+    if exact is not None:
+        return exact
+    assert stack is not None  # the callers check the σ stack; the others always exist
+    return np.asarray(stack[-1], dtype=np.float64)
 
 
 def _finite_or_none(x: float) -> float | None:
