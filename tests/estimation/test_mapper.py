@@ -235,7 +235,10 @@ def test_result_file_labels_snapshots_by_step_compresses_and_names_units(small_s
     path = res.save(tmp_path / "r.nc")
     with xr.open_dataset(path) as ds:
         last = int(res.snapshot_steps[-1])
-        np.testing.assert_array_equal(ds["truth_snapshots"].sel(snapshot=last), res.truth_final)
+        # snapshots are labelled by their time (CF), fields on (time, y, x)
+        np.testing.assert_array_equal(ds["truth_snapshots"].sel(time=last * res.dt).T,
+                                      res.truth_final)
+        assert int(ds["snapshot_steps"].sel(time=last * res.dt)) == last
         assert ds["center"].attrs["units"] == "m" and ds["x"].attrs["units"] == "m"
         assert ds["diffusion_estimate"].attrs["units"] == "m2 s-1"
         assert ds["truth_snapshots"].encoding.get("zlib") is True
