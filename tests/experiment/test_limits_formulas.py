@@ -30,7 +30,11 @@ def _episode(sc, steps=None):
     table = (k + 1) * (2 * len(COLUMNS) + 2 * sc.robots.count + 1) * FLOAT
     snaps = 3 * (len(snapshot_steps(k, sc.run.record_every)) + 1) * grid
     members = 2 * sc.estimation.mapper.ensemble if sc.estimation.method == "enkf" else 0
-    return table + snaps + (10 + members) * grid
+    # the reading log, one slot per robot (point sensing): while running a value, a position
+    # and a status (8 + 16 + 1 bytes), in the result five float64 columns, the robot (int64)
+    # and the status (int8)
+    readings = (k + 1) * sc.robots.count * ((8 + 16 + 1) + (5 * 8 + 8 + 1))
+    return table + snaps + (10 + members) * grid + readings
 
 
 @pytest.mark.parametrize("over", [{}, {"run.steps": 140, "run.record_every": 7},
