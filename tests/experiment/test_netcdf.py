@@ -74,9 +74,11 @@ def test_field_nc_and_result_nc_share_one_naming(result_file, small_scenario, tm
         assert field.concentration.dims == ds.truth_snapshots.dims == ("time", "y", "x")
         for name in ("x", "y", "time"):
             assert field[name].attrs == ds[name].attrs, name
-        # a simulated field at step 40 is the run's truth there (same scenario, no robots)
-        np.testing.assert_array_equal(field.concentration.sel(time=40.0).values,
-                                      ds.truth_snapshots.sel(time=40.0).values)
+        # a simulated field at step 40 is the run's truth there (same scenario, no robots),
+        # to the snapshots' precision (run.precision: float32 by default)
+        snap = ds.truth_snapshots.sel(time=40.0).values
+        np.testing.assert_array_equal(field.concentration.sel(time=40.0).values.astype(snap.dtype),
+                                      snap)
 
 
 def test_a_field_file_is_not_a_result(small_scenario, tmp_path):

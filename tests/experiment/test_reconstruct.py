@@ -32,12 +32,15 @@ def _write_csv(path, log, *, std=True):
                "robots.failure_step": 40}),
 ])
 def test_a_run_s_own_readings_reproduce_its_map(small_scenario, tmp_path, method, extra):
-    sc = small_scenario.with_overrides({"estimation.method": method, **extra})
+    # snapshots in float64 so that every frame, not only the final map, compares at 1e-9
+    sc = small_scenario.with_overrides({"estimation.method": method, "run.precision": "float64",
+                                        **extra})
     res = fs.run_episode(sc, seed=1)
     rec = fs.reconstruct(fs.EpisodeResult.load(res.save(tmp_path / "r.nc")))
     assert rec.method == method
     np.testing.assert_array_equal(rec.steps, res.snapshot_steps)
     np.testing.assert_allclose(rec.estimate, res.estimate_snapshots, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec.estimate[-1], res.estimate_final, rtol=0, atol=1e-9)
     np.testing.assert_array_equal(rec.readings.status, res.readings.status)
     if method == "plume":
         np.testing.assert_allclose(rec.std, res.std_snapshots, rtol=0, atol=1e-9)
