@@ -123,14 +123,10 @@ MUTATIONS: tuple[Mutation, ...] = (
        "tau, weight, amp = t, -0.5 * h, src[s, 4]",
        "tau, weight, amp = t, 0.5 * h, src[s, 4]",
        (PLUME_PINS, PLUME), "field kernel's end correction of the emitter with the wrong sign"),
-    _m("plume", "estimation/plume/search.py",
-       "if model.count >= opts.max_sources or hist.n == 0:",
-       "if hist.n == 0:",
-       (PLUME_PINS, PLUME), "max_sources read by the factory, ignored by the add move"),
-    _m("plume", "estimation/plume/search.py",
-       "wants_add = model.count < opts.max_sources and (",
-       "wants_add = model.count < 8 and (",
-       (PLUME_PINS, PLUME), "max_sources replaced by a constant in the search"),
+    _m("plume", "estimation/plume/mapper.py",
+       "if state.step % self.search_every == 0:",
+       "if state.step % 5 == 0:",
+       (PLUME_PINS, PLUME), "search_every read by the factory, the step searching every 5"),
     _m("plume", "estimation/plume/model.py",
        'half = 0.5 * spacing if boundary in ("neumann", "outflow") else 0.0',
        'half = 0.5 * spacing if boundary == "neumann" else 0.0',
@@ -371,6 +367,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--list", action="store_true", help="list the records and exit")
     ap.add_argument("--only", help="comma-separated areas (default: all)")
+    ap.add_argument("--match", help="only the records whose description contains this text")
     ap.add_argument("--jobs", type=int, default=1, help="mutations run at once")
     ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
                     help="seconds per mutation before it counts as killed")
@@ -381,6 +378,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="print the deciding pytest line of each mutation")
     args = ap.parse_args(argv)
     chosen = selected(args.only)
+    if args.match:
+        chosen = [m for m in chosen if args.match in m.what]
     if args.list:
         for i, m in enumerate(chosen):
             print(f"{i:2d} {m.area:12s} {m.file}: {m.what}")

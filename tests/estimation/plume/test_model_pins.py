@@ -3,7 +3,7 @@ exercise them: several PDE substeps, wind in every direction, a blend weight str
 0 and 1 (issue 26). The fit's own trajectory is not pinned here, only what the model and the
 state must satisfy whatever the fit does."""
 
-from dataclasses import replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import pytest
@@ -11,7 +11,7 @@ import pytest
 import fieldseek as fs
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.plume.fit import OFFSET_ROWS, Model
-from fieldseek.estimation.plume.gate import std_field
+from fieldseek.estimation.plume.gate import mix, std_field
 from fieldseek.estimation.plume.geometry import geometry, model_field
 from fieldseek.estimation.plume.mapper import PlumeMapper
 from fieldseek.estimation.plume.model import KIND_EMITTER, KIND_PLUME, predict_kernel
@@ -131,9 +131,11 @@ def test_the_blend_weighs_the_models_variance_by_one_minus_g_squared():
     state.source_doubt = np.zeros(1)
     state.paper.mean[:] = 0.5 * state.model_map + 0.2
     state.doubt[:] = 0.0
+    mix(state)  # the map's peak sets the scale of a hidden source (no reading: open everywhere)
     state._std = None
     s0 = std_field(mapper, state, ctx).copy()
     unseen = state.unseen.copy()
+    assert unseen.min() > 0.1  # the unseen share enters squared, beside the model's
     g = 0.3
     state.doubt[:] = g
     s1 = std_field(mapper, state, ctx)
@@ -145,13 +147,35 @@ def test_the_blend_weighs_the_models_variance_by_one_minus_g_squared():
     np.testing.assert_allclose(s1 ** 2, expect, rtol=1e-9, atol=1e-12)
 
 
+@dataclass(frozen=True)
+class _Counting(PlumeMapper):
+    """The plume mapper recording (its step, source count) after each update."""
+
+    counts: list = None  # type: ignore[assignment]
+
+    def update(self, state, readings, ctx):
+        step = state.step
+        out = super().update(state, readings, ctx)
+        self.counts.append((step, out.model.count))
+        return out
+
+
 @pytest.mark.slow
-def test_max_sources_from_the_scenario_caps_the_search(small_scenario):
-    # An option the factory reads must reach the search: two plumes, at most one source.
-    # (test_mapper's information-criterion test finds both with the default.)
-    capped = small_scenario.with_overrides({"estimation.method": "plume",
-                                            "estimation.plume.max_sources": 1})
-    assert capped.estimation.mapper.max_sources == 1
-    res = fs.run_episode(capped, strategy="proposed", seed=0)
-    assert len(res.source_estimates) == 1
-    assert res.normalized_error[-1] > 0.05  # one source cannot explain two plumes
+@pytest.mark.parametrize("every", [3, 4])
+def test_the_structure_changes_only_on_the_steps_of_search_every(small_scenario, every):
+    # A non-default option the factory reads must reach the step: a source is added (or
+    # dropped) only on a step that is a multiple of search_every (default 5).
+    sc = small_scenario.with_overrides({"estimation.method": "plume",
+                                        "estimation.plume.search_every": every,
+                                        "run.steps": 60})
+    built = sc.estimation.mapper
+    assert built.search_every == every
+    counts: list = []
+    fs.run_episode(sc, strategy="proposed", seed=0,
+                   mapper=_Counting(**{f.name: getattr(built, f.name)
+                                       for f in fields(PlumeMapper) if f.init},
+                                    counts=counts))
+    changes = [step for (step, n), (_, before) in zip(counts[1:], counts, strict=False)
+               if n != before]
+    assert counts[0][1] <= 1 and changes  # sources are found on the way
+    assert all(step % every == 0 for step in changes), changes
