@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from fieldseek.experiment.metrics import (
+    calibration,
     classify_sources,
     mapping_errors,
     match_sources,
@@ -74,3 +75,29 @@ def test_error_sums_kernel_equals_numpy_sums():
     assert abs_err == pytest.approx(np.abs(truth - est).sum(), rel=1e-12)
     assert sq_err == pytest.approx(((truth - est) ** 2).sum(), rel=1e-12)
     assert mass == pytest.approx(np.abs(truth).sum(), rel=1e-12)
+
+
+def test_calibration_on_signal_nodes_differs_from_all_nodes():
+    # A 10x10 field with a 2x2 blob of signal; the map misses the blob by far more than 2σ,
+    # and is exact (both 0) on the 96 far-field nodes, which any σ covers.
+    truth = np.zeros((10, 10))
+    truth[4:6, 4:6] = 10.0
+    estimate = np.zeros_like(truth)
+    estimate[4, 4] = 10.0          # one of the four signal nodes is right
+    estimate[8, 8] = 0.5           # a spurious bump above 1% of the peak: a signal node too
+    std = np.full_like(truth, 0.1)
+    # all nodes: 96 far-field zeros (95 exact, the bump 0.5 > 0.2 not) + 1 blob node right
+    assert calibration(truth, estimate, std, signal_only=False) == pytest.approx(96 / 100)
+    # signal nodes: the 4 blob nodes and the bump; only the one exact blob node is covered
+    assert calibration(truth, estimate, std) == pytest.approx(1 / 5)
+    # a stack of snapshots gives one value each; a NaN σ (no σ) gives NaN
+    stack = calibration(np.stack([truth, truth]), np.stack([estimate, truth]),
+                        np.stack([std, std]))
+    np.testing.assert_allclose(stack, [1 / 5, 1.0])
+    assert np.isnan(calibration(truth, estimate, np.full_like(truth, np.nan)))
+
+
+def test_calibration_of_an_all_zero_truth_and_map_is_nan_on_signal_nodes():
+    z = np.zeros((5, 5))
+    assert np.isnan(calibration(z, z, np.ones_like(z)))
+    assert calibration(z, z, np.ones_like(z), signal_only=False) == 1.0

@@ -227,7 +227,8 @@ def _echo_run_notes(summary: dict[str, Any]) -> None:
     """The lines a run adds when it has a map's σ, learned parameters, or ended early."""
     if summary["final_calibration"] is not None:
         click.echo(f"  map: mean σ {summary['final_std_mean']:.3g}, "
-                   f"|z - ẑ| <= 2σ on {100 * summary['final_calibration']:.1f}% of nodes; "
+                   f"|z - ẑ| <= 2σ on {100 * summary['final_calibration']:.1f}% of signal nodes "
+                   f"({100 * summary['final_calibration_all']:.1f}% of all); "
                    f"θ = {summary['diffusion_estimate']:.4g}, v = "
                    f"[{summary['advection_estimate'][0]:.3g}, "
                    f"{summary['advection_estimate'][1]:.3g}]")

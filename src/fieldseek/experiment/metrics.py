@@ -11,6 +11,11 @@ from scipy.optimize import linear_sum_assignment
 
 from fieldseek.field.grid import FloatArray
 
+#: Two-sigma coverage: a node is covered when |z - ẑ| <= CALIBRATION_SIGMAS σ.
+CALIBRATION_SIGMAS = 2.0
+#: A signal node holds truth or map above this fraction of the truth's peak |z|.
+SIGNAL_FRACTION = 0.01
+
 #: Normalised mapping errors whose first step reached (and kept) the summary reports
 #: (``EpisodeResult.steps_to_error``).
 ERROR_TARGETS = (0.5, 0.2, 0.1, 0.05, 0.02)
@@ -88,6 +93,44 @@ def mapping_errors(truth: FloatArray, estimate: FloatArray) -> tuple[float, floa
     abs_err, sq_err, mass = error_sums_kernel(truth, estimate)
     normalised = abs_err / mass if mass > 0.0 else float("nan")
     return abs_err, normalised, float(np.sqrt(sq_err / truth.size))
+
+
+def calibration(truth: FloatArray, estimate: FloatArray, std: FloatArray,
+                signal_only: bool = True) -> FloatArray:
+    """Two-sigma coverage of a map: the fraction of nodes with ``|z − ẑ| ≤ 2σ``.
+
+    Over the signal nodes (``signal_only``): those where the truth or the map exceeds
+    ``SIGNAL_FRACTION`` of the truth's peak ``max |z|`` at that time. Far-field nodes where
+    truth and map are both near zero are covered by any σ and would flatter the figure.
+
+    Parameters
+    ----------
+    truth, estimate, std : ndarray, shape (T, nx, ny) or (nx, ny)
+        True field, map and the map's standard deviation, concentration units.
+    signal_only : bool, optional
+        Count the signal nodes only (default), or every node.
+
+    Returns
+    -------
+    ndarray, shape (T,), or float for a single field
+        The fraction per field; NaN where σ holds a NaN (no σ) or no node is a signal node.
+    """
+    z = np.asarray(truth, dtype=np.float64)
+    single = z.ndim == 2
+    z, est, sd = (np.asarray(a, dtype=np.float64).reshape((-1, *z.shape[-2:]))
+                  for a in (z, estimate, std))
+    inside = np.abs(z - est) <= CALIBRATION_SIGMAS * sd
+    if signal_only:
+        floor = SIGNAL_FRACTION * np.abs(z).max(axis=(1, 2), keepdims=True)
+        counted = (np.abs(z) > floor) | (np.abs(est) > floor)
+    else:
+        counted = np.ones(z.shape, dtype=bool)
+    n = counted.sum(axis=(1, 2))
+    hits = (inside & counted).sum(axis=(1, 2))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(n > 0, hits / np.maximum(n, 1), np.nan)
+    out[np.isnan(sd).any(axis=(1, 2))] = np.nan
+    return float(out[0]) if single else out
 
 
 def match_sources(declared: FloatArray, true: FloatArray) -> FloatArray:

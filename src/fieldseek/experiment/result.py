@@ -21,6 +21,7 @@ from fieldseek._version import __version__
 from fieldseek.experiment.metrics import (
     ERROR_TARGETS,
     SourceMatch,
+    calibration,
     classify_sources,
     path_length,
     steps_to_error,
@@ -70,8 +71,6 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
 )
 #: Variables a file written before they existed may lack, with how to fill them in.
 _OPTIONAL = {"rejected_readings": ("step", 0), "excluded_robots": ("robot", -1)}
-#: Two-sigma coverage: the fraction of nodes with |z - ẑ| <= CALIBRATION_SIGMAS σ.
-CALIBRATION_SIGMAS = 2.0
 _MODES_ATTR = "mode_names"
 #: A declaration within this many view-scope widths of a true source found it.
 SOURCE_FOUND_SCOPE_WIDTHS = 1.0
@@ -210,15 +209,19 @@ class EpisodeResult:
 
     @property
     def calibration(self) -> FloatArray:
-        """Per snapshot, the fraction of nodes with |z − ẑ| ≤ 2σ, shape (T,); NaN without σ.
+        """Per snapshot, the fraction of signal nodes with |z − ẑ| ≤ 2σ, shape (T,).
 
-        A calibrated σ puts this near 0.95 (for Gaussian errors).
+        Signal nodes: truth or map above 1% of the truth's peak
+        (:func:`~fieldseek.experiment.metrics.calibration`); NaN without σ. A calibrated σ
+        puts this near 0.95 (for Gaussian errors).
         """
-        err = np.abs(self.truth_snapshots - self.estimate_snapshots)
-        inside = err <= CALIBRATION_SIGMAS * self.std_snapshots
-        out = inside.mean(axis=(1, 2))
-        out[np.isnan(self.std_snapshots).any(axis=(1, 2))] = np.nan
-        return out
+        return calibration(self.truth_snapshots, self.estimate_snapshots, self.std_snapshots)
+
+    @property
+    def calibration_all(self) -> FloatArray:
+        """Per snapshot, the fraction of all nodes with |z − ẑ| ≤ 2σ, shape (T,)."""
+        return calibration(self.truth_snapshots, self.estimate_snapshots, self.std_snapshots,
+                           signal_only=False)
 
     def steps_to_error(self, target: float) -> int | None:
         """First step from which the normalised e_M stays at or below ``target`` (None: never).
@@ -303,6 +306,7 @@ class EpisodeResult:
             "source_estimates": self.source_estimates.tolist(),
             "final_std_mean": _finite_or_none(float(np.mean(self.estimate_std_final))),
             "final_calibration": _finite_or_none(float(self.calibration[-1])),
+            "final_calibration_all": _finite_or_none(float(self.calibration_all[-1])),
             "speed_clamps": int(self.speed_clamps),
             "end_reason": self.end_reason,
             "confidence_step": None if self.confidence_step < 0 else int(self.confidence_step),

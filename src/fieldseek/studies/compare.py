@@ -30,7 +30,8 @@ from fieldseek.studies.stats import median_with_interval, paired_comparison, sum
 DEFAULT_STRATEGIES = ("proposed", "lawnmower", "random")
 #: Summary keys aggregated per strategy besides the final mapping error.
 AGGREGATED_KEYS = ("final_normalized_error", "coverage", "sources_found", "path_length",
-                   "steps_per_second", "final_calibration", "final_std_mean")
+                   "steps_per_second", "final_calibration", "final_calibration_all",
+                   "final_std_mean")
 
 
 @dataclass(frozen=True)

@@ -326,7 +326,7 @@ def test_uncertainty_follows_the_error_into_the_far_field(small_scenario):
     err = np.abs(res.truth_final - res.estimate_final)
     sd = res.estimate_std_final
     assert np.mean(err <= 2.0 * sd) >= 0.85
-    assert res.summary()["final_calibration"] == pytest.approx(np.mean(err <= 2.0 * sd))
+    assert res.summary()["final_calibration_all"] == pytest.approx(np.mean(err <= 2.0 * sd))
     # Not a blanket value: in the far field the model's own σ (without the σ of a source
     # not yet found, which covers the corners no reading came near) is as small as the
     # error there.
