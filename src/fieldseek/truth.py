@@ -8,8 +8,8 @@ parameters; the scenario composes them; this module and the experiments sit abov
 from __future__ import annotations
 
 from fieldseek.field.grid import FloatArray
-from fieldseek.field.pde import FieldStepper
-from fieldseek.field.simulation import simulate, snapshot_steps
+from fieldseek.field.replay import ReplayStepper
+from fieldseek.field.simulation import TruthStepper, simulate, snapshot_steps
 from fieldseek.scenario import Scenario
 
 __all__ = ["initial_field", "make_truth_stepper", "simulate_field", "snapshot_steps"]
@@ -20,7 +20,7 @@ def initial_field(scenario: Scenario) -> FloatArray:
     return scenario.initial_field()
 
 
-def make_truth_stepper(scenario: Scenario) -> FieldStepper:
+def make_truth_stepper(scenario: Scenario) -> TruthStepper | ReplayStepper:
     """The stepper of the scenario's true field (see ``Scenario.truth_stepper``)."""
     return scenario.truth_stepper()
 

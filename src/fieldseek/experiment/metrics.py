@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -96,7 +97,7 @@ def mapping_errors(truth: FloatArray, estimate: FloatArray) -> tuple[float, floa
 
 
 def calibration(truth: FloatArray, estimate: FloatArray, std: FloatArray,
-                signal_only: bool = True) -> FloatArray:
+                signal_only: bool = True) -> Any:
     """Two-sigma coverage of a map: the fraction of nodes with ``|z − ẑ| ≤ 2σ``.
 
     Over the signal nodes (``signal_only``): those where the truth or the map exceeds

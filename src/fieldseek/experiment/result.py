@@ -256,8 +256,7 @@ class EpisodeResult:
         from fieldseek.scenario import FieldConfig, RobotsConfig
 
         tree = self.scenario_tree  # the keys a file gave; the others take their defaults
-        wind = np.asarray(tree.get("field", {}).get("advection", FieldConfig.advection),
-                          dtype=np.float64)
+        wind = _nominal_wind(tree.get("field", {}).get("advection", FieldConfig.advection))
         radius = float(tree.get("robots", {}).get("formation_radius",
                                                   RobotsConfig.formation_radius))
         where = self.true_sources_at(self.source_steps)  # (S, Q, 2)
@@ -295,10 +294,7 @@ class EpisodeResult:
             "coverage": float(self.coverage[-1]),
             "sources_found": int(len(self.sources_found)),
             "source_positions": self.sources_found.tolist(),
-            "source_errors": [float(e) for e in match.errors],
-            "true_sources_found": match.true_sources_found,
-            "duplicate_declarations": match.duplicate_declarations,
-            "false_declarations": match.false_declarations,
+            **self._source_scores(match),
             "path_length": self.path_length,
             "estimation_method": self.estimation_method,
             "diffusion_estimate": float(self.diffusion_estimate[-1]),
@@ -316,6 +312,21 @@ class EpisodeResult:
             "wall_seconds": wall,
             "steps_per_second": self.steps / wall if wall > 0 else float("inf"),
         }
+
+    @property
+    def true_sources_known(self) -> bool:
+        """Whether the truth has known sources (not a field replayed from ``field.truth``)."""
+        return self.scenario_tree.get("field", {}).get("truth", "none") == "none"
+
+    def _source_scores(self, match: SourceMatch) -> dict[str, Any]:
+        """The summary's scores against the true sources; None ("unknown") without them."""
+        if not self.true_sources_known:
+            return dict.fromkeys(("source_errors", "true_sources_found",
+                                  "duplicate_declarations", "false_declarations"))
+        return {"source_errors": [float(e) for e in match.errors],
+                "true_sources_found": match.true_sources_found,
+                "duplicate_declarations": match.duplicate_declarations,
+                "false_declarations": match.false_declarations}
 
     def to_dataset(self) -> xr.Dataset:
         """The result as an xarray dataset (see the module docstring for the layout)."""
@@ -388,6 +399,18 @@ class EpisodeResult:
             elif a != b:
                 return False
         return True
+
+
+def _nominal_wind(value: Any) -> FloatArray:
+    """The wind the source metrics take from a key tree's ``field.advection``.
+
+    A pair as it is, a table v(t) its value at t = 0; a file of v(x, y) (not read here)
+    counts as still air.
+    """
+    if isinstance(value, str):
+        return np.zeros(2)
+    a = np.asarray(value, dtype=np.float64)
+    return a[0, 1:3].copy() if a.ndim == 2 else a.reshape(2)
 
 
 def _finite_or_none(x: float) -> float | None:

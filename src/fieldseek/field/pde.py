@@ -273,6 +273,23 @@ class FieldStepper:
         """The resolved scheme name."""
         return self.coefficients.scheme
 
+    def set_release(self, rate: FloatArray | None) -> None:
+        """Make ``rate`` the source term from the next substep on (None: no source).
+
+        Parameters
+        ----------
+        rate : ndarray, shape (nx, ny), or None
+            Source term s, concentration per unit time.
+        """
+        if rate is None:
+            self.source_per_substep = None
+            self._src = np.zeros((1, 1))
+        else:
+            self.source_per_substep = np.ascontiguousarray(rate, dtype=np.float64) * (
+                self.dt / self.substeps)
+            self._src = self.source_per_substep
+        self._flags[3] = rate is not None
+
     def substep(self, z: FloatArray, out: FloatArray) -> FloatArray:
         """Apply one substep from ``z`` into ``out`` (distinct arrays of the grid's shape)."""
         _substep_kernel(z, self._stencil, self._perimeter, self._flags, self._src, out)

@@ -11,35 +11,19 @@ from pathlib import Path
 
 import numpy as np
 
+from fieldseek.field.files import FieldFileError, read_frame
 from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.field.pde import FieldStepper, make_stepper
+from fieldseek.field.replay import ReplayStepper
+from fieldseek.field.schedule import ScheduledStepper, SourceSchedule
 from fieldseek.field.sources import emission_field, gaussian_sources
+from fieldseek.field.variable import VariableStepper, WindTable, make_variable_stepper
 
-__all__ = ["InitialFieldError", "initial_field_from", "load_initial_array", "simulate",
-           "snapshot_steps", "truth_stepper_from"]
+__all__ = ["InitialFieldError", "TruthStepper", "initial_field_from", "load_initial_array",
+           "simulate", "snapshot_steps", "truth_stepper_from"]
 
-#: Longest reason quoted from a file reader's error.
-_REASON_CHARS = 160
-
-
-class InitialFieldError(ValueError):
-    """An initial-field file cannot be used; the message says why (without naming a key)."""
-
-
-def _read_array(path: Path) -> FloatArray:
-    if path.suffix == ".npy":
-        return np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
-    import xarray as xr
-
-    with xr.open_dataset(path) as ds:
-        every = [str(n) for n in ds.data_vars]
-        names = [n for n in ("concentration", "z") if n in every] or every
-        if not names:
-            raise InitialFieldError("the file has no variable")
-        data = ds[names[0]]
-        if "time" in data.dims:
-            data = data.isel(time=0)
-        return np.asarray(data.values, dtype=np.float64)
+#: The one-frame reader's error, under the name callers of the initial field knew.
+InitialFieldError = FieldFileError
 
 
 def load_initial_array(path: Path, shape: tuple[int, int]) -> FloatArray:
@@ -48,8 +32,8 @@ def load_initial_array(path: Path, shape: tuple[int, int]) -> FloatArray:
     Parameters
     ----------
     path : Path
-        The file (a NumPy array without pickles, or a netCDF file whose variable
-        ``concentration``, ``z`` or else the first is used, at its first ``time``).
+        The file (see :func:`~fieldseek.field.files.read_frame`: one frame, no time
+        dimension).
     shape : tuple of int
         The grid's ``(nx, ny)``.
 
@@ -60,28 +44,11 @@ def load_initial_array(path: Path, shape: tuple[int, int]) -> FloatArray:
 
     Raises
     ------
-    InitialFieldError
-        When the file is missing, unreadable, of another shape, or holds NaN or inf.
+    FieldFileError
+        When the file is missing, unreadable, of another shape, has a time dimension, or
+        holds NaN or inf.
     """
-    if path.suffix not in (".npy", ".nc"):
-        raise InitialFieldError("expected a .npy or .nc file")
-    if not path.is_file():
-        raise InitialFieldError("no such file")
-    try:
-        z = _read_array(path)
-    except InitialFieldError:
-        raise
-    except (OSError, ValueError, TypeError, KeyError, IndexError, EOFError) as err:
-        kind = "a NumPy .npy array" if path.suffix == ".npy" else "a netCDF file"
-        reason = " ".join(str(err).split()) or type(err).__name__
-        if len(reason) > _REASON_CHARS:
-            reason = reason[: _REASON_CHARS - 3] + "..."
-        raise InitialFieldError(f"cannot be read as {kind} of numbers ({reason})") from None
-    if z.ndim != 2 or z.shape != tuple(shape):
-        raise InitialFieldError(f"array of shape {z.shape}, expected domain.size {tuple(shape)}")
-    if not np.all(np.isfinite(z)):
-        raise InitialFieldError("the array holds NaN or inf")
-    return np.ascontiguousarray(z)
+    return read_frame(path, shape)
 
 
 def initial_field_from(grid: Grid, boundary: str, positions: FloatArray,
@@ -117,49 +84,80 @@ def initial_field_from(grid: Grid, boundary: str, positions: FloatArray,
     return z
 
 
-def truth_stepper_from(grid: Grid, diffusion: float, advection: FloatArray | tuple[float, float],
+#: What steps a true field: the PDE with constant or variable coefficients, with or without
+#: a source schedule.
+TruthStepper = FieldStepper | VariableStepper | ScheduledStepper
+
+
+def truth_stepper_from(grid: Grid, diffusion: float | FloatArray,
+                       advection: FloatArray | tuple[float, float] | WindTable,
                        dt: float, boundary: str, scheme: str, positions: FloatArray,
-                       emissions: FloatArray, widths: FloatArray) -> FieldStepper:
+                       emissions: FloatArray, widths: FloatArray,
+                       schedule: SourceSchedule | None = None) -> TruthStepper:
     """The stepper of a true field: diffusion, wind, walls and the sources' release.
 
     Parameters
     ----------
     grid : Grid
         The node grid.
-    diffusion : float
-        θ, domain units² per unit time.
-    advection : array_like, shape (2,)
-        Wind v, domain units per unit time.
+    diffusion : float or ndarray, shape (nx, ny)
+        θ, domain units² per unit time; an array for a θ(x, y).
+    advection : array_like, shape (2,) or (2, nx, ny), or WindTable
+        Wind v, domain units per unit time: constant, at each node, or changing in time.
     dt : float
         Step length, time units.
     boundary, scheme : str
-        Walls and advection scheme (see :func:`~fieldseek.field.pde.make_stepper`).
+        Walls and advection scheme (see :func:`~fieldseek.field.pde.make_stepper`); a θ or
+        v that varies is stepped with ``"upwind"`` (:mod:`fieldseek.field.variable`), which
+        ``scheme`` must then be, or ``"auto"``.
     positions : ndarray, shape (S, 2)
         Source centres, domain units.
     emissions, widths : ndarray, shape (S,)
         Peak release rates (concentration per unit time; 0: none) and widths.
+    schedule : SourceSchedule, optional
+        The sources' start and stop times, when any source starts late or stops.
 
     Returns
     -------
-    FieldStepper
-        The stepper, with the release as its source term.
+    FieldStepper, VariableStepper or ScheduledStepper
+        The stepper, with the release as its source term (a schedule's stepper starts at
+        time 0: build one per run).
 
     Raises
     ------
     ValueError
-        When no stable step exists for the scheme (from ``make_stepper``).
+        When no stable step exists, or a varying θ / v is asked for with another scheme.
     """
-    source = emission_field(grid, positions, emissions, widths) if len(emissions) else None
-    return make_stepper(grid, diffusion, advection, dt, boundary, scheme, source)
+    timed = schedule is not None and schedule.timed
+    source = None if timed or not len(emissions) else emission_field(grid, positions,
+                                                                      emissions, widths)
+    wind = advection if isinstance(advection, WindTable) else np.asarray(advection,
+                                                                         dtype=np.float64)
+    theta = np.asarray(diffusion, dtype=np.float64)
+    base: FieldStepper | VariableStepper
+    if theta.ndim == 0 and not isinstance(wind, WindTable) and wind.shape == (2,):
+        base = make_stepper(grid, float(theta), wind, dt, boundary, scheme, source)
+    else:
+        if scheme not in ("auto", "upwind"):
+            raise ValueError(f"a θ or wind that varies is stepped with the upwind scheme; "
+                             f"scheme {scheme!r} has no variable-coefficient form (use "
+                             "'auto' or 'upwind')")
+        theta_map = np.broadcast_to(theta, grid.shape)
+        if not isinstance(wind, WindTable) and wind.shape == (2,):
+            wind = np.broadcast_to(wind[:, None, None], (2, *grid.shape))
+        base = make_variable_stepper(grid, theta_map, wind, dt, boundary, source)
+    if not timed or schedule is None:
+        return base
+    return ScheduledStepper(base, schedule, grid, boundary == "dirichlet")
 
 
-def simulate(stepper: FieldStepper, z: FloatArray, steps: int,
+def simulate(stepper: TruthStepper | ReplayStepper, z: FloatArray, steps: int,
              record_every: int | None = None) -> FloatArray:
     """Advance a field by ``steps`` steps, or keep snapshots on the way.
 
     Parameters
     ----------
-    stepper : FieldStepper
+    stepper : FieldStepper, VariableStepper, ScheduledStepper or ReplayStepper
         The field's stepper.
     z : ndarray, shape (nx, ny)
         The initial field; advanced in place.

@@ -13,14 +13,15 @@ import dataclasses
 import functools
 from typing import Any
 
-from fieldseek.checks import choice, fraction, integer, pair, real, subset, text
+from fieldseek.checks import Check, choice, fraction, integer, pair, real, subset, text
 from fieldseek.field.grid import Grid
 from fieldseek.options import internal, option, shared
 from fieldseek.planning.destination import DestinationParams
 from fieldseek.planning.seeking import SeekParams
 
 __all__ = ["MAX_AXIS_NODES", "MAX_MAGNITUDE", "MAX_NODES", "MAX_NOISE_STD", "MAX_ROBOTS",
-           "MAX_SEED", "MAX_SPACING", "MIN_ACTIVE_ROBOTS", "DomainConfig", "EstimationConfig",
+           "MAX_SEED", "MAX_SPACING", "MAX_TIME", "MAX_WIND_ROWS", "MIN_ACTIVE_ROBOTS",
+           "DomainConfig", "EstimationConfig",
            "FieldConfig", "PlannerConfig", "RobotsConfig", "RunConfig", "SourceConfig"]
 
 #: The filter needs this many robots reporting: ``robots.failure_step`` stops one robot only
@@ -40,6 +41,72 @@ MAX_NOISE_STD = 1e6
 MAX_SPACING = 1e6
 #: Largest team (its cost per step is in Python).
 MAX_ROBOTS = 10_000
+#: Largest time a key may name (a source's start and stop, a wind table's rows).
+MAX_TIME = 1e12
+#: Most rows of a wind table ``field.advection = [[t, vx, vy], ...]``.
+MAX_WIND_ROWS = 10_000
+#: Largest θ (a larger one needs more substeps than the stepper allows on any grid of use).
+MAX_DIFFUSION = 1e12
+#: Largest wind component, length per unit time.
+MAX_WIND = 1e12
+#: Suffixes of the files a field key may name.
+FIELD_FILE_SUFFIXES = (".npy", ".nc")
+
+
+def _file_name(v: object, suffixes: tuple[str, ...]) -> str | None:
+    """``v`` when it is a file name with one of ``suffixes``, else None."""
+    if isinstance(v, str) and v.lower().endswith(suffixes) and len(v) > max(map(len, suffixes)):
+        return v
+    return None
+
+
+def number_or_file(lo: float, hi: float) -> Check:
+    """A number in [lo, hi], or the name of a .npy / .nc file of a field of such numbers."""
+    number, _ = real(lo, hi=hi)
+
+    def check(v: object) -> float | str:
+        name = _file_name(v, FIELD_FILE_SUFFIXES)
+        return name if name is not None else number(v)
+    return check, f"must be a number >= {lo:g} and <= {hi:g}, or a .npy / .nc file name"
+
+
+def wind_value(hi: float) -> Check:
+    """A pair [vx, vy], a .npy / .nc file of v(x, y), or rows [[t, vx, vy], ...] of v(t)."""
+    component, _ = real(-hi, hi=hi)
+    time, _ = real(0.0, hi=MAX_TIME)
+
+    def check(v: object) -> tuple[float, float] | tuple[tuple[float, ...], ...] | str:
+        name = _file_name(v, FIELD_FILE_SUFFIXES)
+        if name is not None:
+            return name
+        if hasattr(v, "tolist"):
+            v = v.tolist()
+        if not isinstance(v, list | tuple):
+            raise ValueError
+        if len(v) == 2 and not any(isinstance(x, list | tuple) for x in v):
+            return (component(v[0]), component(v[1]))
+        if not 1 <= len(v) <= MAX_WIND_ROWS or any(
+                not isinstance(r, list | tuple) or len(r) != 3 for r in v):
+            raise ValueError
+        rows = tuple((time(r[0]), component(r[1]), component(r[2])) for r in v)
+        if any(b[0] <= a[0] for a, b in zip(rows, rows[1:], strict=False)):
+            raise ValueError
+        return rows
+    return check, (f"must be a pair [vx, vy] (each in [-{hi:g}, {hi:g}]), a .npy / .nc file "
+                   f"of v(x, y), or up to {MAX_WIND_ROWS} rows [t, vx, vy] with t rising "
+                   f"in [0, {MAX_TIME:g}]")
+
+
+def truth_file() -> Check:
+    """'none', or the name of a netCDF file of concentration(time, y, x)."""
+    def check(v: object) -> str:
+        if v == "none":
+            return "none"
+        name = _file_name(v, (".nc",))
+        if name is None:
+            raise ValueError
+        return name
+    return check, "must be 'none' or a .nc file name"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +119,10 @@ class SourceConfig:
     width: float = option(8.0, real(0.0, strict=True), "its standard deviation, length")
     emission: float = option(0.0, real(0.0, hi=MAX_MAGNITUDE),
                              "continuous release, mass per unit time (0: the plume only)")
+    start: float = option(0.0, real(0.0, hi=MAX_TIME),
+                          "time it appears: its plume is added then and its release starts")
+    stop: float = option(0.0, real(0.0, hi=MAX_TIME),
+                         "time its release stops (0: never), after start")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,16 +146,25 @@ class DomainConfig:
 class FieldConfig:
     """The PDE's coefficients, its time step, the initial field and the sources (``[field]``)."""
 
-    diffusion: float = option(0.1, real(0.0), "θ, length² per unit time")
-    advection: tuple[float, float] = option((0.0, 0.0), pair(real()),
-                                            "wind v [vx, vy] (the plume drifts with it), "
-                                            "length per unit time")
+    diffusion: float = option(0.1, number_or_file(0.0, MAX_DIFFUSION),
+                              "θ, length² per unit time; or a file of θ(x, y) (the mappers "
+                              "take its mean)")
+    advection: tuple[float, float] = option((0.0, 0.0), wind_value(MAX_WIND),
+                                            "wind v [vx, vy], length per unit time; a file of "
+                                            "v(x, y) (mappers: its mean); or rows [t, vx, vy] "
+                                            "of v(t), linear between (mappers: v(0))")
     dt: float = option(1.0, real(0.0, strict=True), "sampling interval t_s of (10), time")
     scheme: str = option("auto", choice("auto", "upwind", "central", "lax-wendroff"),
                          "advection scheme of the stepper")
     initial: str = option("sources", text(),
                           "'sources', or a .npy / .nc file of shape (nx, ny)")
+    truth: str = option("none", truth_file(),
+                        "'none', or a CF netCDF concentration(time, y, x) replayed as the "
+                        "truth")
     sources: tuple[SourceConfig, ...] = internal(())
+    diffusion_file: str = internal("")
+    advection_file: str = internal("")
+    advection_table: tuple[tuple[float, float, float], ...] = internal(())
 
 
 @dataclasses.dataclass(frozen=True)

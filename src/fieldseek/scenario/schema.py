@@ -22,17 +22,17 @@ from typing import Any
 import numpy as np
 
 from fieldseek.errors import ScenarioError
+from fieldseek.field.files import FieldFileError, read_frame, read_trajectory, read_vector_frame
 from fieldseek.field.grid import FloatArray, Grid
-from fieldseek.field.pde import FieldStepper, make_stepper
-from fieldseek.field.simulation import (
-    InitialFieldError,
-    initial_field_from,
-    load_initial_array,
-    truth_stepper_from,
-)
+from fieldseek.field.pde import make_stepper
+from fieldseek.field.replay import ReplayStepper, make_replay
+from fieldseek.field.schedule import SourceSchedule, stop_times
+from fieldseek.field.simulation import TruthStepper, initial_field_from, truth_stepper_from
+from fieldseek.field.variable import WindTable
 from fieldseek.options import build_options, checked, options_of, shared_fields
 from fieldseek.registry import Registry
 from fieldseek.scenario.config import (
+    MAX_DIFFUSION,
     MAX_NODES,
     MIN_ACTIVE_ROBOTS,
     DomainConfig,
@@ -83,52 +83,128 @@ class Scenario:
         """Source centres, shape (S, 2), domain units."""
         return np.array([s.position for s in self.field.sources], dtype=np.float64).reshape(-1, 2)
 
-    def initial_field(self) -> FloatArray:
-        """The true field at step 0: the plumes, or ``field.initial``'s array.
+    def path(self, spec: str) -> Path:
+        """A file named by a key, relative to the scenario file's folder."""
+        path = Path(spec)
+        return path if path.is_absolute() or self.base_dir is None else self.base_dir / path
 
-        Returns
-        -------
-        ndarray, shape (nx, ny)
-            The field, zero on Dirichlet walls.
+    @property
+    def replays_truth(self) -> bool:
+        """Whether the truth is a file (``field.truth``), not simulated."""
+        return self.field.truth != "none"
+
+    def diffusion_field(self) -> float | FloatArray:
+        """θ: ``field.diffusion``, or the array of its file, shape (nx, ny).
 
         Raises
         ------
         ScenarioError
-            Naming ``field.initial`` when its file cannot be used.
+            Naming ``field.diffusion`` and its file when the file cannot be used.
         """
-        srcs, spec = self.field.sources, self.field.initial
-        array = None
-        if spec != "sources":
-            path = Path(spec)
-            if not path.is_absolute() and self.base_dir is not None:
-                path = self.base_dir / path
-            try:
-                array = load_initial_array(path, self.grid.shape)
-            except InitialFieldError as err:
-                raise ScenarioError(f"field.initial = {spec!r}: {err}") from None
-        return initial_field_from(self.grid, self.domain.boundary, self.source_positions(),
-                                  np.array([s.amplitude for s in srcs]),
-                                  np.array([s.width for s in srcs]), array)
+        spec = self.field.diffusion_file
+        if not spec:
+            return self.field.diffusion
+        try:
+            theta = read_frame(self.path(spec), self.grid.shape)
+            if theta.min() < 0.0 or theta.max() > MAX_DIFFUSION:
+                raise FieldFileError(f"θ must be in [0, {MAX_DIFFUSION:g}] (it spans "
+                                     f"[{theta.min():g}, {theta.max():g}])")
+        except FieldFileError as err:
+            raise ScenarioError(f"field.diffusion = {spec!r}: {err}") from None
+        return theta
 
-    def truth_stepper(self) -> FieldStepper:
-        """The stepper of the true field (diffusion, wind, walls, the sources' release).
+    def wind(self) -> tuple[float, float] | FloatArray | WindTable:
+        """v: ``field.advection``'s pair, its file's array (2, nx, ny), or its v(t) table.
+
+        Raises
+        ------
+        ScenarioError
+            Naming ``field.advection`` and its file when the file cannot be used.
+        """
+        f = self.field
+        if f.advection_table:
+            rows = np.array(f.advection_table, dtype=np.float64)
+            return WindTable(rows[:, 0].copy(), rows[:, 1:].copy())
+        if not f.advection_file:
+            return f.advection
+        try:
+            return read_vector_frame(self.path(f.advection_file), self.grid.shape)
+        except FieldFileError as err:
+            raise ScenarioError(f"field.advection = {f.advection_file!r}: {err}") from None
+
+    def source_schedule(self) -> SourceSchedule:
+        """The sources' puffs, releases and their start and stop times."""
+        srcs = self.field.sources
+        return SourceSchedule(self.source_positions(),
+                              np.array([s.amplitude for s in srcs], dtype=np.float64),
+                              np.array([s.emission for s in srcs], dtype=np.float64),
+                              np.array([s.width for s in srcs], dtype=np.float64),
+                              np.array([s.start for s in srcs], dtype=np.float64),
+                              stop_times(np.array([s.stop for s in srcs], dtype=np.float64)))
+
+    def initial_field(self) -> FloatArray:
+        """The true field at step 0.
+
+        The plumes present then, ``field.initial``'s array, or the truth file's field at 0.
 
         Returns
         -------
-        FieldStepper
+        ndarray, shape (nx, ny)
+            The field, zero on Dirichlet walls (unless replayed from a file).
+
+        Raises
+        ------
+        ScenarioError
+            Naming ``field.initial`` (or ``field.truth``) when its file cannot be used.
+        """
+        if self.replays_truth:
+            return self._replay().initial()
+        srcs, spec = self.field.sources, self.field.initial
+        array = None
+        if spec != "sources":
+            try:
+                array = read_frame(self.path(spec), self.grid.shape)
+            except FieldFileError as err:
+                raise ScenarioError(f"field.initial = {spec!r}: {err}") from None
+        present = np.array([s.start == 0.0 for s in srcs], dtype=bool)
+        return initial_field_from(self.grid, self.domain.boundary, self.source_positions(),
+                                  np.array([s.amplitude for s in srcs]) * present,
+                                  np.array([s.width for s in srcs]), array)
+
+    def _replay(self) -> ReplayStepper:
+        spec = self.field.truth
+        try:
+            return make_replay(read_trajectory(self.path(spec)), self.grid, self.field.dt,
+                               self.run.steps * self.field.dt)
+        except (FieldFileError, ValueError) as err:
+            raise ScenarioError(f"field.truth = {spec!r}: {err}") from None
+
+    def truth_stepper(self) -> TruthStepper | ReplayStepper:
+        """The stepper of the true field, a new one (at time 0) per call.
+
+        It steps diffusion, wind, walls and the sources' release, or replays ``field.truth``.
+
+        Returns
+        -------
+        FieldStepper, VariableStepper, ScheduledStepper or ReplayStepper
             Substepping where ``field.dt`` exceeds the stability limit.
 
         Raises
         ------
         ScenarioError
-            Naming ``field.scheme`` and ``field.dt`` when no stable step exists.
+            Naming ``field.scheme`` and ``field.dt`` when no stable step exists, or the key
+            of a file that cannot be used.
         """
+        if self.replays_truth:
+            return self._replay()
         f, srcs = self.field, self.field.sources
+        theta, wind = self.diffusion_field(), self.wind()
         try:
-            return truth_stepper_from(self.grid, f.diffusion, f.advection, f.dt,
+            return truth_stepper_from(self.grid, theta, wind, f.dt,
                                       self.domain.boundary, f.scheme, self.source_positions(),
                                       np.array([s.emission for s in srcs]),
-                                      np.array([s.width for s in srcs]))
+                                      np.array([s.width for s in srcs]),
+                                      self.source_schedule())
         except ValueError as err:
             raise ScenarioError(f"field.scheme = {f.scheme!r}, field.dt = {f.dt:g}: "
                                 f"{err}") from None
@@ -299,8 +375,53 @@ def _check_geometry(sc: Scenario) -> None:
             f"robots.failure_step = {sc.robots.failure_step}: needs robots.count > "
             f"{MIN_ACTIVE_ROBOTS} (a robot fails only while more than {MIN_ACTIVE_ROBOTS} are "
             f"active; robots.count = {sc.robots.count})")
-    if sc.field.initial == "sources" and not sc.field.sources:
+    if sc.field.initial == "sources" and not sc.field.sources and not sc.replays_truth:
         raise ScenarioError("field.sources: initial = 'sources' needs at least one source")
+
+
+def _check_sources_and_truth(sc: Scenario) -> None:
+    """Start before stop; a replayed truth has no sources or initial field of its own."""
+    for n, src in enumerate(sc.field.sources):
+        if 0.0 < src.stop <= src.start:
+            raise ScenarioError(f"field.sources[{n}].stop = {src.stop:g}: must be after its "
+                                f"start ({src.start:g}), or 0 for never")
+    if not sc.replays_truth:
+        return
+    if sc.field.sources:
+        raise ScenarioError(f"field.sources: the truth is replayed from field.truth = "
+                            f"{sc.field.truth!r}; a replayed truth has no [[field.sources]]")
+    if sc.field.initial != "sources":
+        raise ScenarioError(f"field.initial = {sc.field.initial!r}: the truth is replayed from "
+                            f"field.truth = {sc.field.truth!r}, which has its own initial field")
+
+
+def _resolve_field_files(sc: Scenario) -> Scenario:
+    """θ and v given as files or a table: kept aside, their nominal values for the mappers.
+
+    The nominal θ of a θ(x, y) file is its mean; the nominal wind of a v(x, y) file its mean,
+    of a table v(t) its value at t = 0. The mappers take these (unless they identify θ / v).
+    """
+    f = sc.field
+    changes: dict[str, Any] = {}
+    if isinstance(f.diffusion, str):
+        changes.update(diffusion_file=f.diffusion, diffusion=0.0)
+    if isinstance(f.advection, str):
+        changes.update(advection_file=f.advection, advection=(0.0, 0.0))
+    elif f.advection and isinstance(f.advection[0], tuple):
+        changes.update(advection_table=f.advection, advection=(0.0, 0.0))
+    if not changes:
+        return sc
+    sc = dataclasses.replace(sc, field=dataclasses.replace(f, **changes))
+    nominal: dict[str, Any] = {}
+    if sc.field.diffusion_file:
+        nominal["diffusion"] = float(np.mean(sc.diffusion_field()))
+    wind = sc.wind()
+    if isinstance(wind, WindTable):
+        nominal["advection"] = wind.at(0.0)
+    elif sc.field.advection_file:
+        w = np.asarray(wind)
+        nominal["advection"] = (float(w[0].mean()), float(w[1].mean()))
+    return dataclasses.replace(sc, field=dataclasses.replace(sc.field, **nominal))
 
 
 def _check_sensors(sc: Scenario) -> None:
@@ -463,6 +584,8 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
     sections = {section: _section(section, tree.get(section, {})) for section in SECTIONS}
     sc = Scenario(name=name, raw=copy.deepcopy(tree), base_dir=base_dir, **sections)
     _check_size(sc)
+    _check_sources_and_truth(sc)
+    sc = _resolve_field_files(sc)
     _check_geometry(sc)
     _check_sensors(sc)
     sc.truth_stepper()  # raises ScenarioError when no stable step exists
