@@ -127,3 +127,19 @@ def test_a_source_switched_on_late_adds_nothing_before_its_start():
                                       "amplitude": 0.0, "emission": 1.0, "start": 5.0}]})
     res = fs.run_episode(sc, steps=12)
     assert np.all(res.truth_snapshots[0] == 0.0) and res.truth_final.sum() > 0.0
+
+
+@pytest.mark.parametrize(("name", "kind"), [("switch-on", "ScheduledStepper"),
+                                            ("theta-map", "VariableStepper"),
+                                            ("wind-map", "VariableStepper"),
+                                            ("turning-wind", "VariableStepper"),
+                                            ("replayed-truth", "ReplayStepper")])
+def test_the_field_examples_parse_and_step(name, kind):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "examples" / f"{name}.toml"
+    sc = fs.load_scenario(path)
+    stepper = sc.truth_stepper()
+    z = sc.initial_field()
+    stepper.advance(z, 3)
+    assert type(stepper).__name__ == kind and np.all(np.isfinite(z))

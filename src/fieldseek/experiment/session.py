@@ -131,7 +131,9 @@ class _SessionLoop(_EpisodeLoop):
         t = self._trajectory
         self.truth = t.initial if self._cached else t.initial.copy()
         self.spare_truth = np.empty_like(t.initial)  # not used when the truth is cached
-        self.truth_stepper = t.stepper
+        # Stepped here only when not cached: a fresh stepper, as a scheduled or replayed
+        # truth's stepper keeps its own clock from time 0.
+        self.truth_stepper = t.stepper if self._cached else make_truth_stepper(self.sc)
 
     def _advance_truth(self) -> None:
         self._truth_step += 1
