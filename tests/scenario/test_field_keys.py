@@ -143,3 +143,25 @@ def test_the_field_examples_parse_and_step(name, kind):
     z = sc.initial_field()
     stepper.advance(z, 3)
     assert type(stepper).__name__ == kind and np.all(np.isfinite(z))
+
+
+@pytest.mark.slow
+def test_a_simulated_run_replayed_as_the_truth_is_the_same_field(tmp_path):
+    sets = {**SMALL, "field.advection": [[0.0, 0.2, 0.0], [6.0, 0.0, 0.2]]}
+    args = [a for key, value in sets.items()
+            for a in ("--set", f"{key}={_toml(value)}")]
+    assert main(["simulate", "paper", *args, "--out", str(tmp_path / "sim"), "--steps", "12",
+                 "--every", "4"]) == 0
+    replay = _small(**{"field.sources": [], "field.truth": str(tmp_path / "sim" / "field.nc")})
+    z = replay.initial_field()
+    replay.truth_stepper().advance(z, 10)  # between the frames at 8 and 12: interpolated
+    sc = _small(**{"field.advection": sets["field.advection"]})
+    at8, at12 = fs.simulate_field(sc, 8), fs.simulate_field(sc, 12)
+    np.testing.assert_allclose(z, 0.5 * (at8 + at12), rtol=0, atol=1e-12)
+
+
+def _toml(value):
+    if isinstance(value, list) and value and isinstance(value[0], dict):
+        return "[" + ", ".join("{" + ", ".join(f"{k} = {_toml(v)}" for k, v in d.items()) + "}"
+                               for d in value) + "]"
+    return repr(value).replace("'", '"')
