@@ -94,7 +94,12 @@ class Scenario:
         return self.field.truth != "none"
 
     def diffusion_field(self) -> float | FloatArray:
-        """θ: ``field.diffusion``, or the array of its file, shape (nx, ny).
+        """θ: ``field.diffusion``, or the array of its file.
+
+        Returns
+        -------
+        float or ndarray, shape (nx, ny)
+            θ, length² per unit time.
 
         Raises
         ------
@@ -114,7 +119,12 @@ class Scenario:
         return theta
 
     def wind(self) -> tuple[float, float] | FloatArray | WindTable:
-        """v: ``field.advection``'s pair, its file's array (2, nx, ny), or its v(t) table.
+        """v: ``field.advection``'s pair, its file's array, or its v(t) table.
+
+        Returns
+        -------
+        tuple of float, ndarray of shape (2, nx, ny), or WindTable
+            The wind, length per unit time.
 
         Raises
         ------
