@@ -28,6 +28,7 @@ from fieldseek.errors import DataFileError
 from fieldseek.experiment.metrics import (
     ERROR_TARGETS,
     SourceMatch,
+    calibration,
     classify_sources,
     path_length,
     steps_to_error,
@@ -87,8 +88,6 @@ _VARIABLES: tuple[tuple[str, tuple[str, ...], str, str], ...] = (
 _OPTIONAL = frozenset({"std_snapshots", "final_truth", "final_estimate", "final_std"})
 #: Labels of the ``xy`` dimension (``ds.center.sel(xy="x")``).
 XY_LABELS = ("x", "y")
-#: Two-sigma coverage: the fraction of nodes with |z - ẑ| <= CALIBRATION_SIGMAS σ.
-CALIBRATION_SIGMAS = 2.0
 _MODES_ATTR = "mode_names"
 #: A declaration within this many view-scope widths of a true source found it.
 SOURCE_FOUND_SCOPE_WIDTHS = 1.0
@@ -241,17 +240,23 @@ class EpisodeResult:
 
     @property
     def calibration(self) -> FloatArray:
-        """Per snapshot, the fraction of nodes with |z − ẑ| ≤ 2σ, shape (T,); NaN without σ.
+        """Per snapshot, the fraction of signal nodes with |z − ẑ| ≤ 2σ, shape (T,).
 
-        A calibrated σ puts this near 0.95 (for Gaussian errors).
+        Signal nodes: truth or map above 1% of the truth's peak
+        (:func:`~fieldseek.experiment.metrics.calibration`); NaN without σ. A calibrated σ
+        puts this near 0.95 (for Gaussian errors).
         """
         if self.std_snapshots is None:
             return np.full(len(self.snapshot_steps), np.nan)
-        err = np.abs(self.truth_snapshots - self.estimate_snapshots)
-        inside = err <= CALIBRATION_SIGMAS * self.std_snapshots
-        out = inside.mean(axis=(1, 2))
-        out[np.isnan(self.std_snapshots).any(axis=(1, 2))] = np.nan
-        return out
+        return calibration(self.truth_snapshots, self.estimate_snapshots, self.std_snapshots)
+
+    @property
+    def calibration_all(self) -> FloatArray:
+        """Per snapshot, the fraction of all nodes with |z − ẑ| ≤ 2σ, shape (T,)."""
+        if self.std_snapshots is None:
+            return np.full(len(self.snapshot_steps), np.nan)
+        return calibration(self.truth_snapshots, self.estimate_snapshots, self.std_snapshots,
+                           signal_only=False)
 
     def steps_to_error(self, target: float) -> int | None:
         """First step from which the normalised e_M stays at or below ``target`` (None: never).
@@ -286,8 +291,7 @@ class EpisodeResult:
         from fieldseek.scenario import FieldConfig, RobotsConfig
 
         tree = self.scenario_tree  # the keys a file gave; the others take their defaults
-        wind = np.asarray(tree.get("field", {}).get("advection", FieldConfig.advection),
-                          dtype=np.float64)
+        wind = _nominal_wind(tree.get("field", {}).get("advection", FieldConfig.advection))
         radius = float(tree.get("robots", {}).get("formation_radius",
                                                   RobotsConfig.formation_radius))
         where = self.true_sources_at(self.source_steps)  # (S, Q, 2)
@@ -325,10 +329,7 @@ class EpisodeResult:
             "coverage": float(self.coverage[-1]),
             "sources_found": int(len(self.sources_found)),
             "source_positions": self.sources_found.tolist(),
-            "source_errors": [float(e) for e in match.errors],
-            "true_sources_found": match.true_sources_found,
-            "duplicate_declarations": match.duplicate_declarations,
-            "false_declarations": match.false_declarations,
+            **self._source_scores(match),
             "path_length": self.path_length,
             "estimation_method": self.estimation_method,
             "diffusion_estimate": float(self.diffusion_estimate[-1]),
@@ -336,6 +337,7 @@ class EpisodeResult:
             "source_estimates": self.source_estimates.tolist(),
             "final_std_mean": _finite_or_none(float(np.mean(self.estimate_std_final))),
             "final_calibration": _finite_or_none(float(self.calibration[-1])),
+            "final_calibration_all": _finite_or_none(float(self.calibration_all[-1])),
             "speed_clamps": int(self.speed_clamps),
             "end_reason": self.end_reason,
             "confidence_step": None if self.confidence_step < 0 else int(self.confidence_step),
@@ -346,6 +348,21 @@ class EpisodeResult:
             "wall_seconds": wall,
             "steps_per_second": self.steps / wall if wall > 0 else float("inf"),
         }
+
+    @property
+    def true_sources_known(self) -> bool:
+        """Whether the truth has known sources (not a field replayed from ``field.truth``)."""
+        return self.scenario_tree.get("field", {}).get("truth", "none") == "none"
+
+    def _source_scores(self, match: SourceMatch) -> dict[str, Any]:
+        """The summary's scores against the true sources; None ("unknown") without them."""
+        if not self.true_sources_known:
+            return dict.fromkeys(("source_errors", "true_sources_found",
+                                  "duplicate_declarations", "false_declarations"))
+        return {"source_errors": [float(e) for e in match.errors],
+                "true_sources_found": match.true_sources_found,
+                "duplicate_declarations": match.duplicate_declarations,
+                "false_declarations": match.false_declarations}
 
     def to_dataset(self) -> xr.Dataset:
         """The result as an xarray dataset (see the module docstring for the layout)."""
@@ -467,6 +484,18 @@ def _final(exact: FloatArray | None, stack: FloatArray | None) -> FloatArray:
         return exact
     assert stack is not None  # the callers check the σ stack; the others always exist
     return np.asarray(stack[-1], dtype=np.float64)
+
+
+def _nominal_wind(value: Any) -> FloatArray:
+    """The wind the source metrics take from a key tree's ``field.advection``.
+
+    A pair as it is, a table v(t) its value at t = 0; a file of v(x, y) (not read here)
+    counts as still air.
+    """
+    if isinstance(value, str):
+        return np.zeros(2)
+    a = np.asarray(value, dtype=np.float64)
+    return a[0, 1:3].copy() if a.ndim == 2 else a.reshape(2)
 
 
 def _finite_or_none(x: float) -> float | None:
