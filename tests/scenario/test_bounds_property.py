@@ -55,6 +55,9 @@ def _parse(table: str, key: str, rule: str) -> Bounds | None:
         shape, text = "pair", text.removeprefix("a list of two values, each ")
     elif text.startswith("a non-empty list of numbers"):
         shape, text = "list", "a finite number" + text.removeprefix("a non-empty list of numbers")
+    # a key that also takes a file (field.diffusion): its number's bounds
+    text = re.sub(r", or an? [^,]* file name$", "", text)
+    text = re.sub(r"^a number ([<>])", r"a finite number \1", text)
     dotted = f"{table}.{key}"
     m = re.fullmatch(r"a number in \[" + _NUMBER + ", " + _NUMBER + r"([\])])", text)
     if m:
