@@ -235,3 +235,29 @@ def test_probabilities_are_the_softmax_of_the_weights_over_the_temperature(tempe
     np.testing.assert_allclose(choice.probabilities, expected / expected.sum(), rtol=1e-12)
     np.testing.assert_allclose(softmax(w, temperature), expected / expected.sum(), rtol=1e-12)
     assert np.ptp(w) > temperature * 0.1  # the temperature matters for these weights
+
+
+def test_away_keeps_only_candidates_behind_the_declared_source_and_falls_back_to_all():
+    centre = np.array([30.0, 25.0])
+    vm = visited_along([centre])
+    params = DestinationParams(distance=15.0, candidates=12)
+    uphill = np.array([1.0, 1.0])  # a declared source up the gradient, to the north-east
+    full = select_destination(centre, vm, MARGIN, params, np.random.default_rng(2))
+    back = select_destination(centre, vm, MARGIN, params, np.random.default_rng(2), uphill)
+    offsets = back.candidates[back.feasible] - centre
+    assert np.all(offsets @ uphill <= 0.0)  # none within 90° of it
+    assert back.feasible.sum() == np.sum(full.feasible & ((full.candidates - centre) @ uphill
+                                                          <= 0.0)) > 0
+    for seed in range(10):
+        dest = select_destination(centre, vm, MARGIN, params, np.random.default_rng(seed),
+                                  uphill).destination
+        assert (dest - centre) @ uphill <= 1e-9
+    # Near the south-west corner every feasible candidate lies within 90° of (1, 1):
+    corner = np.array([5.0, 5.0])
+    vm2 = visited_along([corner])
+    got = select_destination(corner, vm2, MARGIN, params, np.random.default_rng(0), uphill)
+    plain = select_destination(corner, vm2, MARGIN, params, np.random.default_rng(0))
+    assert plain.feasible.any()
+    assert np.all((plain.candidates[plain.feasible] - corner) @ uphill > 0.0)
+    np.testing.assert_array_equal(got.feasible, plain.feasible)
+    np.testing.assert_array_equal(got.destination, plain.destination)

@@ -11,6 +11,16 @@ visited point on the segment from c_i toward r_c (found by an Amanatides–Woo g
 that touches only the cells on the segment). The draw uses Pr = softmax(w / T) of Eq. (8),
 computed stably (max subtracted), with the injected generator.
 
+Away from a declared source (the paper is silent: its formation would climb back). When a
+planner leaves because the gradient aims at a source it has declared, ``away`` drops the
+candidates within 90° of that gradient before the weights, so that the jump does not land
+back on the slope just ruled out; the whole ring is used when none is left. Without it,
+C_u stays near the middle of Ω while coverage is small, the similarity keeps drawing the
+formation across the middle, and on ``advection`` ``proposed`` missed a plume drifting to a
+corner in 6 of 40 seeds (issue 23). The alternative tried, walking down the declared slope
+to its watershed before jumping, found fewer (31 of 40): the walk costs steps and leads away
+from the declared source, not toward the next.
+
 Fallbacks the paper does not state: with no candidate left, d grows by ``growth`` up to the
 diagonal of Ω; after that the destination is the nearest unvisited node of the shrunk domain
 (an expanding ring search around r_c); with no unvisited node there, the selection reports
@@ -417,6 +427,7 @@ def select_destination(
     margin: float,
     params: DestinationParams,
     rng: np.random.Generator,
+    away: FloatArray | None = None,
 ) -> DestinationChoice:
     """Choose the next destination by Algorithm 1, with the fallbacks of the module doc.
 
@@ -432,6 +443,9 @@ def select_destination(
         d, K, T, similarity variant and growth factor.
     rng : numpy.random.Generator
         Source of the random draw (one uniform per selection by Algorithm 1).
+    away : ndarray, shape (2,), optional
+        A direction (any length) toward which no candidate is taken: those within 90° of it
+        are dropped from D_u unless that leaves none (see the module docstring).
 
     Returns
     -------
@@ -442,6 +456,9 @@ def select_destination(
     empty = np.empty(0)
     centroid = visited.unvisited_centroid()
     cands, feasible, d = _feasible_ring(c, visited, margin, params)
+    if away is not None:
+        behind = feasible & ((cands - c) @ np.asarray(away, dtype=np.float64) <= 0.0)
+        feasible = behind if behind.any() else feasible
     if centroid is None:
         return DestinationChoice(None, cands, feasible, empty, empty, -1, d, "exhausted")
     if not feasible.any():

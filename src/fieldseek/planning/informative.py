@@ -447,7 +447,8 @@ class InformativePlanner(ProposedPlanner):
         return inner, cmd
 
     def choose_destination(self, obs: Observation, ctx: PlanningContext,
-                           rng: np.random.Generator) -> FloatArray | None:
+                           rng: np.random.Generator,
+                           away: FloatArray | None = None) -> FloatArray | None:
         """The candidate that removes the most expected error per step; Algorithm 1 without σ.
 
         Parameters
@@ -459,6 +460,9 @@ class InformativePlanner(ProposedPlanner):
             Grid, speed, margin and scope width.
         rng : numpy.random.Generator
             Used by the softmax draw (``temperature`` > 0) and by the fallback.
+        away : ndarray, shape (2,), optional
+            Direction of a declared source uphill from r_c, for Algorithm 1 when it decides
+            (the scores already discount what the map knows).
 
         Returns
         -------
@@ -466,11 +470,11 @@ class InformativePlanner(ProposedPlanner):
             The destination (domain units), or None when there is nowhere to go.
         """
         if not _has_sigma(obs):
-            return super().choose_destination(obs, ctx, rng)
+            return super().choose_destination(obs, ctx, rng, away)
         std = obs.map.std
         cands = self._ring(obs.centre, ctx)
         if len(cands) == 0:
-            return super().choose_destination(obs, ctx, rng)
+            return super().choose_destination(obs, ctx, rng, away)
         p = self.informative
         mean = obs.map.mean
         cover: FloatArray | None = getattr(obs, "cover", None)
@@ -494,7 +498,7 @@ class InformativePlanner(ProposedPlanner):
             sigma = ABS_PER_SIGMA * strip_scores(std, ctx, obs.centre, cands)
             score = self._discovery(obs, cover, ctx, cands, mass, sigma)
         if not np.any(score > 0.0):
-            return super().choose_destination(obs, ctx, rng)
+            return super().choose_destination(obs, ctx, rng, away)
         if p.temperature == 0.0:
             return cands[int(np.argmax(score))].copy()
         w = softmax(score / score.max(), p.temperature)

@@ -4,10 +4,13 @@
 (straight travel at v_c to a destination chosen by Algorithm 1), starting in SEEK. A seek
 leg ends on a new source (declared, then a destination is chosen), at a known source (local
 maximum within the duplicate radius, or, with ``stop_at_declared``, a gradient pointing at
-one), or after ``window`` steps without a significant gradient. The episode ends when
-``source_limit`` sources are declared or no unvisited node is left to go to. In a wind, a
-declared source is looked for anywhere between where it was declared and where its plume
-has drifted (an emitter's maximum stays put): see
+one), or after ``window`` steps without a significant gradient. A leg ended at a known
+source jumps away from it: Algorithm 1 then draws among the candidates not within 90° of the
+gradient (or of the nearest declared source, with no significant gradient), the paper being
+silent on what follows a known source (see :mod:`~fieldseek.planning.destination`). The
+episode ends when ``source_limit`` sources are declared or no unvisited node is left to go
+to. In a wind, a declared source is looked for anywhere between where it was declared and
+where its plume has drifted (an emitter's maximum stays put): see
 :func:`~fieldseek.planning.base.declared_trails`.
 
 ``gradient`` is seeking alone: it climbs until its first local maximum, declares it and then
@@ -35,7 +38,7 @@ from fieldseek.planning.base import (
     travel_velocity,
 )
 from fieldseek.planning.destination import DestinationParams, select_destination
-from fieldseek.planning.seeking import SeekParams, SeekState, seek_step
+from fieldseek.planning.seeking import SeekParams, SeekState, gradient_significance, seek_step
 
 __all__ = ["GradientPlanner", "GradientState", "ProposedPlanner", "ProposedState"]
 
@@ -57,6 +60,21 @@ def _limit_reason(ctx: PlanningContext) -> str:
 #: Why ``proposed`` ends when Algorithm 1 and its fallbacks find nowhere to go.
 NOWHERE_TO_GO = ("Algorithm 1 found no unvisited destination the formation can reach (every "
                  "candidate, the grown rings and the nearest unvisited node failed)")
+
+
+def _uphill_to_declared(obs: Observation, sources: tuple[DeclaredSource, ...],
+                        params: SeekParams) -> FloatArray | None:
+    """The direction of the declared source a leg ended at.
+
+    ∇ẑ when it is significant (it then aims at one), else toward the nearest declared
+    position; None with none declared.
+    """
+    if gradient_significance(obs.gradient, obs.gradient_cov) >= params.gradient_significance:
+        return np.asarray(obs.gradient, dtype=np.float64)
+    if not sources:
+        return None
+    offsets = np.array([s.position for s in sources]) - obs.centre
+    return np.asarray(offsets[int(np.argmin(np.hypot(offsets[:, 0], offsets[:, 1])))])
 
 
 def _declare(peak: FloatArray, obs: Observation) -> DeclaredSource:
@@ -175,10 +193,12 @@ class ProposedPlanner:
                                              _limit_reason(ctx))
         if event == "climb":
             return state, Command(v, "seek", source=source)
-        return self._explore(state, obs, ctx, rng, source)
+        away = _uphill_to_declared(obs, here, self.seek) if event == "revisit" else None
+        return self._explore(state, obs, ctx, rng, source, away)
 
     def choose_destination(self, obs: Observation, ctx: PlanningContext,
-                           rng: np.random.Generator) -> FloatArray | None:
+                           rng: np.random.Generator,
+                           away: FloatArray | None = None) -> FloatArray | None:
         """Where to explore next: Algorithm 1 with its fallbacks (a subclass may override).
 
         Parameters
@@ -189,6 +209,9 @@ class ProposedPlanner:
             Margin of the shrunk domain.
         rng : numpy.random.Generator
             Source of Algorithm 1's draw.
+        away : ndarray, shape (2,), optional
+            Direction of a declared source uphill from r_c: no candidate within 90° of it
+            (unless none is left).
 
         Returns
         -------
@@ -196,13 +219,14 @@ class ProposedPlanner:
             The destination, domain units; None when no unvisited node can be reached.
         """
         return select_destination(obs.centre, obs.visited, ctx.margin, self.destination,
-                                  rng).destination
+                                  rng, away).destination
 
     def _explore(
         self, state: ProposedState, obs: Observation, ctx: PlanningContext,
         rng: np.random.Generator, source: DeclaredSource | None,
+        away: FloatArray | None = None,
     ) -> tuple[ProposedState, Command]:
-        dest = self.choose_destination(obs, ctx, rng)
+        dest = self.choose_destination(obs, ctx, rng, away)
         if dest is None:
             return _finished(state), Command(np.zeros(2), "seek", True, None, source,
                                              NOWHERE_TO_GO)
