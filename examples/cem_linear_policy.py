@@ -106,8 +106,9 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--compare", action="store_true", help="also run fieldseek compare")
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
-    # The paper's (compiled) reconstruction, as the environments use by default: the policy is
-    # judged with the map it was trained on.
+    # The paper's (compiled) reconstruction, named in the scenario: the batched env
+    # reconstructs with the scenario's mapper, so the policy is judged with the map it was
+    # trained on.
     scenario = fs.load_scenario(args.scenario).with_overrides({"run.steps": args.steps,
                                                               "estimation.method": "paper"})
     start = time.perf_counter()

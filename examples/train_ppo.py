@@ -1,11 +1,20 @@
 """Train Stable-Baselines3 PPO on ``fieldseek/FieldSeek-v0`` and judge it beside ``proposed``.
 
-Needs the ``rl`` extra (``pip install -e ".[envs,rl]"``: Stable-Baselines3 and PyTorch),
-which ``make test`` does not install. The native batched environment feeds PPO through
-SB3's ``VecEnv`` adapter below; the trained policy goes back into a study as a planner::
+Needs the ``rl`` extra, which ``make test`` does not install. Install PyTorch's CPU wheel
+first (the default wheel pulls ~6 GB of CUDA libraries; Stable-Baselines3 then keeps the
+torch it finds)::
+
+    pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu
+    pip install -e ".[envs,rl]"
+
+PPO trains and is judged on one map: the env's reward is the drop of the normalised e_M of
+the mapper it reconstructs with, by default the scenario's ``estimation.method`` (the map
+``fieldseek run`` draws and scores); ``--method paper`` trains ~100 times faster per step on
+the paper's reconstruction, and the judging runs then use ``paper`` too. The judge prints,
+for PPO and ``proposed`` on held-out seeds, the final normalised e_M and the true sources
+found (the centre within one view-scope width, as the env counts them)::
 
     python examples/train_ppo.py --timesteps 200000 --envs 16 --out runs/ppo
-    fieldseek compare ...  # after register_policy (see the end of main)
 """
 
 from __future__ import annotations
@@ -19,7 +28,6 @@ import numpy as np
 import fieldseek as fs
 from fieldseek.agent.policy import register_policy
 from fieldseek.envs import FieldSeekVectorEnv
-from fieldseek.studies.compare import compare_strategies
 
 
 def sb3_vec_env(vec: FieldSeekVectorEnv) -> Any:
@@ -66,19 +74,40 @@ def sb3_vec_env(vec: FieldSeekVectorEnv) -> Any:
     return Adapter()
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Train PPO, save it, and compare it with proposed and random on 10 seeds."""
+def judge(scenario: fs.Scenario, strategy: str, seeds: list[int]) -> tuple[float, float]:
+    """Mean final normalised e_M and true sources found (as the env counts them)."""
+    from fieldseek.agent.features import SourceTracker
+
+    errors, found = [], []
+    for seed in seeds:
+        res = fs.run_episode(scenario, strategy=strategy, seed=seed)
+        tracker = SourceTracker(scenario)
+        for k, centre in enumerate(res.center):
+            tracker.visit(centre, k)
+        errors.append(float(res.normalized_error[-1]))
+        found.append(tracker.count)
+    return float(np.mean(errors)), float(np.mean(found))
+
+
+def main(argv: list[str] | None = None) -> dict[str, tuple[float, float]]:
+    """Train PPO, save it, and judge it and ``proposed`` on held-out seeds, on one map."""
     from stable_baselines3 import PPO
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenario", default="paper")
+    p.add_argument("--method", default=None,
+                   help="mapper to train and judge on (default: the scenario's)")
     p.add_argument("--timesteps", type=int, default=200_000)
     p.add_argument("--envs", type=int, default=16)
+    p.add_argument("--held-out", type=int, default=10, help="seeds to judge on")
     p.add_argument("--out", type=Path, default=Path("runs/ppo"))
     args = p.parse_args(argv)
     scenario = fs.load_scenario(args.scenario)
+    if args.method is not None:  # in the scenario: the env and the judging runs both use it
+        scenario = scenario.with_overrides({"estimation.method": args.method})
     vec = FieldSeekVectorEnv(args.envs, scenario, observation="flat",
                              autoreset_mode="same_step")
+    print(f"training on {vec!r}")
     model = PPO("MlpPolicy", sb3_vec_env(vec), n_steps=256, batch_size=1024, verbose=1)
     model.learn(total_timesteps=args.timesteps)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -89,9 +118,13 @@ def main(argv: list[str] | None = None) -> None:
         return action
 
     register_policy("ppo", policy, scenario, layout="flat")
-    doc = compare_strategies(scenario, ["ppo", "proposed", "random"], list(range(10)))
-    for name, entry in doc["strategies"].items():
-        print(f"{name}: final e_M {entry['final_mapping_error']['mean']:.1f}")
+    held_out = list(range(10_000, 10_000 + args.held_out))
+    out = {name: judge(scenario, name, held_out) for name in ("ppo", "proposed")}
+    for name, (err, found) in out.items():
+        print(f"{name}: final normalised e_M {err:.4f}, true sources found {found:.2f} of "
+              f"{len(scenario.field.sources)} (mapper {scenario.estimation.method}, "
+              f"{len(held_out)} held-out seeds)")
+    return out
 
 
 if __name__ == "__main__":

@@ -16,6 +16,9 @@ def small_overrides(steps: int = 30) -> dict:
         "robots.start": [8.0, 8.0],
         "run.steps": steps,
         "run.record_every": 10,
+        # The cheap mapper, named in the scenario (the envs' default is the scenario's):
+        # these tests check the envs' plumbing, which is the same for every mapper.
+        "estimation.method": "paper",
     }
 
 

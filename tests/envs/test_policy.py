@@ -34,8 +34,8 @@ def test_policy_planner_runs_the_envs_episode(extra):
         if term or trunc:
             break
     sc = env.scenario
-    res = fs.run_episode(sc, planner=PolicyPlanner(steering, env.agent_spec), seed=4,
-                         method="paper")  # the env's reconstruction
+    res = fs.run_episode(sc, planner=PolicyPlanner(steering, env.agent_spec),
+                         seed=4)  # env.scenario names the env's mapper
     ref = env.session.result()
     np.testing.assert_array_equal(res.center, ref.center)
     np.testing.assert_array_equal(res.mapping_error, ref.mapping_error)

@@ -10,6 +10,7 @@ import fieldseek as fs
 import fieldseek.envs  # noqa: F401  (registers the id)
 from fieldseek.agent.features import COMPASS, AgentSpec, SourceTracker
 from fieldseek.envs import ENV_ID, FieldSeekEnv
+from fieldseek.envs._common import MapperChoiceWarning
 from fieldseek.experiment.metrics import classify_sources
 from fieldseek.planning.base import PlanningContext, clamp_velocity
 
@@ -45,7 +46,7 @@ def test_make_builds_builtins_toml_paths_and_overrides(tmp_path):
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     assert set(info) == {"mapping_error", "normalized_error", "coverage", "sources_found",
-                         "step"}
+                         "step", "mapper"}
     toml = tmp_path / "mine.toml"
     toml.write_text('[domain]\nsize = [30, 30]\n[run]\nsteps = 4\n[robots]\nstart = [8, 8]\n'
                     '[[field.sources]]\nposition = [15, 15]\n')
@@ -230,3 +231,25 @@ def test_step_before_reset_or_after_the_end_is_refused():
     env.step(np.zeros(2))
     with pytest.raises(RuntimeError):
         env.step(np.zeros(2))
+
+
+def test_the_env_reconstructs_with_the_scenarios_mapper_by_default():
+    # The reward is that map's error: by default the map `fieldseek run` draws (issue 23).
+    over = {**small_overrides(3), "estimation.method": "plume"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MapperChoiceWarning)
+        env = FieldSeekEnv("paper", overrides=over)
+    assert env.mapper_name == "plume" and env.session.mapper.name == "plume"
+    _, info = env.reset(seed=0)
+    assert info["mapper"] == "plume"
+    assert "mapper='plume'" in repr(env)
+
+
+def test_another_mapper_is_one_argument_away_and_announced():
+    over = {**small_overrides(3), "estimation.method": "plume"}
+    with pytest.warns(MapperChoiceWarning, match=r"method='paper'.*estimation\.method = 'plume'"):
+        env = FieldSeekEnv("paper", overrides=over, method="paper")
+    assert env.session.mapper.name == "paper"
+    assert env.scenario.estimation.method == "paper"  # run_episode(env.scenario) matches it
+    _, info = env.reset(seed=0)
+    assert info["mapper"] == "paper"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -12,7 +13,46 @@ from fieldseek.agent.features import COMPASS, AgentSpec
 from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.scenario import Scenario, load_scenario
 
-__all__ = ["FrameDrawer", "action_space", "make_scenario", "observation_space", "session_frame"]
+__all__ = ["FrameDrawer", "action_space", "env_mapper", "make_scenario", "observation_space",
+           "session_frame"]
+
+
+class MapperChoiceWarning(UserWarning):
+    """An environment reconstructs with another mapper than the scenario's (the CLI's)."""
+
+
+def env_mapper(scenario: Scenario, method: str | None, env: str) -> str:
+    """The mapper an environment reconstructs with, warning when it is not the CLI's.
+
+    The reward is the drop of the normalised e_M of *this* map, so an environment whose map
+    is not the one ``fieldseek run`` would draw rewards a policy for another mission: with
+    ``paper`` (no source model) a policy that sits at one source scored as well as one that
+    maps the field (issue 23). The default is therefore the scenario's
+    ``estimation.method``; another mapper (``"paper"``, ~40 µs a step, compiled in the
+    batched env) stays one argument away, announced by a :class:`MapperChoiceWarning`
+    (Python shows it once per place it is raised from).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The environment's scenario.
+    method : str or None
+        The requested mapper (None: the scenario's).
+    env : str
+        The environment's class name, for the message.
+
+    Returns
+    -------
+    str
+        The mapper's name.
+    """
+    default = scenario.estimation.method
+    if method is None or method == default:
+        return default
+    warnings.warn(f"{env} reconstructs with method={method!r}, not the scenario's "
+                  f"estimation.method = {default!r} that `fieldseek run` uses: its reward is "
+                  f"that map's error", MapperChoiceWarning, stacklevel=3)
+    return method
 
 
 def make_scenario(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None,

@@ -32,7 +32,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from fieldseek.agent.features import AgentSpec, SourceTracker
-from fieldseek.envs._common import FrameDrawer, make_scenario, session_frame
+from fieldseek.envs._common import FrameDrawer, env_mapper, make_scenario, session_frame
 from fieldseek.envs.single import step_reward
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession
@@ -59,8 +59,11 @@ class FieldSeekParallelEnv(ParallelEnv):
     value_scale : float, optional
         Concentration scale (default: the initial field's peak).
     method : str or None, optional
-        Reconstruction method (default ``"paper"``: the compiled one, ~40 µs a step, which
-        learning needs; None: the scenario's ``estimation.method``).
+        Reconstruction method (default None: the scenario's ``estimation.method``, the map
+        ``fieldseek run`` draws and scores). ``"paper"`` is the cheap one (~40 µs a step,
+        compiled in the batched env); choosing a mapper other than the scenario's warns
+        (:class:`~fieldseek.envs._common.MapperChoiceWarning`). The one in use is
+        ``env.mapper_name`` and ``info["mapper"]``.
     render_mode : {"rgb_array"}, optional
         ``render()`` returns truth | map with the robots.
     """
@@ -71,9 +74,11 @@ class FieldSeekParallelEnv(ParallelEnv):
     def __init__(self, scenario: str | Scenario = "paper", *,
                  overrides: Mapping[str, Any] | None = None, steps: int | None = None,
                  formation: bool = False, source_bonus: float = 0.0,
-                 value_scale: float | None = None, method: str | None = "paper",
+                 value_scale: float | None = None, method: str | None = None,
                  render_mode: str | None = None) -> None:
         self.scenario = make_scenario(scenario, overrides, steps)
+        self.mapper_name = env_mapper(self.scenario, method, type(self).__name__)
+        self.scenario = self.scenario.with_overrides({"estimation.method": self.mapper_name})
         sc = self.scenario
         self.formation = bool(formation)
         self.source_bonus = float(source_bonus)
@@ -91,7 +96,7 @@ class FieldSeekParallelEnv(ParallelEnv):
         high = np.array(own_hi + nb_hi * (n - 1), dtype=np.float32)
         self._obs_space = spaces.Box(low, high, dtype=np.float32)
         self._act_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
-        self.session = EpisodeSession(sc, method=method)
+        self.session = EpisodeSession(sc)
         self.sources = SourceTracker(sc)
         limit = sc.planner.source_limit
         self.source_limit = limit if limit > 0 else None
@@ -99,6 +104,11 @@ class FieldSeekParallelEnv(ParallelEnv):
         self._velocities = np.zeros((n, 2))
         self._rng = np.random.default_rng()
         self._drawer: FrameDrawer | None = None
+
+    def __repr__(self) -> str:
+        """The scenario and, loudly, the mapper the reward is measured on."""
+        return (f"<FieldSeekParallelEnv scenario={self.scenario.name!r} "
+                f"mapper={self.mapper_name!r} robots={len(self.possible_agents)}>")
 
     def observation_space(self, agent: str) -> spaces.Box:
         """The observation space of every agent (see the module docstring)."""
@@ -134,7 +144,7 @@ class FieldSeekParallelEnv(ParallelEnv):
         return {"mapping_error": float(row[sk.MAPPING_ERROR]),
                 "normalized_error": float(row[sk.NORMALIZED_ERROR]),
                 "coverage": float(row[sk.COVERAGE]), "sources_found": self.sources.count,
-                "step": self.session.k}
+                "step": self.session.k, "mapper": self.mapper_name}
 
     def reset(self, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[dict[str, np.ndarray],

@@ -20,7 +20,9 @@ truth and the map take their PDE step and the robots sense again.
   the planners end), or when ``planner.source_limit`` > 0 sources have been found;
   **truncated** at the step budget ``run.steps``.
 * ``info``: ``mapping_error`` (e_M of (11)), ``normalized_error``, ``coverage``,
-  ``sources_found`` (true sources found so far), ``step``.
+  ``sources_found`` (true sources found so far), ``step``, ``mapper`` (the reconstruction
+  method the reward is measured on: by default the scenario's ``estimation.method``, as in
+  ``fieldseek run``).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from fieldseek.agent.features import ActionKind, AgentSpec, Layout, SourceTracke
 from fieldseek.envs._common import (
     FrameDrawer,
     action_space,
+    env_mapper,
     make_scenario,
     observation_space,
     session_frame,
@@ -92,8 +95,11 @@ class FieldSeekEnv(gym.Env[Any, Any]):
     value_scale : float, optional
         Concentration scale of the observation (default: the initial field's peak).
     method : str or None, optional
-        Reconstruction method (default ``"paper"``: the compiled one, ~40 µs a step, which
-        learning needs; None: the scenario's ``estimation.method``).
+        Reconstruction method (default None: the scenario's ``estimation.method``, the map
+        ``fieldseek run`` draws and scores). ``"paper"`` is the cheap one (~40 µs a step,
+        compiled in the batched env); choosing a mapper other than the scenario's warns
+        (:class:`~fieldseek.envs._common.MapperChoiceWarning`). The one in use is
+        ``env.mapper_name`` and ``info["mapper"]``.
     render_mode : {"rgb_array"}, optional
         ``render()`` returns an RGB frame of truth | map with the robots.
     record_every : int, optional
@@ -107,11 +113,13 @@ class FieldSeekEnv(gym.Env[Any, Any]):
                  overrides: Mapping[str, Any] | None = None, steps: int | None = None,
                  crop: int = 15, action: ActionKind = "continuous",
                  observation: Layout = "dict", source_bonus: float = 0.0,
-                 value_scale: float | None = None, method: str | None = "paper",
+                 value_scale: float | None = None, method: str | None = None,
                  render_mode: str | None = None, record_every: int | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")
         self.scenario = make_scenario(scenario, overrides, steps)
+        self.mapper_name = env_mapper(self.scenario, method, type(self).__name__)
+        self.scenario = self.scenario.with_overrides({"estimation.method": self.mapper_name})
         self._agent = AgentSpec.from_scenario(self.scenario, crop=crop, value_scale=value_scale,
                                              layout=observation, action=action)
         self.source_bonus = float(source_bonus)
@@ -120,13 +128,18 @@ class FieldSeekEnv(gym.Env[Any, Any]):
         self.action_space = action_space(self._agent)
         every = self.scenario.run.steps if record_every is None else int(record_every)
         recorded = self.scenario.with_overrides({"run.record_every": every})
-        self.session = EpisodeSession(recorded, method=method)
+        self.session = EpisodeSession(recorded)
         self.sources = SourceTracker(self.scenario)
         limit = self.scenario.planner.source_limit
         self.source_limit = limit if limit > 0 else None
         self._error = math.nan
         self._needs_reset = True
         self._drawer: FrameDrawer | None = None
+
+    def __repr__(self) -> str:
+        """The scenario and, loudly, the mapper the reward is measured on."""
+        return (f"<FieldSeekEnv scenario={self.scenario.name!r} mapper={self.mapper_name!r} "
+                f"steps={self.scenario.run.steps}>")
 
     @property
     def agent_spec(self) -> AgentSpec:
@@ -146,7 +159,8 @@ class FieldSeekEnv(gym.Env[Any, Any]):
         terminated = self._agent.omega_visited(visited.kernel_buffers()[0], visited.count) or (
             self.source_limit is not None and found >= self.source_limit)
         info = {"mapping_error": float(row[sk.MAPPING_ERROR]), "normalized_error": error,
-                "coverage": float(row[sk.COVERAGE]), "sources_found": found, "step": s.k}
+                "coverage": float(row[sk.COVERAGE]), "sources_found": found, "step": s.k,
+                "mapper": self.mapper_name}
         return self._agent.observe(obs), reward, terminated, info
 
     def reset(self, *, seed: int | None = None,

@@ -40,7 +40,13 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from fieldseek.agent.features import COMPASS, ActionKind, AgentSpec, Layout, SourceTracker
-from fieldseek.envs._common import FrameDrawer, action_space, make_scenario, observation_space
+from fieldseek.envs._common import (
+    FrameDrawer,
+    action_space,
+    env_mapper,
+    make_scenario,
+    observation_space,
+)
 from fieldseek.envs.batch import (
     FEATURES,
     MOVE,
@@ -102,8 +108,11 @@ class FieldSeekVectorEnv(VectorEnv):
     value_scale : float, optional
         Concentration scale of the observation.
     method : str or None, optional
-        Reconstruction method (default ``"paper"``: the compiled one, ~40 µs a step, which
-        learning needs; None: the scenario's ``estimation.method``).
+        Reconstruction method (default None: the scenario's ``estimation.method``, the map
+        ``fieldseek run`` draws and scores). ``"paper"`` is the cheap one (~40 µs a step,
+        compiled in the batched env); choosing a mapper other than the scenario's warns
+        (:class:`~fieldseek.envs._common.MapperChoiceWarning`). The one in use is
+        ``env.mapper_name`` and ``info["mapper"]``.
     render_mode : {"rgb_array"}, optional
         ``render()`` returns one frame per episode.
     autoreset_mode : {"next_step", "same_step", "disabled"} or AutoresetMode, optional
@@ -118,7 +127,7 @@ class FieldSeekVectorEnv(VectorEnv):
                  overrides: Mapping[str, Any] | None = None, steps: int | None = None,
                  crop: int = 15, action: ActionKind = "continuous",
                  observation: Layout = "dict", source_bonus: float = 0.0,
-                 value_scale: float | None = None, method: str | None = "paper",
+                 value_scale: float | None = None, method: str | None = None,
                  render_mode: str | None = None,
                  autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
                  threads: int = 1) -> None:
@@ -126,6 +135,8 @@ class FieldSeekVectorEnv(VectorEnv):
             raise ValueError(f"num_envs = {num_envs}: must be >= 1")
         self.num_envs = int(num_envs)
         self.scenario = make_scenario(scenario, overrides, steps)
+        self.mapper_name = env_mapper(self.scenario, method, type(self).__name__)
+        self.scenario = self.scenario.with_overrides({"estimation.method": self.mapper_name})
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 8,
                          "autoreset_mode": self.autoreset_mode}
@@ -141,7 +152,7 @@ class FieldSeekVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         kwargs = {"crop": crop, "action": action, "observation": observation,
-                  "source_bonus": source_bonus, "value_scale": value_scale, "method": method}
+                  "source_bonus": source_bonus, "value_scale": value_scale, "method": None}
         self._env_kwargs = kwargs
         limit = self.scenario.planner.source_limit
         self.source_limit = limit if limit > 0 else None
@@ -152,7 +163,7 @@ class FieldSeekVectorEnv(VectorEnv):
         self._truth = TruthTrajectory(self.scenario, self.budget)
         # The slots keep no snapshots (nothing reads them): one at the start and the end.
         quiet = self.scenario.with_overrides({"run.record_every": self.budget})
-        self._sessions = [EpisodeSession(quiet, method=method, truth=self._truth)
+        self._sessions = [EpisodeSession(quiet, truth=self._truth)
                           for _ in range(self.num_envs)]
         self._sensor_rngs: list[np.random.Generator] = []
         r = self.scenario.robots
@@ -166,6 +177,11 @@ class FieldSeekVectorEnv(VectorEnv):
         else:
             self._envs = [FieldSeekEnv(self.scenario, **kwargs)  # type: ignore[arg-type]
                           for _ in range(self.num_envs)]
+
+    def __repr__(self) -> str:
+        """The scenario, the batch and, loudly, the mapper the reward is measured on."""
+        return (f"<FieldSeekVectorEnv num_envs={self.num_envs} scenario={self.scenario.name!r} "
+                f"mapper={self.mapper_name!r} compiled={self.compiled}>")
 
     @property
     def agent_spec(self) -> AgentSpec:
@@ -348,7 +364,8 @@ class FieldSeekVectorEnv(VectorEnv):
             "mapping_error": rows[:, sk.MAPPING_ERROR].copy(),
             "normalized_error": rows[:, sk.NORMALIZED_ERROR].copy(),
             "coverage": rows[:, sk.COVERAGE].copy(),
-            "sources_found": self._memory.found_count.copy(), "step": self._ks.copy()}
+            "sources_found": self._memory.found_count.copy(), "step": self._ks.copy(),
+            "mapper": np.full(self.num_envs, self.mapper_name)}
         for key in list(info):
             info[f"_{key}"] = ones
         return info
