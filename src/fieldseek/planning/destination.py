@@ -38,7 +38,7 @@ from typing import Literal
 import numba
 import numpy as np
 
-from fieldseek.checks import choice, integer, real
+from fieldseek.checks import boolean, choice, integer, real
 from fieldseek.field.grid import BoolArray, FloatArray
 from fieldseek.options import check_fields, option
 from fieldseek.planning.visited import VisitedMap
@@ -86,6 +86,9 @@ class DestinationParams:
         candidates beyond C_u), so it is kept for reproduction only.
     growth : float
         Factor by which d grows while no candidate is left (> 1).
+    away : bool
+        After a leg ended at a declared source, draw only among the candidates not toward
+        it (True; False: the whole ring, as before issue 23). See the module docstring.
     """
 
     distance: float = option(30.0, real(0.0, strict=True), "d of Algorithm 1, length",
@@ -97,6 +100,8 @@ class DestinationParams:
                                     "angle at r_c, or Eq. (6) as printed (at C_u)")
     growth: float = option(1.5, real(1.0, strict=True),
                            "growth of d while no candidate is left", key="distance_growth")
+    away: bool = option(True, boolean(), "after a known source, no candidate toward it",
+                        key="away_from_declared")
 
     def __post_init__(self) -> None:
         check_fields(self)

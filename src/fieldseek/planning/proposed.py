@@ -193,7 +193,8 @@ class ProposedPlanner:
                                              _limit_reason(ctx))
         if event == "climb":
             return state, Command(v, "seek", source=source)
-        away = _uphill_to_declared(obs, here, self.seek) if event == "revisit" else None
+        away = (_uphill_to_declared(obs, here, self.seek)
+                if event == "revisit" and self.destination.away else None)
         return self._explore(state, obs, ctx, rng, source, away)
 
     def choose_destination(self, obs: Observation, ctx: PlanningContext,
