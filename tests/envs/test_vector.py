@@ -5,6 +5,7 @@ from gymnasium.vector import AutoresetMode
 
 import fieldseek as fs
 from fieldseek.envs import ENV_ID, FieldSeekEnv, FieldSeekVectorEnv
+from fieldseek.envs._common import MapperChoiceWarning
 from fieldseek.estimation.paper.mapper import PaperMapper
 
 from .conftest import small_overrides
@@ -111,7 +112,9 @@ def test_a_mapper_without_the_compiled_path_falls_back_to_single_envs(monkeypatc
     fs.register_mapper("other-paper", lambda options: OtherPaper())
     over = small_overrides(6)
     fast = FieldSeekVectorEnv(2, "paper", overrides=over)
-    slow = FieldSeekVectorEnv(2, "paper", overrides=over, method="other-paper")
+    with pytest.warns(MapperChoiceWarning, match="other-paper"):
+        slow = FieldSeekVectorEnv(2, "paper", overrides=over, method="other-paper")
+    assert slow.mapper_name == "other-paper" and "mapper='other-paper'" in repr(slow)
     assert fast.compiled and not slow.compiled
     a, _ = fast.reset(seed=1)
     b, _ = slow.reset(seed=1)
