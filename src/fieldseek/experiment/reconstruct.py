@@ -396,6 +396,8 @@ def reconstruct_logged(logged: LoggedReadings, scenario: Scenario, *,
     if not all(k in where for k in marks) or res.grid.shape != scenario.grid.shape:
         return out
     truth = np.asarray(res.truth_snapshots, dtype=np.float64)[[where[k] for k in marks]]
+    if int(marks[-1]) == int(res.snapshot_steps[-1]):
+        truth[-1] = res.truth_final  # float64 where the snapshots are of run.precision
     return Reconstruction(**{**out.__dict__, "truth": truth})
 
 
