@@ -106,8 +106,12 @@ def test_identified_members_step_with_their_own_parameters(boundary):
                                    rtol=1e-13, atol=1e-14)
 
 
-def dense_ensrf(x, positions, values, r, spacing):
-    """Batch Kalman update of the ensemble's mean and covariance (no localisation)."""
+def dense_ensrf(x, positions, values, r, spacing, weights=None):
+    """Batch Kalman update of the ensemble's mean and covariance (no localisation).
+
+    Reading m has the noise variance ``r / weights[m]`` (1 by default).
+    """
+    weights = np.ones(len(values)) if weights is None else np.asarray(weights)
     n_members = x.shape[0]
     flat = x.reshape(n_members, -1).T  # (nodes, N)
     grid = Grid(x.shape[1], x.shape[2], spacing)
@@ -120,25 +124,28 @@ def dense_ensrf(x, positions, values, r, spacing):
     mean = flat.mean(axis=1)
     anomalies = flat - mean[:, None]
     p_cov = anomalies @ anomalies.T / (n_members - 1)
-    s = h @ p_cov @ h.T + r * np.eye(len(values))
+    s = h @ p_cov @ h.T + np.diag(r / weights)
     gain = p_cov @ h.T @ np.linalg.inv(s)
     return mean + gain @ (values - h @ mean), (np.eye(len(mean)) - gain @ h) @ p_cov
 
 
-def test_unlocalised_serial_analysis_equals_the_batch_kalman_update():
+@pytest.mark.parametrize("weights", [(1.0, 1.0, 1.0), (4.0, 1.0, 2.0)])
+def test_unlocalised_serial_analysis_equals_the_batch_kalman_update(weights):
+    # Weighted rows (a camera's block means) have the noise variance r / w.
     rng = np.random.default_rng(1)
     n_members, nx, ny, spacing = 12, 6, 5, 1.5
     x = rng.standard_normal((n_members, nx, ny))
     positions = np.array([[2.2, 3.1], [5.0, 1.4], [0.3, 5.9]])
     values = np.array([0.7, -0.4, 1.1])
     r = 0.2**2
-    mean_ref, cov_ref = dense_ensrf(x, positions, values, r, spacing)
+    mean_ref, cov_ref = dense_ensrf(x, positions, values, r, spacing, weights)
     mean = x.mean(axis=0)
     params, pmean = np.zeros((n_members, 0)), np.zeros(0)
     used = ek.analysis_kernel(x, mean, params, pmean, positions, values, r, 1.0, spacing, 1.0,
                               False, np.empty(n_members), np.empty(n_members),
                               np.empty((nx, ny)), np.zeros(4, dtype=np.int64),
-                              np.zeros((0, 1, 1)), False, np.zeros((0, 0)))
+                              np.zeros((0, 1, 1)), False, np.zeros((0, 0)),
+                              np.asarray(weights))
     assert used == 3
     np.testing.assert_allclose(mean.ravel(), mean_ref, atol=1e-12)
     np.testing.assert_allclose(x.mean(axis=0), mean, atol=1e-12)
@@ -168,7 +175,7 @@ def test_an_augmented_parameter_is_updated_as_one_more_state_entry():
     ek.analysis_kernel(x, x.mean(axis=0), params, pmean, positions, values, r, 1.0, 1.0, 1.0,
                        False, np.empty(n_members), np.empty(n_members), np.empty((nx, ny)),
                        np.zeros(4, dtype=np.int64), np.zeros((1, 1, 1)), False,
-                       np.zeros((1, 1)))
+                       np.zeros((1, 1)), np.ones(len(values)))
     assert pmean[0] == pytest.approx(expected[-1], abs=1e-12)
     assert params.mean() == pytest.approx(expected[-1], abs=1e-12)
 
@@ -203,7 +210,7 @@ def test_tangent_parameter_update_equals_the_joint_kalman_update_of_field_and_pa
     mean, start = x.mean(axis=0), pmean.copy()
     ek.analysis_kernel(x, mean, params, pmean, positions, values, r, 1.0, 1.0, 1.0, False,
                        np.empty(n_members), np.empty(n_members), np.empty((nx, ny)),
-                       np.zeros(4, dtype=np.int64), sens, True, pcov)
+                       np.zeros(4, dtype=np.int64), sens, True, pcov, np.ones(len(values)))
     ek.shift_members_kernel(x, mean, sens, pmean - start, np.empty((nx, ny)))
     field = nx * ny
     np.testing.assert_allclose(pmean, joint_mean[field:], atol=1e-12)

@@ -166,7 +166,8 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
                     noise_var: float, half_width: float, spacing: float,
                     param_weight: float, localize: bool, hx: FloatArray, anomaly: FloatArray,
                     gain: FloatArray, box: np.ndarray,
-                    sens: FloatArray, tangent: bool, pcov: FloatArray) -> int:
+                    sens: FloatArray, tangent: bool, pcov: FloatArray,
+                    weights: FloatArray) -> int:
     """Assimilate point readings one by one with the serial ensemble square-root filter.
 
     For a reading y at p with bilinear operator h: ``a_n = h(x_n) − mean_n h(x_n)``,
@@ -192,7 +193,8 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
     values : ndarray, shape (M,)
         Readings, concentration units; NaN readings are skipped.
     noise_var : float
-        Observation error variance R, concentration units².
+        Observation error variance of one reading, concentration units²; reading m has
+        R = ``noise_var / weights[m]``.
     half_width : float
         Gaspari–Cohn length c, domain units: the gain vanishes beyond 2c.
     spacing : float
@@ -222,6 +224,9 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
         moves the members by ``Σ_q S_q Δp_q`` (S as returned, Δp the change of
         ``param_mean``), which makes the call equal to the joint Kalman update of field and
         parameters, reading by reading (tested).
+    weights : ndarray, shape (M,)
+        Readings each row stands for (a block of a camera patch, averaged: its noise
+        variance is ``noise_var / weights[m]``; 1 for a point reading).
 
     Returns
     -------
@@ -251,11 +256,12 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
             anomaly[n] = hx[n] - hmean
             hph += anomaly[n] * anomaly[n]
         hph /= dof
-        s = hph + noise_var
+        r = noise_var / weights[m]
+        s = hph + r
         if not s > 0.0:
             continue
         innovation = y - hmean
-        alpha = 1.0 / (1.0 + np.sqrt(noise_var / s))
+        alpha = 1.0 / (1.0 + np.sqrt(r / s))
         if localize:
             reach = 2.0 * half_width / spacing
             i0 = max(int(np.ceil(gx - reach)), 0)
@@ -496,7 +502,8 @@ def load_kernels() -> None:
     params = np.zeros((n, 1))
     analysis_kernel(x, mean, params, np.zeros(1), np.ones((1, 2)), np.ones(1), 1.0, 1.0, 1.0,
                     1.0, True, np.zeros(n), np.zeros(n), np.zeros((nx, ny)),
-                    np.zeros(4, dtype=np.int64), np.zeros((1, nx, ny)), True, np.eye(1))
+                    np.zeros(4, dtype=np.int64), np.zeros((1, nx, ny)), True, np.eye(1),
+                    np.ones(1))
     spread_kernel(x, mean, np.zeros((nx, ny)))
     shift_members_kernel(x, mean, np.zeros((1, nx, ny)), np.zeros(1), np.zeros((nx, ny)))
     positive_part_kernel(mean, 0, nx - 1, 0, ny - 1, np.zeros((nx, ny)))

@@ -45,6 +45,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter
 
 from fieldseek.checks import choice, fraction, integer, real
+from fieldseek.estimation.bulk import bulk_readings
 from fieldseek.estimation.enkf import kernels as ek
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.field.grid import FloatArray, Grid
@@ -409,6 +410,9 @@ class EnKFMapper:
     def update(self, state: EnKFState, readings: Readings, ctx: MappingContext) -> EnKFState:
         """Assimilate this step's valid readings (serial EnSRF, localised).
 
+        A camera's patches are assimilated as their 2 × 2 block means (exact for the
+        bilinear operator, :mod:`fieldseek.estimation.bulk`), each with its reduced noise.
+
         Parameters
         ----------
         state : EnKFState
@@ -425,13 +429,14 @@ class EnKFMapper:
         """
         hx, anomaly, gain, box = state.scratch
         before = state.param_mean.copy()
-        pos = np.ascontiguousarray(readings.positions, dtype=np.float64).reshape(-1, 2)
-        vals = np.ascontiguousarray(readings.values, dtype=np.float64).reshape(-1)
+        # A camera's patch as block means of equal information (weights: readings per row).
+        pos, vals, weights = bulk_readings(readings, float(ctx.grid.spacing))
         used = ek.analysis_kernel(state.members, state.ensemble_mean, state.params,
                                   state.param_mean, pos, vals, float(readings.noise_std) ** 2,
                                   float(self.localization), float(ctx.grid.spacing),
                                   float(self.parameter_weight), True, hx, anomaly, gain, box,
-                                  state.sens, bool(state.tangent), state.param_cov)
+                                  state.sens, bool(state.tangent), state.param_cov,
+                                  weights)
         if used and state.tangent:
             # The field given the parameters moves with them: x̄ += Σ_q S_q Δp_q.
             self._clip_mean(state)

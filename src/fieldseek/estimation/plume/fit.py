@@ -1,11 +1,17 @@
 """The fit of the ``plume`` mapper: reading history, Levenberg–Marquardt, BIC, covariance.
 
-All readings so far live in a :class:`History` (preallocated, grown by doubling). A
-:class:`Model` is the structure (source rows and kinds) plus θ and v; :func:`lm_fit` runs a
-few damped Gauss–Newton (Levenberg–Marquardt) iterations of it on the whole history with the
-analytic Jacobian of :func:`~fieldseek.estimation.plume.model.predict_kernel`, warm-started
-from the current parameters and damping. The criterion of the structural search is the BIC
-``χ² + n_free ln N``.
+All readings so far live in a :class:`History` (preallocated, grown by doubling); the fit
+reads only its *window*, the last ``fit_window`` readings, and what the readings before it
+said is the model's :class:`~.prior.Prior` (folded in as they leave the window, see
+:func:`marginalise`), so that a step costs the same at step 10 and step 10 000. A
+:class:`Model` is the structure (source rows and kinds) plus θ and v and that prior;
+:func:`lm_fit` runs a few damped Gauss–Newton (Levenberg–Marquardt) iterations of it on the
+window with the analytic Jacobian of
+:func:`~fieldseek.estimation.plume.model.predict_kernel` plus the prior's quadratic,
+warm-started from the current parameters and damping. A row of the history may stand for
+several readings (a camera's block of nodes, :mod:`fieldseek.estimation.bulk`): its weight
+multiplies its squared residual. The criterion of the structural search is the BIC
+``χ² + n_free ln N``, N every reading so far.
 """
 
 from __future__ import annotations
@@ -21,10 +27,12 @@ from fieldseek.estimation.plume.model import (
     PARAMS_PER_SOURCE,
     predict_kernel,
 )
+from fieldseek.estimation.plume.prior import Prior
+from fieldseek.estimation.plume.solve import SingularError, solve_small
 from fieldseek.field.grid import FloatArray
 
-__all__ = ["OFFSET_ROWS", "Bounds", "FitResult", "History", "Model", "image_config", "lm_fit",
-           "wind_tests"]
+__all__ = ["OFFSET_ROWS", "WEIGHT_ROW", "Bounds", "FitResult", "History", "Model",
+           "image_config", "lm_fit", "marginalise", "prior_of", "wind_tests"]
 
 #: Damping bounds of Levenberg–Marquardt: below the floor it is Gauss–Newton, above the
 #: ceiling a step is hopeless and the iteration stops.
@@ -44,8 +52,10 @@ NORMAL_RIDGE = 1e-10
 #: that the fit may switch an axis's images on or off (a wind component held at zero or
 #: freed) without double-counting the walls.
 OFFSET_ROWS = 4
-#: Rows of :attr:`History.data` before the offsets: x, y, t, value.
-_FIRST_OFFSET = 4
+#: Row of :attr:`History.data` holding the weight (readings a row stands for).
+WEIGHT_ROW = 4
+#: Rows of :attr:`History.data` before the offsets: x, y, t, value, weight.
+_FIRST_OFFSET = 5
 
 
 def image_config(geom: FloatArray) -> int:
@@ -70,16 +80,20 @@ class History:
 
     Attributes
     ----------
-    data : ndarray, shape (4 + OFFSET_ROWS, capacity)
-        Rows x, y (domain units), t (time units), value and the offsets (concentration
-        units): offset ``c`` is what the map's walls add, at the reading, to the model with
-        the wall treatment ``c`` (see :func:`image_config`).
+    data : ndarray, shape (5 + OFFSET_ROWS, capacity)
+        Rows x, y (domain units), t (time units), value, weight (readings the row stands
+        for) and the offsets (concentration units): offset ``c`` is what the map's walls
+        add, at the reading, to the model with the wall treatment ``c`` (see
+        :func:`image_config`).
     n : int
         Readings held.
+    start : int
+        First row of the fit's window (the rows before it are in the model's prior).
     """
 
     data: FloatArray
     n: int = 0
+    start: int = 0
 
     @classmethod
     def allocate(cls, capacity: int) -> History:
@@ -97,7 +111,8 @@ class History:
         """
         return cls(np.zeros((_FIRST_OFFSET + OFFSET_ROWS, max(int(capacity), 1))))
 
-    def append(self, xy: FloatArray, t: float, values: FloatArray, offsets: FloatArray) -> None:
+    def append(self, xy: FloatArray, t: float, values: FloatArray, offsets: FloatArray,
+               weights: FloatArray | None = None) -> None:
         """Append readings (already stripped of NaN).
 
         Parameters
@@ -111,6 +126,8 @@ class History:
         offsets : ndarray, shape (OFFSET_ROWS, M) or (M,)
             Wall offsets per wall treatment (one row: the same for all), concentration
             units.
+        weights : ndarray, shape (M,), optional
+            Readings each row stands for (default 1: one reading each).
         """
         m = values.shape[0]
         if self.n + m > self.data.shape[1]:
@@ -122,15 +139,25 @@ class History:
         self.data[1, sl] = xy[:, 1]
         self.data[2, sl] = t
         self.data[3, sl] = values
+        self.data[WEIGHT_ROW, sl] = 1.0 if weights is None else weights
         self.data[_FIRST_OFFSET:, sl] = offsets
         self.n += m
 
+    @property
+    def size(self) -> int:
+        """Rows in the fit's window, ``n − start``."""
+        return self.n - self.start
+
     def column(self, row: int) -> FloatArray:
-        """Row ``row`` of the held readings (a view), shape (n,)."""
+        """Row ``row`` of every held reading (a view), shape (n,)."""
         return self.data[row, : self.n]
 
+    def window(self, row: int) -> FloatArray:
+        """Row ``row`` of the readings in the fit's window (a view), shape (n − start,)."""
+        return self.data[row, self.start: self.n]
+
     def offsets(self, geom: FloatArray) -> FloatArray:
-        """The offsets for the wall treatment of ``geom`` (a view), shape (n,).
+        """The window's offsets for the wall treatment of ``geom`` (a view), shape (n − start,).
 
         Parameters
         ----------
@@ -139,10 +166,10 @@ class History:
 
         Returns
         -------
-        ndarray, shape (n,)
+        ndarray, shape (n − start,)
             Concentration units.
         """
-        return self.column(_FIRST_OFFSET + image_config(geom))
+        return self.window(_FIRST_OFFSET + image_config(geom))
 
 
 @dataclass
@@ -173,6 +200,7 @@ class Model:
     v: FloatArray
     damping: float = 1e-3
     wind_free: np.ndarray = field(default_factory=lambda: np.ones(2, dtype=bool))
+    prior: Prior | None = None
 
     def copy(self) -> Model:
         """A deep copy.
@@ -183,7 +211,36 @@ class Model:
             Owning its arrays.
         """
         return Model(self.src.copy(), self.kinds.copy(), self.theta, self.v.copy(),
-                     self.damping, self.wind_free.copy())
+                     self.damping, self.wind_free.copy(),
+                     None if self.prior is None else self.prior.copy())
+
+    def append_source(self, row: FloatArray, kind: int) -> None:
+        """Append a source (the prior knows nothing of it), in place.
+
+        Parameters
+        ----------
+        row : ndarray, shape (5,)
+            Its parameters ``[p_x, p_y, log w, A, R]``.
+        kind : int
+            Its kind.
+        """
+        self.src = np.vstack([self.src, np.asarray(row, dtype=np.float64)[None, :]])
+        self.kinds = np.append(self.kinds, np.int64(kind))
+        if self.prior is not None:
+            self.prior.add_source(np.asarray(row, dtype=np.float64))
+
+    def remove_source(self, s: int) -> None:
+        """Remove source ``s`` (the prior conditioned on its absence), in place.
+
+        Parameters
+        ----------
+        s : int
+            Its index.
+        """
+        if self.prior is not None:
+            self.prior.drop_source(s, self.src[s])
+        keep = np.arange(self.count) != s
+        self.src, self.kinds = self.src[keep], self.kinds[keep]
 
     @property
     def count(self) -> int:
@@ -292,6 +349,8 @@ class FitResult:
     wind_std : ndarray, shape (2,)
         Standard deviation of each fitted wind component (NaN where held or not
         identified), domain units per unit time.
+    weights : ndarray, shape (n_window,)
+        Readings each residual's row stands for.
     """
 
     chi2: float
@@ -301,6 +360,7 @@ class FitResult:
     residuals: FloatArray = field(default_factory=lambda: np.zeros(0))
     wind_test: FloatArray = field(default_factory=lambda: np.full(2, np.nan))
     wind_std: FloatArray = field(default_factory=lambda: np.full(2, np.nan))
+    weights: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def bic(self) -> float:
@@ -316,29 +376,92 @@ class _Scratch:
 
 def _predict(model: Model, hist: History, geom: FloatArray, quad: tuple[FloatArray, FloatArray],
              scratch: _Scratch, want_jac: bool) -> tuple[FloatArray, FloatArray]:
-    n, cols = hist.n, PARAMS_PER_SOURCE * model.count + GLOBAL_COLUMNS
-    if scratch.out.shape[0] < n or (want_jac and scratch.jac.shape != (max(n, 1), cols)):
+    n, cols = hist.size, PARAMS_PER_SOURCE * model.count + GLOBAL_COLUMNS
+    if scratch.out.shape[0] < n:
         scratch.out = np.empty(max(n, scratch.out.shape[0] * 2, 1))
     out = scratch.out[:n]
     if want_jac and scratch.jac.shape != (n, cols):
         scratch.jac = np.empty((n, cols))
     jac = scratch.jac if want_jac else np.empty((0, 0))
-    predict_kernel(model.src, model.kinds, model.glob(), hist.column(0), hist.column(1),
-                   hist.column(2), geom, quad[0], quad[1], out, jac, want_jac)
+    predict_kernel(model.src, model.kinds, model.glob(), hist.window(0), hist.window(1),
+                   hist.window(2), geom, quad[0], quad[1], out, jac, want_jac)
     return out, jac
+
+
+def prior_of(model: Model) -> Prior:
+    """The model's prior, or an empty one of its size (nothing marginalised yet).
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+
+    Returns
+    -------
+    Prior
+        Of size ``5 S + 3``.
+    """
+    size = PARAMS_PER_SOURCE * model.count + GLOBAL_COLUMNS
+    if model.prior is None or model.prior.size != size:
+        return Prior.empty(size)
+    return model.prior
+
+
+def marginalise(model: Model, hist: History, window: int, geom: FloatArray,
+                quad: tuple[FloatArray, FloatArray]) -> int:
+    """Fold the readings beyond the last ``window`` into the model's prior, in place.
+
+    The leaving rows are linearised at the current parameters (:meth:`.Prior.fold`) and
+    the window's start moves past them; the cost is that of the leaving rows only.
+
+    Parameters
+    ----------
+    model : Model
+        Its prior grows (it is created when first needed).
+    hist : History
+        Its ``start`` moves.
+    window : int
+        Rows the fit keeps.
+    geom : ndarray, shape (10,)
+        Grid and wall geometry of the kernels now.
+    quad : tuple of ndarray
+        Quadrature nodes and weights on [0, 1].
+
+    Returns
+    -------
+    int
+        Rows folded in.
+    """
+    leaving = hist.size - window
+    if leaving <= 0:
+        return 0
+    prior = prior_of(model)
+    sl = slice(hist.start, hist.start + leaving)
+    cols = PARAMS_PER_SOURCE * model.count + GLOBAL_COLUMNS
+    pred, jac = np.empty(leaving), np.empty((leaving, cols))
+    d = hist.data
+    predict_kernel(model.src, model.kinds, model.glob(), d[0, sl], d[1, sl], d[2, sl], geom,
+                   quad[0], quad[1], pred, jac, True)
+    resid = d[3, sl] - d[_FIRST_OFFSET + image_config(geom), sl] - pred
+    # The vector's θ entry is log θ: its Jacobian column is already ∂/∂ log θ.
+    prior.fold(model.vector(), jac, resid, d[WEIGHT_ROW, sl])
+    model.prior = prior
+    hist.start += leaving
+    return leaving
 
 
 def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, ...],
            bounds: Bounds, geom: FloatArray, quad: tuple[FloatArray, FloatArray],
            iterations: int, free: np.ndarray | None = None) -> FitResult:
-    """Run a few Levenberg–Marquardt iterations on every reading; ``model`` is updated.
+    """Run a few Levenberg–Marquardt iterations on the window and the prior; ``model`` is updated.
 
     Parameters
     ----------
     model : Model
-        Start (and, on return, result) of the fit; its damping is carried over.
+        Start (and, on return, result) of the fit; its damping is carried over, its prior
+        is part of the criterion.
     hist : History
-        The readings.
+        The readings (the window ``start:n`` is fitted).
     noise_std : float
         Reading noise σ, concentration units.
     identify : tuple of str
@@ -358,35 +481,43 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
     Returns
     -------
     FitResult
-        χ², the normal matrix and the free columns at the final parameters.
+        χ² (window and prior), the normal matrix and the free columns at the final
+        parameters; ``n`` counts every reading (the window's and the prior's), the
+        residuals are the window's.
     """
     free = model.free_columns(identify) if free is None else free
     inv = 1.0 / noise_std
+    inv2 = inv * inv
+    prior = prior_of(model)
     scratch = _Scratch(np.empty(0), np.empty((0, 0)))
-    target = hist.column(3) - hist.offsets(geom)
+    target = hist.window(3) - hist.offsets(geom)
+    whiten = np.sqrt(hist.window(WEIGHT_ROW)) * inv
+    count = float(hist.window(WEIGHT_ROW).sum()) + prior.count
     normal = np.zeros((free.size, free.size))
-    resid = np.zeros(hist.n)
+    resid = np.zeros(hist.size)
     chi2 = math.nan
     lin_resid = resid
     fresh = True  # the Jacobian must be (re)computed at the current parameters
     gcol = PARAMS_PER_SOURCE * model.count
     cap = np.where(free == gcol, MAX_LOG_THETA_STEP, MAX_WIND_STEP)
+    prior_ff = prior.info[np.ix_(free, free)] * inv2
     for _ in range(max(iterations, 1)):
         if fresh:
             pred, jac = _predict(model, hist, geom, quad, scratch, True)
-            resid = (target - pred) * inv
-            chi2 = float(resid @ resid)
-            if hist.n == 0 or free.size == 0:
+            resid = (target - pred) * whiten
+            vec = model.vector()
+            chi2 = float(resid @ resid) + prior.value(vec) * inv2
+            if count == 0 or free.size == 0:
                 break
-            jf = jac[:, free] * inv
-            normal = jf.T @ jf
-            grad = jf.T @ resid
+            jf = jac[:, free] * whiten[:, None]
+            normal = jf.T @ jf + prior_ff
+            grad = jf.T @ resid + prior.descent(vec)[free] * inv2
             lin_resid, fresh = resid, False
         diag = np.diag(normal)
         ridge = NORMAL_RIDGE * max(float(diag.max()), 1.0)
         try:
-            step = np.linalg.solve(normal + np.diag(model.damping * diag + ridge), grad)
-        except np.linalg.LinAlgError:
+            step = solve_small(normal + np.diag(model.damping * diag + ridge), grad)
+        except SingularError:
             break
         # A trust region on θ and v: one iteration moves log θ and v by at most these.
         glob = free >= PARAMS_PER_SOURCE * model.count
@@ -397,8 +528,8 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
         trial.set_vector(vec)
         bounds.clip(trial)
         tpred, _ = _predict(trial, hist, geom, quad, scratch, False)
-        tres = (target - tpred) * inv
-        tchi2 = float(tres @ tres)
+        tres = (target - tpred) * whiten
+        tchi2 = float(tres @ tres) + prior.value(trial.vector()) * inv2
         if tchi2 < chi2:
             model.src[:], model.theta, model.v[:] = trial.src, trial.theta, trial.v
             model.damping = max(model.damping / (LM_DAMPING_GROWTH - 1.0), LM_DAMPING_MIN)
@@ -408,13 +539,17 @@ def lm_fit(model: Model, hist: History, noise_std: float, identify: tuple[str, .
             if model.damping >= LM_DAMPING_MAX:
                 break
     tests, std = np.full(2, np.nan), np.full(2, np.nan)
-    if "advection" in identify and hist.n and free.size and scratch.jac.shape[0] == hist.n:
-        tests, std = wind_tests(model, free, scratch.jac * inv, lin_resid, normal)
-    return FitResult(chi2, hist.n, free, normal, resid * noise_std, tests, std)
+    if "advection" in identify and count and free.size and scratch.jac.shape[0] == hist.size:
+        tests, std = wind_tests(model, free, scratch.jac * whiten[:, None], lin_resid, normal,
+                                prior, inv2)
+    # Residuals of the window, unwhitened (a row's own, not times its weight's root).
+    return FitResult(chi2, int(round(count)), free, normal, resid / np.maximum(whiten, 1e-300),
+                     tests, std, hist.window(WEIGHT_ROW).copy())
 
 
 def wind_tests(model: Model, free: np.ndarray, jac: FloatArray, resid: FloatArray,
-               normal: FloatArray) -> tuple[FloatArray, FloatArray]:
+               normal: FloatArray, prior: Prior | None = None,
+               inv2: float = 1.0) -> tuple[FloatArray, FloatArray]:
     """Linearised χ² change of toggling each wind component (fitted ↔ held at zero).
 
     Parameters
@@ -428,7 +563,11 @@ def wind_tests(model: Model, free: np.ndarray, jac: FloatArray, resid: FloatArra
     resid : ndarray, shape (n,)
         Whitened residuals at that linearisation.
     normal : ndarray, shape (P, P)
-        ``J_fᵀ J_f`` of the fitted columns there.
+        ``J_fᵀ J_f`` of the fitted columns there (the prior's information included).
+    prior : Prior, optional
+        The marginalised readings (their information and gradient join the score test).
+    inv2 : float
+        ``1 / σ²``, the prior's whitening.
 
     Returns
     -------
@@ -444,6 +583,7 @@ def wind_tests(model: Model, free: np.ndarray, jac: FloatArray, resid: FloatArra
     out, std = np.zeros(2), np.full(2, np.nan)
     gcol = PARAMS_PER_SOURCE * model.count
     ridge = np.diag(np.full(free.size, NORMAL_RIDGE * max(float(np.diag(normal).max()), 1.0)))
+    descent = None if prior is None else prior.descent(model.vector()) * inv2
     for a in range(2):
         col = gcol + 1 + a
         at = np.flatnonzero(free == col)
@@ -451,14 +591,19 @@ def wind_tests(model: Model, free: np.ndarray, jac: FloatArray, resid: FloatArra
             if at.size:
                 unit = np.zeros(free.size)
                 unit[at[0]] = 1.0
-                var = float(np.linalg.solve(normal + ridge, unit)[at[0]])
+                var = float(solve_small(normal + ridge, unit)[at[0]])
                 out[a] = model.v[a] ** 2 / var if var > 0.0 else 0.0
                 std[a] = math.sqrt(max(var, 0.0))
             else:
                 j = jac[:, col]
                 c = jac[:, free].T @ j
-                info = float(j @ j - c @ np.linalg.solve(normal + ridge, c))
-                out[a] = float(j @ resid) ** 2 / info if info > 0.0 else 0.0
-        except np.linalg.LinAlgError:
+                jj, score = float(j @ j), float(j @ resid)
+                if prior is not None and descent is not None:
+                    c = c + prior.info[free, col] * inv2
+                    jj += float(prior.info[col, col]) * inv2
+                    score += float(descent[col])
+                info = jj - float(c @ solve_small(normal + ridge, c))
+                out[a] = score ** 2 / info if info > 0.0 else 0.0
+        except SingularError:
             out[a] = math.nan
     return out, std

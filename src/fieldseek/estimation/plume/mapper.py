@@ -1,9 +1,12 @@
 """Online source-term estimation as a mapper (``estimation.method = "plume"``).
 
 The field is modelled as the PDE's evolution of a few sources (:mod:`.model`): initial
-Gaussian plumes and continuous emitters, fitted to *every* reading so far by a few warm-started
-Levenberg–Marquardt iterations per step (:mod:`.fit`); θ and v join the fit when
-``estimation.identify`` names them.
+Gaussian plumes and continuous emitters, fitted to every reading so far by a few
+warm-started Levenberg–Marquardt iterations per step (:mod:`.fit`): the last ``fit_window``
+readings directly, the older ones through the Gaussian prior on the parameters they left
+behind (:mod:`.prior`), so that a step's cost does not grow with the step index; θ and v join
+the fit when ``estimation.identify`` names them. A camera's patches enter as block means
+(:mod:`fieldseek.estimation.bulk`).
 
 The map
     The map ``M`` is carried across each step by the project's stepper (the fitted emitters'
@@ -39,6 +42,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from fieldseek.estimation.bulk import bulk_readings
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.paper.mapper import PaperMapper
 from fieldseek.estimation.plume.fit import (
@@ -49,6 +53,7 @@ from fieldseek.estimation.plume.fit import (
     Model,
     image_config,
     lm_fit,
+    marginalise,
 )
 from fieldseek.estimation.plume.gate import blend, mix, source_doubt, std_field
 from fieldseek.estimation.plume.geometry import geometry, wind_identified
@@ -84,7 +89,7 @@ TRUST_DOUBT = 0.5
 
 @dataclass(frozen=True)
 class PlumeMapper(PlumeOptions):
-    """Source-term estimation: fit a few plumes and emitters to every reading so far.
+    """Source-term estimation: fit a few plumes and emitters to the readings (window + prior).
 
     The mapper is its options (:class:`~.options.PlumeOptions`: every field, its range,
     unit and default) with the methods :meth:`init`, :meth:`update` and :meth:`forecast`
@@ -174,6 +179,7 @@ class PlumeMapper(PlumeOptions):
         geom = geometry(ctx, model, h)
         quad = state.quad
         self._store(state, readings, geom, ctx)
+        marginalise(model, state.history, self.fit_window, geom, quad)
         before = model.copy()
         bounds = self._bounds(ctx)
         state.noise = self._noise_scale(state, readings.noise_std)
@@ -226,12 +232,15 @@ class PlumeMapper(PlumeOptions):
     # -- pieces of the step ---------------------------------------------------------------
     def _store(self, state: PlumeMapState, readings: Readings, geom: FloatArray,
                ctx: MappingContext) -> None:
-        """Append this step's valid readings, with the walls' offsets, to the history."""
-        ok = np.isfinite(readings.values)
-        if ok.any():
-            xy = np.ascontiguousarray(readings.positions[ok], dtype=np.float64)
+        """Append this step's valid readings, with the walls' offsets, to the history.
+
+        A camera's patches are stored as their 2 × 2 block means, weighted by the readings
+        they stand for (exact for the bilinear prediction, :mod:`fieldseek.estimation.bulk`).
+        """
+        xy, values, weights = bulk_readings(readings, float(ctx.grid.spacing))
+        if values.size:
             offsets = self._offsets(state, xy, geom, state.quad, ctx)
-            state.history.append(xy, state.t, readings.values[ok], offsets)
+            state.history.append(xy, state.t, values, offsets, weights)
 
     def _identified(self, state: PlumeMapState, ctx: MappingContext) -> tuple[str, ...]:
         """``ctx.identify`` once a source is trusted and the model explains every reading.
@@ -242,7 +251,7 @@ class PlumeMapper(PlumeOptions):
         res = state.fit.residuals
         explained = res.size == 0 or float(res.max()) <= self.add_threshold * state.noise
         return ctx.identify if (explained and state.trusted.any() and (
-            state.history.n >= MIN_READINGS_FOR_SCALE)) else ()
+            state.fit.n >= MIN_READINGS_FOR_SCALE)) else ()
 
     @staticmethod
     def _noise_scale(state: PlumeMapState, noise_std: float) -> float:
@@ -255,6 +264,9 @@ class PlumeMapper(PlumeOptions):
         res = state.fit.residuals
         if res.size < MIN_READINGS_FOR_SCALE:
             return noise_std
+        if state.fit.weights.shape == res.shape:
+            # A row standing for w readings has noise σ / √w: compared at one reading's scale.
+            res = res * np.sqrt(state.fit.weights)
         mad = float(np.median(np.abs(res - np.median(res))))
         return max(noise_std, MAD_TO_STD * mad)
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fieldseek.estimation.plume.fit import WEIGHT_ROW
 from fieldseek.estimation.plume.model import KIND_EMITTER, KIND_PLUME
 from fieldseek.estimation.plume.options import GateOptions
 from fieldseek.estimation.plume.state import PlumeMapState
@@ -40,14 +41,17 @@ def _ramp(x: FloatArray, low: float, high: float) -> FloatArray:
     return np.asarray(np.clip((x - low) / (high - low), 0.0, 1.0))
 
 
-def _distances(state: PlumeMapState) -> FloatArray:
+def _distances(state: PlumeMapState, window: bool = False) -> FloatArray:
     """Squared distance of every reading to every source's centre, in widths, shape (S, n).
 
     A plume's centre drifts with v; an emitter's field spans the segment from its release
     point to where the wind carried its first puff, so its distance is to that segment.
+    With ``window`` only the fit's window's readings (those with residuals), shape
+    (S, n − start).
     """
     model, hist = state.model, state.history
-    x, y, t = hist.column(0), hist.column(1), hist.column(2)
+    rows = hist.window if window else hist.column
+    x, y, t = rows(0), rows(1), rows(2)
     src = model.src
     s2 = np.exp(2.0 * src[:, 2])[:, None] + 2.0 * model.theta * t[None, :]
     px, py = src[:, 0:1], src[:, 1:2]
@@ -63,7 +67,8 @@ def _distances(state: PlumeMapState) -> FloatArray:
     return np.asarray((dx * dx + dy * dy) / s2)
 
 
-def attribute(state: PlumeMapState, radius: float) -> tuple[np.ndarray, FloatArray]:
+def attribute(state: PlumeMapState, radius: float,
+              window: bool = False) -> tuple[np.ndarray, FloatArray]:
     """The source each reading belongs to (-1: none within ``radius`` widths).
 
     Parameters
@@ -72,6 +77,8 @@ def attribute(state: PlumeMapState, radius: float) -> tuple[np.ndarray, FloatArr
         The model and the reading history.
     radius : float
         Attribution radius, in the sources' widths at the readings' times.
+    window : bool
+        Only the readings of the fit's window (default: every reading).
 
     Returns
     -------
@@ -80,10 +87,10 @@ def attribute(state: PlumeMapState, radius: float) -> tuple[np.ndarray, FloatArr
     d2 : ndarray, shape (S, n)
         Squared distances in widths.
     """
-    n = state.history.n
+    n = state.history.size if window else state.history.n
     if state.model.count == 0 or n == 0:
         return np.full(n, -1, dtype=np.int64), np.zeros((state.model.count, n))
-    d2 = _distances(state)
+    d2 = _distances(state, window)
     owner = np.argmin(d2, axis=0)
     owner[d2[owner, np.arange(n)] > radius * radius] = -1
     return owner.astype(np.int64), d2
@@ -92,6 +99,10 @@ def attribute(state: PlumeMapState, radius: float) -> tuple[np.ndarray, FloatArr
 def source_misfit(state: PlumeMapState, radius: float,
                   noise_std: float) -> tuple[FloatArray, np.ndarray]:
     """Reduced χ² of each source's readings against their nominal noise.
+
+    The readings are those of the fit's window (the older ones have no residuals any more:
+    they are the fit's prior); a row standing for w readings counts w times, its squared
+    residual times w.
 
     Parameters
     ----------
@@ -111,14 +122,15 @@ def source_misfit(state: PlumeMapState, radius: float,
     """
     count_s = state.model.count
     res = state.fit.residuals
-    if count_s == 0 or res.size != state.history.n or res.size == 0:
+    if count_s == 0 or res.size != state.history.size or res.size == 0:
         return np.zeros(count_s), np.zeros(count_s, dtype=np.int64)
-    owner, _ = attribute(state, radius)
+    owner, _ = attribute(state, radius, window=True)
     keep = owner >= 0
-    z2 = (res[keep] / noise_std) ** 2
-    count = np.bincount(owner[keep], minlength=count_s)
+    weight = state.history.window(WEIGHT_ROW)[keep]
+    z2 = weight * (res[keep] / noise_std) ** 2
+    count = np.bincount(owner[keep], weights=weight, minlength=count_s)
     total = np.bincount(owner[keep], weights=z2, minlength=count_s)
-    return np.asarray(total / np.maximum(count, 1)), count.astype(np.int64)
+    return np.asarray(total / np.maximum(count, 1.0)), np.rint(count).astype(np.int64)
 
 
 def misfit_doubt(opts: GateOptions, state: PlumeMapState, noise_std: float) -> FloatArray:

@@ -24,7 +24,9 @@ __all__ = ["GateOptions", "PlumeOptions"]
 
 #: Most sources a model may hold (the cost of a step grows with their number).
 MAX_SOURCES = 64
-#: Most Levenberg–Marquardt iterations per fit (each costs two passes over the history).
+#: Most readings the fit's window may hold (a step's cost grows with it).
+MAX_FIT_WINDOW = 1_000_000
+#: Most Levenberg–Marquardt iterations per fit (each costs two passes over the window).
 MAX_ITERATIONS = 100
 #: Most Gauss–Legendre nodes over an emitter's puff ages (each a term of every prediction).
 MAX_QUADRATURE_ORDER = 100
@@ -134,7 +136,11 @@ class PlumeOptions:
         Fill of the paper's reconstruction run inside ["local-model"].
     max_sources : int
         Upper bound on the number of sources K, at most :data:`MAX_SOURCES`; the BIC chooses
-        below it [4].
+        below it [8].
+    fit_window : int
+        Readings (rows: a camera's block counts once) the fit re-reads every step; older
+        ones are folded into a Gaussian prior on the parameters (:mod:`.prior`), so a step
+        costs the same at any step index [400].
     initial_width : float
         Width of a new source, domain units; the fit moves it [5].
     width_bounds : tuple of float
@@ -182,8 +188,11 @@ class PlumeOptions:
 
     fill: str = option("local-model", choice(*FILL_MODES),
                        "fill of the paper's reconstruction run inside")
-    max_sources: int = option(4, integer(1, MAX_SOURCES),
+    max_sources: int = option(8, integer(1, MAX_SOURCES),
                               "most sources K of the model; the BIC chooses below it")
+    fit_window: int = option(
+        400, integer(1, MAX_FIT_WINDOW),
+        "readings the fit re-reads each step; older ones live on as a prior on the parameters")
     initial_width: float = option(5.0, real(0.0, strict=True, hi=MAX_WIDTH),
                                   "width of a new source, domain units")
     width_bounds: tuple[float, float] = option(

@@ -85,6 +85,7 @@ def search(opts: PlumeOptions, state: PlumeMapState, readings: Readings, ctx: Ma
     simpler = fit.free.size < state.fit.free.size
     if fit.bic < state.fit.bic - (0.0 if simpler else opts.bic_margin):
         state.model.src, state.model.kinds = trial.src, trial.kinds
+        state.model.prior = trial.prior
         state.model.theta, state.model.v[:] = trial.theta, trial.v
         state.model.damping, state.model.wind_free = trial.damping, trial.wind_free
         state.fit = fit
@@ -168,22 +169,23 @@ def propose_add(opts: PlumeOptions, state: PlumeMapState, readings: Readings,
     model, hist = state.model, state.history
     if model.count >= opts.max_sources or hist.n == 0:
         return None
+    res = state.fit.residuals
     pos, value, t_seen = None, 0.0, state.t
     declared = undeclared(state, readings)
     if declared is not None:
         pos, value = declared, float(readings.filter_mean[0])
         state.declared_tried = readings.declared.shape[0]  # each declaration tried once
+    elif res.size == hist.size and res.size:
+        worst = int(np.argmax(res))  # of the fit's window (the recent readings)
+        pos = np.array([hist.window(0)[worst], hist.window(1)[worst]])
+        value, t_seen = float(res[worst]), float(hist.window(2)[worst])
     else:
-        res = state.fit.residuals
-        worst = int(np.argmax(res))
-        pos = np.array([hist.data[0, worst], hist.data[1, worst]])
-        value, t_seen = float(res[worst]), float(hist.data[2, worst])
+        return None
     pos = pos - t_seen * model.v
     w0 = opts.initial_width
     amp = max(value, 0.0) * (w0 * w0 + 2.0 * model.theta * t_seen) / (w0 * w0)
     trial = model.copy()
-    trial.src = np.vstack([model.src, [pos[0], pos[1], math.log(w0), amp, 0.0]])
-    trial.kinds = np.append(model.kinds, KIND_PLUME)
+    trial.append_source(np.array([pos[0], pos[1], math.log(w0), amp, 0.0]), KIND_PLUME)
     trial.damping = PROPOSAL_DAMPING
     return trial
 
@@ -249,10 +251,8 @@ def propose_drop(opts: PlumeOptions, state: PlumeMapState, readings: Readings,
         return None
     mass = (model.src[:, 3] + model.src[:, 4] * max(state.t, ctx.dt)) * np.exp(
         2.0 * model.src[:, 2])
-    s = int(np.argmin(mass))
     trial = model.copy()
-    keep = np.arange(model.count) != s
-    trial.src, trial.kinds = trial.src[keep], trial.kinds[keep]
+    trial.remove_source(int(np.argmin(mass)))
     return trial
 
 

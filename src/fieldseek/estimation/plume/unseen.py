@@ -113,9 +113,12 @@ def unseen_std(opts: PlumeOptions, state: PlumeMapState,
         lag = state.t - hist.column(2)
         x = hist.column(0) + state.model.v[0] * lag
         y = hist.column(1) + state.model.v[1] * lag
+        # A reading the model does not explain rules nothing out (the fit's window has
+        # residuals; the readings before it are taken as explained: the prior holds them).
         res = state.fit.residuals
-        rules = (np.abs(res) <= k_noise if res.size == hist.n
-                 else np.ones(hist.n, dtype=bool))
+        rules = np.ones(hist.n, dtype=bool)
+        if res.size == hist.size:
+            rules[hist.start:] = np.abs(res) <= k_noise
         i = np.rint(x / grid.spacing).astype(np.int64)
         j = np.rint(y / grid.spacing).astype(np.int64)
         inside = rules & (i >= 0) & (i < grid.nx) & (j >= 0) & (j < grid.ny)
