@@ -91,12 +91,12 @@ def test_an_emitter_whose_growth_no_reading_saw_is_doubted():
     model = Model(src, np.array([KIND_EMITTER]), 0.1, np.zeros(2))
     _, state, _ = _state(grid, model, 100.0)
     near = np.array([[21.0, 20.0], [20.0, 22.0]])
-    state.history.append(near, 10.0, np.ones(2), np.zeros(2))
+    state.record(near, 10.0, np.ones(2), np.zeros(2))
     # Mass gained since t = 10: R (100 - 10) / (A + 10 R) = 9 / 2, far beyond growth_high.
     assert growth_doubt(GateOptions(), state)[0] == 1.0
     state.model.src[0, 4] = 1e-3  # a release too small to matter: 0.09 / 1.01
     assert growth_doubt(GateOptions(), state)[0] == 0.0
-    state.history.append(near, 100.0, np.ones(2), np.zeros(2))  # seen now
+    state.record(near, 100.0, np.ones(2), np.zeros(2))  # seen now
     state.model.src[0, 4] = 0.1
     assert growth_doubt(GateOptions(), state)[0] == 0.0
     state.model.kinds[0] = KIND_PLUME  # a plume does not grow
@@ -111,7 +111,7 @@ def test_the_sigma_of_an_unseen_source_covers_what_no_reading_ruled_out_and_shri
     state.mean[:] = 0.0
     state.mean[10, 30] = 10.0  # the map's peak: the scale of a hidden plume
     lane = np.stack([np.full(60, 5.0), np.arange(60.0)], axis=1)
-    state.history.append(lane, 0.0, np.zeros(60), np.zeros(60))
+    state.record(lane, 0.0, np.zeros(60), np.zeros(60))
     sd, mean = unseen_std(mapper, state, ctx)
     # The expected hidden concentration lives where σ does, and deep inside the open region
     # it is λ a 2π s² (Campbell), well below √(2/π) σ = √(2/π) a √(λ π s²) for λ π s² < 1.
@@ -122,7 +122,7 @@ def test_the_sigma_of_an_unseen_source_covers_what_no_reading_ruled_out_and_shri
     assert np.all(sd[:8, :] == 0.0)  # beside the lane: ruled out
     assert np.all(np.isfinite(sd)) and sd.shape == grid.shape
     for x in (20.0, 35.0, 50.0):  # the team sweeps on
-        state.history.append(np.stack([np.full(60, x), np.arange(60.0)], axis=1), 0.0,
+        state.record(np.stack([np.full(60, x), np.arange(60.0)], axis=1), 0.0,
                              np.zeros(60), np.zeros(60))
         smaller, mean = unseen_std(mapper, state, ctx)
         assert np.all(smaller <= sd + 1e-12)

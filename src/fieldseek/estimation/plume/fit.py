@@ -76,7 +76,11 @@ def image_config(geom: FloatArray) -> int:
 
 @dataclass
 class History:
-    """Every valid reading so far, in preallocated columns grown by doubling.
+    """The readings of the fit's window, in preallocated columns grown by doubling.
+
+    Rows leave the window (``start`` moves) as the fit folds them into its prior; they are
+    dropped when they fill half the buffer (:meth:`compact`), so the buffer stays about
+    twice the window.
 
     Attributes
     ----------
@@ -147,6 +151,18 @@ class History:
     def size(self) -> int:
         """Rows in the fit's window, ``n − start``."""
         return self.n - self.start
+
+    def compact(self) -> None:
+        """Move the window to the front once the rows before it fill half the buffer.
+
+        The rows before the window are the prior's (their footprint is kept elsewhere):
+        dropping them bounds the memory; the copy is amortised over the half buffer it
+        frees.
+        """
+        if self.start and 2 * self.start >= self.data.shape[1]:
+            size = self.size
+            self.data[:, :size] = self.data[:, self.start: self.n]
+            self.n, self.start = size, 0
 
     def column(self, row: int) -> FloatArray:
         """Row ``row`` of every held reading (a view), shape (n,)."""
@@ -447,6 +463,7 @@ def marginalise(model: Model, hist: History, window: int, geom: FloatArray,
     prior.fold(model.vector(), jac, resid, d[WEIGHT_ROW, sl])
     model.prior = prior
     hist.start += leaving
+    hist.compact()
     return leaving
 
 

@@ -31,7 +31,6 @@ from fieldseek.estimation.plume.geometry import geometry, model_field
 from fieldseek.estimation.plume.misfit import growth_doubt, misfit_doubt
 from fieldseek.estimation.plume.model import (
     KIND_EMITTER,
-    KIND_PLUME,
     PARAMS_PER_SOURCE,
     field_kernel,
 )
@@ -89,7 +88,7 @@ def _source_uncertainty(state: PlumeMapState, s: int, cov: FloatArray,
     None for a source whose parameters are not all fitted, of no mass, with an infinite
     variance, no reading within ``gate_seen`` widths of its centre, or on Ω's edge.
     """
-    model, ts = state.model, state.history.column(2)
+    model = state.model
     base = PARAMS_PER_SOURCE * s
     if base + 3 not in where:
         return None
@@ -106,12 +105,10 @@ def _source_uncertainty(state: PlumeMapState, s: int, cov: FloatArray,
     var_mass = float(np.asarray(grad) @ cov[np.ix_(idx, idx)] @ np.asarray(grad))
     pos_var = float(np.linalg.eigvalsh(cov[np.ix_([ix, iy], [ix, iy])]).max())
     w2 = math.exp(2.0 * model.src[s, 2])
-    s2 = w2 + 2.0 * model.theta * ts
-    shift = ts if model.kinds[s] == KIND_PLUME else 0.0
-    cx = model.src[s, 0] + model.v[0] * shift
-    cy = model.src[s, 1] + model.v[1] * shift
-    xs, ys = state.history.column(0), state.history.column(1)
-    seen = float(np.min(((xs - cx) ** 2 + (ys - cy) ** 2) / s2))
+    foot = state.footprint
+    d2 = (foot.distance2(model.src[s], int(model.kinds[s]), model.theta, model.v, state.t,
+                         gate_seen)[0] if foot is not None else np.zeros(0))
+    seen = float(d2.min()) if d2.size else math.inf
     on_bound = bool(np.any(model.src[s, :2] <= 0.0) or np.any(
         model.src[s, :2] >= np.asarray(ctx.grid.extent)))
     if not (math.isfinite(var_mass) and math.isfinite(pos_var)) or (

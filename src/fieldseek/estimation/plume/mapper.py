@@ -55,6 +55,7 @@ from fieldseek.estimation.plume.fit import (
     lm_fit,
     marginalise,
 )
+from fieldseek.estimation.plume.footprint import Footprint
 from fieldseek.estimation.plume.gate import blend, mix, source_doubt, std_field
 from fieldseek.estimation.plume.geometry import geometry, wind_identified
 from fieldseek.estimation.plume.model import (
@@ -74,8 +75,10 @@ from fieldseek.field.stencil import coefficients, resolve_scheme
 
 __all__ = ["PlumeMapState", "PlumeMapper"]
 
-#: Readings reserved per robot and step budget at the start (the history doubles beyond).
+#: The history's buffer over twice the fit window at the start (it doubles when exceeded).
 HISTORY_HEADROOM = 1.25
+#: Rows of one step's readings reserved beyond that (a camera's blocks of a few robots).
+ROWS_GUESS = 128
 #: Relative change of θ, or change of v in grid spacings per step, that rebuilds the
 #: steppers (a rebuild costs ~15 us; a stale θ or v would drift the map from the model).
 STEPPER_REBUILD_THETA, STEPPER_REBUILD_WIND = 1e-6, 1e-8
@@ -130,13 +133,15 @@ class PlumeMapper(PlumeOptions):
                       float(ctx.start_diffusion), ctx.start_advection)
         stepper = ctx.stepper(model.theta, model.v)
         paper = PaperMapper(self.fill).init(self._paper_ctx(ctx, model), rng)
-        robots_guess = 8  # readings per step reserved; the history doubles when exceeded
-        hist = History.allocate(int(HISTORY_HEADROOM * robots_guess * (ctx.steps + 1)))
+        # Twice the window (the rows before it are dropped when they fill half the buffer,
+        # History.compact) plus a step's readings; the buffer doubles when exceeded.
+        hist = History.allocate(int(HISTORY_HEADROOM * 2 * self.fit_window) + ROWS_GUESS)
         fit = FitResult(0.0, 0, np.zeros(0, dtype=np.int64))
         state = PlumeMapState(np.zeros(shape), np.zeros(shape), np.zeros(shape),
                               np.ones(shape), paper, model, fit, hist, np.zeros(0, bool),
                               stepper, np.zeros(shape), track=np.zeros((ctx.steps + 1, 3)),
-                              quad=quadrature(self.quadrature_order))
+                              quad=quadrature(self.quadrature_order),
+                              footprint=Footprint.empty(shape, ctx.grid.spacing))
         state._std_fn = lambda st: std_field(self, st, ctx)
         return state
 
@@ -240,7 +245,7 @@ class PlumeMapper(PlumeOptions):
         xy, values, weights = bulk_readings(readings, float(ctx.grid.spacing))
         if values.size:
             offsets = self._offsets(state, xy, geom, state.quad, ctx)
-            state.history.append(xy, state.t, values, offsets, weights)
+            state.record(xy, state.t, values, offsets, weights)
 
     def _identified(self, state: PlumeMapState, ctx: MappingContext) -> tuple[str, ...]:
         """``ctx.identify`` once a source is trusted and the model explains every reading.

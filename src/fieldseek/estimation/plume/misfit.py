@@ -175,13 +175,15 @@ def growth_doubt(opts: GateOptions, state: PlumeMapState) -> FloatArray:
     model = state.model
     doubt = np.zeros(model.count)
     emit = np.flatnonzero(model.kinds == KIND_EMITTER)
-    if emit.size == 0 or state.history.n == 0:
+    if emit.size == 0 or state.footprint is None:
         return doubt
-    _, d2 = attribute(state, opts.misfit_radius)
-    t = state.history.column(2)
-    near = d2[emit] <= opts.misfit_radius ** 2
-    seen = np.where(near.any(axis=1), np.max(np.where(near, t[None, :], -np.inf), axis=1),
-                    -np.inf)
+    seen = np.full(emit.size, -np.inf)
+    for k, s in enumerate(emit):
+        d2, times = state.footprint.distance2(model.src[s], int(model.kinds[s]), model.theta,
+                                              model.v, state.t, opts.misfit_radius)
+        near = d2 <= opts.misfit_radius ** 2
+        if near.any():
+            seen[k] = float(times[near].max())
     amp, rate = model.src[emit, 3], model.src[emit, 4]
     gained = np.where(np.isfinite(seen), rate * (state.t - np.maximum(seen, 0.0)) / np.maximum(
         amp + rate * np.maximum(seen, 0.0), MASS_FLOOR), np.inf)

@@ -14,6 +14,7 @@ import numpy as np
 
 from fieldseek.estimation.paper.mapper import PaperMapState
 from fieldseek.estimation.plume.fit import FitResult, History, Model
+from fieldseek.estimation.plume.footprint import Footprint
 from fieldseek.estimation.plume.model import KIND_PLUME, quadrature
 from fieldseek.field.grid import FloatArray
 from fieldseek.field.pde import FieldStepper
@@ -75,6 +76,9 @@ class PlumeMapState:
         σ and mean of sources not yet found (:mod:`.unseen`), concentration units, and
         ``unseen_step``, the step it was computed at (it is refreshed every
         ``checks.unseen_every`` steps).
+    footprint : Footprint
+        The last reading at each node (:mod:`.footprint`): what the gate asks of the
+        readings before the fit's window.
     checked : ndarray, shape (S,)
         The misfit tests' doubt per source (:mod:`.misfit`), and ``stale`` (nx, ny)
         the paper's weight where the map holds mass the model does not explain; both are
@@ -106,8 +110,30 @@ class PlumeMapState:
     unseen_step: int = -1
     checked: FloatArray = field(default_factory=lambda: np.zeros(0))
     stale: FloatArray | None = None
+    footprint: Footprint | None = None
     _std: FloatArray | None = None
     _std_fn: Any = None  # state -> std, set by the mapper's init
+
+    def record(self, xy: FloatArray, t: float, values: FloatArray, offsets: FloatArray,
+               weights: FloatArray | None = None) -> None:
+        """Store readings in the history (the fit's window) and the footprint.
+
+        Parameters
+        ----------
+        xy : ndarray, shape (M, 2)
+            Positions, domain units.
+        t : float
+            Their time, time units.
+        values : ndarray, shape (M,)
+            Readings (finite), concentration units.
+        offsets : ndarray, shape (OFFSET_ROWS, M) or (M,)
+            The walls' offsets (see :meth:`~.fit.History.append`).
+        weights : ndarray, shape (M,), optional
+            Readings each row stands for (default 1).
+        """
+        self.history.append(xy, t, values, offsets, weights)
+        if self.footprint is not None:
+            self.footprint.record(xy, t)
 
     @property
     def std(self) -> FloatArray:

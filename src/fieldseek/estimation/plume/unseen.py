@@ -91,7 +91,7 @@ def unseen_std(opts: PlumeOptions, state: PlumeMapState,
     opts : PlumeOptions
         ``checks.unseen_sigmas``, ``checks.unseen_prior``, ``initial_width``.
     state : PlumeMapState
-        The reading history, the fit's residuals, the model's wind, the map.
+        Its footprint and fit window, the fit's residuals, the model's wind, the map.
     ctx : MappingContext
         Grid and noise.
 
@@ -107,20 +107,26 @@ def unseen_std(opts: PlumeOptions, state: PlumeMapState,
     peak, width = scale_plume(opts, state, ctx)
     k_noise = gate.unseen_sigmas * ctx.noise_std
     detect = width * math.sqrt(2.0 * math.log(peak / k_noise)) if peak > k_noise else 0.0
-    hist = state.history
+    hist, foot = state.history, state.footprint
+    # Ruled out: where a reading was (moved by the wind since), unless the model does not
+    # explain it: the fit's window has residuals; a node last read before the window is
+    # taken as explained (the prior holds those readings).
+    start = float(hist.window(2)[0]) if hist.size else state.t
+    before = (np.isfinite(foot.time) & (foot.time < start) if foot is not None
+              else np.zeros(grid.shape, dtype=bool))
+    xs = np.concatenate([foot.x[before] if foot is not None else np.zeros(0), hist.window(0)])
+    ys = np.concatenate([foot.y[before] if foot is not None else np.zeros(0), hist.window(1)])
+    ts = np.concatenate([foot.time[before] if foot is not None else np.zeros(0),
+                         hist.window(2)])
+    res = state.fit.residuals
+    rules = np.ones(xs.size, dtype=bool)
+    if res.size == hist.size:
+        rules[xs.size - hist.size:] = np.abs(res) <= k_noise
     hit = np.zeros(grid.shape, dtype=bool)
-    if hist.n:
-        lag = state.t - hist.column(2)
-        x = hist.column(0) + state.model.v[0] * lag
-        y = hist.column(1) + state.model.v[1] * lag
-        # A reading the model does not explain rules nothing out (the fit's window has
-        # residuals; the readings before it are taken as explained: the prior holds them).
-        res = state.fit.residuals
-        rules = np.ones(hist.n, dtype=bool)
-        if res.size == hist.size:
-            rules[hist.start:] = np.abs(res) <= k_noise
-        i = np.rint(x / grid.spacing).astype(np.int64)
-        j = np.rint(y / grid.spacing).astype(np.int64)
+    if xs.size:
+        lag = state.t - ts
+        i = np.rint((xs + state.model.v[0] * lag) / grid.spacing).astype(np.int64)
+        j = np.rint((ys + state.model.v[1] * lag) / grid.spacing).astype(np.int64)
         inside = rules & (i >= 0) & (i < grid.nx) & (j >= 0) & (j < grid.ny)
         hit[i[inside], j[inside]] = True
     if hit.any():
