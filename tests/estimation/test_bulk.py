@@ -24,26 +24,33 @@ def test_blocks_are_exact_means_and_match_the_reference_path():
     robots = np.array([[12.3, 10.6], [0.4, 13.0], [28.7, 23.9]])
     for dropout in (0.0, 0.15):
         truth, readings = _camera(rng, grid, robots, 3.0, dropout)
-        pos, vals, weights = bulk_readings(readings, grid.spacing)
-        ref = bulk_reference(readings, grid.spacing)
-        np.testing.assert_allclose(pos, ref[0], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(vals, ref[1], rtol=1e-12)
-        np.testing.assert_array_equal(weights, ref[2])
+        for block in (2, 4):
+            got, ref = bulk_readings(readings, grid.spacing, block), bulk_reference(
+                readings, grid.spacing, block)
+            np.testing.assert_allclose(got[0], ref[0], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(got[1], ref[1], rtol=1e-12)
+            np.testing.assert_array_equal(got[2], ref[2])
+            np.testing.assert_array_equal(got[3], ref[3])
+            np.testing.assert_array_equal(got[2], got[3].prod(axis=1))
+        pos, vals, weights, _ = bulk_readings(readings, grid.spacing)
         # Every reading is in exactly one block; a block's mean is the bilinear value there.
         assert weights.sum() == np.isfinite(readings.values).sum()
         np.testing.assert_allclose(sample_bilinear(truth, grid, pos), vals, rtol=1e-12)
         assert set(np.unique(weights)) <= {1.0, 2.0, 4.0}
-    # A full 7 x 7 patch (a robot on a node): 9 blocks of 4, 6 pairs, one node.
+    # A full 7 x 7 patch (a robot on a node): 9 blocks of 4, 6 pairs, one node; in blocks
+    # of 4 nodes a side, 16 + 12 + 12 + 9.
     _, full = _camera(rng, grid, np.array([[12.0, 10.0]]), 3.0, 0.0)
     weights = sorted(bulk_readings(full, grid.spacing)[2].tolist())
     assert weights == [1.0] + [2.0] * 6 + [4.0] * 9
+    assert sorted(bulk_readings(full, grid.spacing, 4)[2].tolist()) == [9.0, 12.0, 12.0, 16.0]
 
 
 def test_point_readings_pass_through_without_their_missing_ones():
     pos = np.array([[1.2, 3.4], [5.0, 6.0], [7.5, 1.5]])
     readings = Readings(step=0, positions=pos, values=np.array([1.0, np.nan, 2.0]),
                         noise_std=0.1, centre=np.zeros(2), filter_mean=np.zeros(6))
-    out_pos, vals, weights = bulk_readings(readings, 1.0)
+    out_pos, vals, weights, extents = bulk_readings(readings, 1.0)
+    assert not extents.any()  # bilinear point readings
     np.testing.assert_array_equal(out_pos, pos[[0, 2]])
     np.testing.assert_array_equal(vals, [1.0, 2.0])
     np.testing.assert_array_equal(weights, [1.0, 1.0])

@@ -2,40 +2,51 @@
 
 A camera reads every node of a square about each robot (:mod:`fieldseek.robots.sensors`,
 ``robots.sensing = "camera"``): 49 readings per robot and step for a half-width of 3 nodes,
-which a mapper that treats each one as a point reading pays for 49 times. The mappers'
-observation operator is the bilinear interpolation of the nodes, and at the centre of a
-cell it is exactly the mean of the cell's four corner nodes (at the middle of an edge, of its
-two nodes). So each complete 2 × 2 block of a patch is replaced by *one* reading at the
-block's centre, of their mean value and a quarter of their noise variance (weight 4); what is
-left (the odd last row or column, nodes next to a missing one) by pairs (weight 2) and single
-nodes (weight 1). For a linear-Gaussian update this loses nothing: the mean of the block is
-the sufficient statistic of its readings for every field the operator can see, up to the
-within-block scatter, which no model term predicts. A 7 × 7 patch becomes 16 readings.
+which a mapper that treats each one as a point reading pays for 49 times. Each patch is cut
+into rectangular blocks of at most ``block`` × ``block`` nodes, and a block whose every node
+was read becomes *one* reading: the mean of its values, at the block's centre, of the
+reading noise variance over its node count (its weight), with its extent in nodes. The mean
+is the sufficient statistic of the block's readings for the block-mean operator (what no
+model term of finer scale inside the block predicts is lost, and nothing else):
 
-:func:`bulk_readings` does it for any step's readings (point readings pass through with
-weight 1); :func:`bulk_reference` is the readable path, node by node (a test holds them equal).
+* for ``block = 2`` the block-mean operator *is* the bilinear interpolation at the block's
+  centre (the centre of a cell is the mean of its four corners, the middle of an edge of its
+  two nodes), so a mapper whose operator is bilinear (``plume``) loses nothing: a 7 × 7 patch
+  becomes 16 readings;
+* a mapper that can apply the block mean itself (``enkf``, whose members are node fields)
+  takes larger blocks: a 7 × 7 patch in blocks of 4 becomes 4 readings.
+
+A block with a missing node (dropout, a patch cut by the grid's edge) is left as its single
+node readings (weight 1, extent 1 × 1: a point reading at the node). Point readings pass
+through with weight 1 and extent 0 (bilinear).
+
+:func:`bulk_readings` is compiled; :func:`bulk_reference` is the readable path, block by
+block (a test holds them equal).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from fieldseek.estimation.mapper import Readings
 from fieldseek.field.grid import FloatArray
 
-__all__ = ["bulk_readings", "bulk_reference"]
+__all__ = ["PAIR_BLOCK", "bulk_readings", "bulk_reference"]
 
 #: How far (relative to the spacing) a patch reading may sit from a node and still be one.
 NODE_TOLERANCE = 1e-9
+#: The largest block whose mean is the bilinear value at its centre (2 x 2 nodes).
+PAIR_BLOCK = 2
 
 
-def _point(readings: Readings) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _point(readings: Readings) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
     ok = np.isfinite(readings.values)
     pos = np.ascontiguousarray(readings.positions[ok], dtype=np.float64).reshape(-1, 2)
     vals = np.asarray(readings.values[ok], dtype=np.float64)
-    return pos, vals, np.ones(vals.shape[0])
+    return pos, vals, np.ones(vals.shape[0]), np.zeros((vals.shape[0], 2), dtype=np.int64)
 
 
 def _patch_side(readings: Readings, spacing: float) -> int:
@@ -53,8 +64,48 @@ def _patch_side(readings: Readings, spacing: float) -> int:
     return side
 
 
-def bulk_readings(readings: Readings, spacing: float) -> tuple[FloatArray, FloatArray,
-                                                                 FloatArray]:
+@numba.njit(cache=True)
+def _blocks_kernel(vals: FloatArray, pos: FloatArray, side: int, block: int,
+                   out_pos: FloatArray, out_val: FloatArray, out_w: FloatArray,
+                   out_ext: np.ndarray) -> int:
+    # vals (R, side, side), pos (R, side, side, 2); fills the outputs, returns rows used.
+    k = 0
+    for r in range(vals.shape[0]):
+        for a0 in range(0, side, block):
+            for b0 in range(0, side, block):
+                a1, b1 = min(a0 + block, side), min(b0 + block, side)
+                full = True
+                for a in range(a0, a1):
+                    for b in range(b0, b1):
+                        if not np.isfinite(vals[r, a, b]):
+                            full = False
+                if full:
+                    count = (a1 - a0) * (b1 - b0)
+                    sv, sx, sy = 0.0, 0.0, 0.0
+                    for a in range(a0, a1):
+                        for b in range(b0, b1):
+                            sv += vals[r, a, b]
+                            sx += pos[r, a, b, 0]
+                            sy += pos[r, a, b, 1]
+                    out_val[k] = sv / count
+                    out_pos[k, 0], out_pos[k, 1] = sx / count, sy / count
+                    out_w[k] = count
+                    out_ext[k, 0], out_ext[k, 1] = a1 - a0, b1 - b0
+                    k += 1
+                    continue
+                for a in range(a0, a1):
+                    for b in range(b0, b1):
+                        if np.isfinite(vals[r, a, b]):
+                            out_val[k] = vals[r, a, b]
+                            out_pos[k, 0], out_pos[k, 1] = pos[r, a, b, 0], pos[r, a, b, 1]
+                            out_w[k] = 1.0
+                            out_ext[k, 0], out_ext[k, 1] = 1, 1
+                            k += 1
+    return k
+
+
+def bulk_readings(readings: Readings, spacing: float, block: int = PAIR_BLOCK,
+                  ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
     """The step's valid readings, a camera's patches reduced to block means.
 
     Parameters
@@ -64,6 +115,9 @@ def bulk_readings(readings: Readings, spacing: float) -> tuple[FloatArray, Float
         readings are whole patches on nodes; anything else passes through).
     spacing : float
         Grid spacing, domain units.
+    block : int
+        Most nodes per side of a block (:data:`PAIR_BLOCK` keeps every block's mean equal
+        to the bilinear value at its centre).
 
     Returns
     -------
@@ -72,45 +126,27 @@ def bulk_readings(readings: Readings, spacing: float) -> tuple[FloatArray, Float
     values : ndarray, shape (M',)
         Block means, concentration units (finite).
     weights : ndarray, shape (M',)
-        Readings each stands for (4, 2 or 1): its noise variance is the reading's over
-        this.
+        Readings each stands for: its noise variance is one reading's over this.
+    extents : ndarray of int64, shape (M', 2)
+        Nodes per side of each block (0, 0 for a point reading: bilinear).
     """
     side = _patch_side(readings, spacing)
     if side == 0:
         return _point(readings)
-    robots, even = readings.sensors.shape[0], side + side % 2  # type: ignore[union-attr]
-    half = even // 2
-    vals = np.full((robots, even, even), np.nan)
-    pos = np.full((robots, even, even, 2), np.nan)
-    vals[:, :side, :side] = readings.values.reshape(robots, side, side)
-    pos[:, :side, :side] = readings.positions.reshape(robots, side, side, 2)
-    # (block, a, b): the 2 x 2 blocks of every patch.
-    vb = vals.reshape(robots, half, 2, half, 2).transpose(0, 1, 3, 2, 4).reshape(-1, 2, 2)
-    pb = pos.reshape(robots, half, 2, half, 2, 2).transpose(0, 1, 3, 2, 4, 5).reshape(
-        -1, 2, 2, 2)
-    rest = np.isfinite(vb)
-    full = rest.all(axis=(1, 2))
-    rest &= ~full[:, None, None]
-    along_b = rest[:, :, 0] & rest[:, :, 1]  # (block, a): a pair of nodes along b
-    rest[:, :, 0] &= ~along_b
-    rest[:, :, 1] &= ~along_b
-    along_a = rest[:, 0, :] & rest[:, 1, :]  # (block, b): a pair of nodes along a
-    rest[:, 0, :] &= ~along_a
-    rest[:, 1, :] &= ~along_a
-    out_pos = np.concatenate([pb[full].mean(axis=(1, 2)),
-                              pb[along_b].mean(axis=1),
-                              pb.transpose(0, 2, 1, 3)[along_a].mean(axis=1),
-                              pb[rest]])
-    out_val = np.concatenate([vb[full].mean(axis=(1, 2)), vb[along_b].mean(axis=1),
-                              vb.transpose(0, 2, 1)[along_a].mean(axis=1), vb[rest]])
-    weights = np.concatenate([np.full(int(full.sum()), 4.0), np.full(int(along_b.sum()), 2.0),
-                              np.full(int(along_a.sum()), 2.0), np.ones(int(rest.sum()))])
-    return np.ascontiguousarray(out_pos), out_val, weights
+    robots = readings.sensors.shape[0]  # type: ignore[union-attr]
+    vals = np.ascontiguousarray(readings.values, dtype=np.float64).reshape(robots, side, side)
+    pos = np.ascontiguousarray(readings.positions, dtype=np.float64).reshape(
+        robots, side, side, 2)
+    m = vals.size
+    out_pos, out_val, out_w = np.empty((m, 2)), np.empty(m), np.empty(m)
+    out_ext = np.empty((m, 2), dtype=np.int64)
+    k = _blocks_kernel(vals, pos, side, max(int(block), 1), out_pos, out_val, out_w, out_ext)
+    return out_pos[:k], out_val[:k], out_w[:k], out_ext[:k]
 
 
-def bulk_reference(readings: Readings, spacing: float) -> tuple[FloatArray, FloatArray,
-                                                                  FloatArray]:
-    """The readable path of :func:`bulk_readings`: block by block, node by node.
+def bulk_reference(readings: Readings, spacing: float, block: int = PAIR_BLOCK,
+                   ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray]:
+    """The readable path of :func:`bulk_readings`: block by block in numpy.
 
     Parameters
     ----------
@@ -118,10 +154,12 @@ def bulk_reference(readings: Readings, spacing: float) -> tuple[FloatArray, Floa
         One step's readings.
     spacing : float
         Grid spacing, domain units.
+    block : int
+        Most nodes per side of a block.
 
     Returns
     -------
-    positions, values, weights : ndarray
+    positions, values, weights, extents : ndarray
         As :func:`bulk_readings`, in the same order.
     """
     side = _patch_side(readings, spacing)
@@ -130,29 +168,20 @@ def bulk_reference(readings: Readings, spacing: float) -> tuple[FloatArray, Floa
     robots = readings.sensors.shape[0]  # type: ignore[union-attr]
     vals = readings.values.reshape(robots, side, side)
     pos = readings.positions.reshape(robots, side, side, 2)
-    groups: list[list[list[tuple[int, int, int]]]] = [[], [], [], []]  # full, b, a, single
+    rows: list[tuple[FloatArray, float, float, tuple[int, int]]] = []
     for r in range(robots):
-        for a0 in range(0, side, 2):
-            for b0 in range(0, side, 2):
-                cell = [(r, a, b) for a in (a0, a0 + 1) for b in (b0, b0 + 1)
-                        if a < side and b < side and np.isfinite(vals[r, a, b])]
-                if len(cell) == 4:
-                    groups[0].append(cell)
+        for a0 in range(0, side, block):
+            for b0 in range(0, side, block):
+                v = vals[r, a0: a0 + block, b0: b0 + block]
+                p = pos[r, a0: a0 + block, b0: b0 + block]
+                if np.isfinite(v).all():
+                    rows.append((p.reshape(-1, 2).mean(axis=0), float(v.mean()),
+                                 float(v.size), v.shape))
                     continue
-                left = set(cell)
-                for a in (a0, a0 + 1):
-                    pair = [(r, a, b0), (r, a, b0 + 1)]
-                    if all(p in left for p in pair):
-                        groups[1].append(pair)
-                        left -= set(pair)
-                for b in (b0, b0 + 1):
-                    pair = [(r, a0, b), (r, a0 + 1, b)]
-                    if all(p in left for p in pair):
-                        groups[2].append(pair)
-                        left -= set(pair)
-                groups[3].extend([[p] for p in cell if p in left])
-    flat = [g for kind in groups for g in kind]
-    out_pos = np.array([np.mean([pos[p] for p in g], axis=0) for g in flat]).reshape(-1, 2)
-    out_val = np.array([np.mean([vals[p] for p in g]) for g in flat])
-    weights = np.array([float(len(g)) for g in flat])
-    return out_pos, out_val, weights
+                for a, b in zip(*np.nonzero(np.isfinite(v)), strict=True):
+                    rows.append((p[a, b], float(v[a, b]), 1.0, (1, 1)))
+    if not rows:
+        return _point(readings)
+    return (np.array([row[0] for row in rows]).reshape(-1, 2),
+            np.array([row[1] for row in rows]), np.array([row[2] for row in rows]),
+            np.array([row[3] for row in rows], dtype=np.int64).reshape(-1, 2))

@@ -145,7 +145,7 @@ def test_unlocalised_serial_analysis_equals_the_batch_kalman_update(weights):
                               False, np.empty(n_members), np.empty(n_members),
                               np.empty((nx, ny)), np.zeros(4, dtype=np.int64),
                               np.zeros((0, 1, 1)), False, np.zeros((0, 0)),
-                              np.asarray(weights))
+                              np.asarray(weights), np.zeros((3, 2), dtype=np.int64))
     assert used == 3
     np.testing.assert_allclose(mean.ravel(), mean_ref, atol=1e-12)
     np.testing.assert_allclose(x.mean(axis=0), mean, atol=1e-12)
@@ -175,7 +175,8 @@ def test_an_augmented_parameter_is_updated_as_one_more_state_entry():
     ek.analysis_kernel(x, x.mean(axis=0), params, pmean, positions, values, r, 1.0, 1.0, 1.0,
                        False, np.empty(n_members), np.empty(n_members), np.empty((nx, ny)),
                        np.zeros(4, dtype=np.int64), np.zeros((1, 1, 1)), False,
-                       np.zeros((1, 1)), np.ones(len(values)))
+                       np.zeros((1, 1)), np.ones(len(values)),
+                       np.zeros((len(values), 2), dtype=np.int64))
     assert pmean[0] == pytest.approx(expected[-1], abs=1e-12)
     assert params.mean() == pytest.approx(expected[-1], abs=1e-12)
 
@@ -210,7 +211,8 @@ def test_tangent_parameter_update_equals_the_joint_kalman_update_of_field_and_pa
     mean, start = x.mean(axis=0), pmean.copy()
     ek.analysis_kernel(x, mean, params, pmean, positions, values, r, 1.0, 1.0, 1.0, False,
                        np.empty(n_members), np.empty(n_members), np.empty((nx, ny)),
-                       np.zeros(4, dtype=np.int64), sens, True, pcov, np.ones(len(values)))
+                       np.zeros(4, dtype=np.int64), sens, True, pcov, np.ones(len(values)),
+                       np.zeros((len(values), 2), dtype=np.int64))
     ek.shift_members_kernel(x, mean, sens, pmean - start, np.empty((nx, ny)))
     field = nx * ny
     np.testing.assert_allclose(pmean, joint_mean[field:], atol=1e-12)
@@ -379,3 +381,32 @@ def test_identified_parameters_stay_in_their_box():
     assert theta.min() >= 0.1 / 4.0 - 1e-12 and theta.max() <= 0.1 * 4.0 + 1e-12
     assert np.abs(state.params[:, 1:]).max() <= 0.5 + 1e-12
     assert np.all(np.isfinite(state.members))
+
+
+def test_a_block_reading_is_the_kalman_update_of_the_block_mean_operator():
+    # A camera block (3 x 2 nodes about its centre, weight 6) against the batch update with
+    # h = the mean over those nodes and R = r / 6.
+    rng = np.random.default_rng(8)
+    n_members, nx, ny, spacing = 10, 7, 6, 1.0
+    x = rng.standard_normal((n_members, nx, ny))
+    flat = x.reshape(n_members, -1).T
+    h = np.zeros((1, nx * ny))
+    block = np.zeros((nx, ny))
+    block[2:5, 3:5] = 1.0 / 6.0
+    h[0] = block.ravel()
+    r, value = 0.3**2, 0.8
+    mean0 = flat.mean(axis=1)
+    a = flat - mean0[:, None]
+    p_cov = a @ a.T / (n_members - 1)
+    gain = p_cov @ h.T / (h @ p_cov @ h.T + r / 6.0)
+    expected = mean0 + (gain @ (value - h @ mean0)).ravel()
+    mean = x.mean(axis=0)
+    used = ek.analysis_kernel(x, mean, np.zeros((n_members, 0)), np.zeros(0),
+                              np.array([[3.0, 3.5]]), np.array([value]), r, 1.0, spacing, 1.0,
+                              False, np.empty(n_members), np.empty(n_members),
+                              np.empty((nx, ny)), np.zeros(4, dtype=np.int64),
+                              np.zeros((0, 1, 1)), False, np.zeros((0, 0)), np.array([6.0]),
+                              np.array([[3, 2]], dtype=np.int64))
+    assert used == 1
+    np.testing.assert_allclose(mean.ravel(), expected, atol=1e-12)
+    np.testing.assert_allclose(x.mean(axis=0), mean, atol=1e-12)

@@ -160,6 +160,29 @@ def _observe(x: FloatArray, n: int, gx: float, gy: float) -> float:
             + x[n, i, j + 1] * (1.0 - fx) * fy + x[n, i + 1, j + 1] * fx * fy)
 
 
+#: Spread variance at a reading, relative to its noise variance, below which the reading is
+#: skipped (its gain on a node is at most √ of this times the node's spread over √R): after
+#: many precise readings (a camera) the members collapse there and the update's products
+#: fall into subnormal numbers, each ~25 times slower, for nothing.
+NEGLIGIBLE_SPREAD = 1e-24
+
+
+@numba.njit(cache=True)
+def _observe_block(x: FloatArray, n: int, i0: int, j0: int, bw: int, bh: int) -> float:
+    # Mean of member n over the nodes [i0, i0 + bw) x [j0, j0 + bh) (inside the grid).
+    acc = 0.0
+    for i in range(i0, i0 + bw):
+        for j in range(j0, j0 + bh):
+            acc += x[n, i, j]
+    return acc / (bw * bh)
+
+
+@numba.njit(cache=True)
+def _block_origin(g: float, extent: int, n: int) -> int:
+    # Lowest node of a block of ``extent`` nodes centred at grid coordinate g.
+    return min(max(int(np.rint(g - 0.5 * (extent - 1))), 0), n - extent)
+
+
 @numba.njit(cache=True)
 def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
                     param_mean: FloatArray, positions: FloatArray, values: FloatArray,
@@ -167,7 +190,7 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
                     param_weight: float, localize: bool, hx: FloatArray, anomaly: FloatArray,
                     gain: FloatArray, box: np.ndarray,
                     sens: FloatArray, tangent: bool, pcov: FloatArray,
-                    weights: FloatArray) -> int:
+                    weights: FloatArray, extents: np.ndarray) -> int:
     """Assimilate point readings one by one with the serial ensemble square-root filter.
 
     For a reading y at p with bilinear operator h: ``a_n = h(x_n) − mean_n h(x_n)``,
@@ -227,6 +250,10 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
     weights : ndarray, shape (M,)
         Readings each row stands for (a block of a camera patch, averaged: its noise
         variance is ``noise_var / weights[m]``; 1 for a point reading).
+    extents : ndarray of int64, shape (M, 2)
+        Nodes per side of each row's block (:func:`fieldseek.estimation.bulk.bulk_readings`):
+        its operator is the mean of the members over the block centred at its position;
+        ``(0, 0)``: a point reading, bilinear.
 
     Returns
     -------
@@ -246,9 +273,12 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
         px, py = positions[m, 0], positions[m, 1]
         gx = min(max(px / spacing, 0.0), nx - 1.0)
         gy = min(max(py / spacing, 0.0), ny - 1.0)
+        bw, bh = extents[m, 0], extents[m, 1]
+        ci = _block_origin(gx, bw, nx) if bw > 0 else 0
+        cj = _block_origin(gy, bh, ny) if bw > 0 else 0
         hmean = 0.0
         for n in range(n_members):
-            hx[n] = _observe(x, n, gx, gy)
+            hx[n] = _observe_block(x, n, ci, cj, bw, bh) if bw > 0 else _observe(x, n, gx, gy)
             hmean += hx[n]
         hmean /= n_members
         hph = 0.0
@@ -259,6 +289,10 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
         r = noise_var / weights[m]
         s = hph + r
         if not s > 0.0:
+            continue
+        if hph <= NEGLIGIBLE_SPREAD * r and not (tangent and n_params > 0):
+            # The members agree at the reading to far below its noise: every gain is below
+            # 1e-12 of the spread it would move (and its products subnormal, ~25x slower).
             continue
         innovation = y - hmean
         alpha = 1.0 / (1.0 + np.sqrt(r / s))
@@ -300,7 +334,8 @@ def analysis_kernel(x: FloatArray, mean: FloatArray, params: FloatArray,
                 mean[i0 + a, j0 + b] += g * innovation
         if tangent:
             for q in range(n_params):
-                sg[q] = _observe(sens, q, gx, gy)
+                sg[q] = (_observe_block(sens, q, ci, cj, bw, bh) if bw > 0
+                         else _observe(sens, q, gx, gy))
                 sq = sens[q]
                 for a in range(bi):
                     sr, gr = sq[i0 + a], gain[a]
@@ -503,7 +538,7 @@ def load_kernels() -> None:
     analysis_kernel(x, mean, params, np.zeros(1), np.ones((1, 2)), np.ones(1), 1.0, 1.0, 1.0,
                     1.0, True, np.zeros(n), np.zeros(n), np.zeros((nx, ny)),
                     np.zeros(4, dtype=np.int64), np.zeros((1, nx, ny)), True, np.eye(1),
-                    np.ones(1))
+                    np.ones(1), np.zeros((1, 2), dtype=np.int64))
     spread_kernel(x, mean, np.zeros((nx, ny)))
     shift_members_kernel(x, mean, np.zeros((1, nx, ny)), np.zeros(1), np.zeros((nx, ny)))
     positive_part_kernel(mean, 0, nx - 1, 0, ny - 1, np.zeros((nx, ny)))

@@ -56,6 +56,8 @@ from fieldseek.options import check_fields, option
 __all__ = ["ADVECTION_RANGE", "DIFFUSION_RANGE", "PARAMETER_UPDATES", "TANGENT_STEP",
            "MAX_ENSEMBLE", "EnKFMapper", "EnKFState"]
 
+#: Largest camera block, nodes a side (a block's mean is one reading).
+MAX_CAMERA_BLOCK = 1000
 #: Identified θ_n are kept within [prior / this, prior × this]: wide enough for a prior off by
 #: a factor of two or three, narrow enough that two substeps stay stable on the built-ins.
 DIFFUSION_RANGE = 4.0
@@ -192,6 +194,11 @@ class EnKFMapper:
         localisation of their effect on the far field. σ gains diag(S P_p Sᵀ).
         ``"ensemble"``: the augmented state, each member its own parameters, updated through
         the members' sample covariance.
+    camera_block : int
+        A camera's patch is assimilated as the means of blocks of at most this many nodes
+        a side, each one reading of the block-mean operator with its noise variance over
+        the block's node count (:mod:`fieldseek.estimation.bulk`): 4 makes a 7 × 7 patch
+        four readings, about what four point readings cost [4].
     name : str
         Method name.
     """
@@ -210,6 +217,8 @@ class EnKFMapper:
     parameter_weight: float = option(1.0, fraction(), "weight of the parameters' update")
     parameter_update: str = option("tangent", choice(*PARAMETER_UPDATES),
                                    "how identified parameters learn")
+    camera_block: int = option(4, integer(1, MAX_CAMERA_BLOCK),
+                               "nodes a side of the blocks a camera patch is averaged into")
     name: str = "enkf"
     #: What it can learn from the readings.
     identifies: ClassVar[tuple[str, ...]] = ("diffusion", "advection")
@@ -410,8 +419,9 @@ class EnKFMapper:
     def update(self, state: EnKFState, readings: Readings, ctx: MappingContext) -> EnKFState:
         """Assimilate this step's valid readings (serial EnSRF, localised).
 
-        A camera's patches are assimilated as their 2 × 2 block means (exact for the
-        bilinear operator, :mod:`fieldseek.estimation.bulk`), each with its reduced noise.
+        A camera's patches are assimilated as the means of blocks of at most
+        ``camera_block`` nodes a side (:mod:`fieldseek.estimation.bulk`), each with its
+        reduced noise and the block-mean operator.
 
         Parameters
         ----------
@@ -430,13 +440,14 @@ class EnKFMapper:
         hx, anomaly, gain, box = state.scratch
         before = state.param_mean.copy()
         # A camera's patch as block means of equal information (weights: readings per row).
-        pos, vals, weights = bulk_readings(readings, float(ctx.grid.spacing))
+        pos, vals, weights, extents = bulk_readings(readings, float(ctx.grid.spacing),
+                                                    self.camera_block)
         used = ek.analysis_kernel(state.members, state.ensemble_mean, state.params,
                                   state.param_mean, pos, vals, float(readings.noise_std) ** 2,
                                   float(self.localization), float(ctx.grid.spacing),
                                   float(self.parameter_weight), True, hx, anomaly, gain, box,
                                   state.sens, bool(state.tangent), state.param_cov,
-                                  weights)
+                                  weights, extents)
         if used and state.tangent:
             # The field given the parameters moves with them: x̄ += Σ_q S_q Δp_q.
             self._clip_mean(state)

@@ -242,7 +242,7 @@ class PlumeMapper(PlumeOptions):
         A camera's patches are stored as their 2 × 2 block means, weighted by the readings
         they stand for (exact for the bilinear prediction, :mod:`fieldseek.estimation.bulk`).
         """
-        xy, values, weights = bulk_readings(readings, float(ctx.grid.spacing))
+        xy, values, weights, _ = bulk_readings(readings, float(ctx.grid.spacing))
         if values.size:
             offsets = self._offsets(state, xy, geom, state.quad, ctx)
             state.record(xy, state.t, values, offsets, weights)
