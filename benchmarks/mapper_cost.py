@@ -3,10 +3,10 @@
 Run: ``PYTHONPATH=src .venv/bin/python benchmarks/mapper_cost.py [--seeds 2] [--out DIR]``.
 
 Every figure is a ratio of seconds per mapper step (update + forecast, timed around the
-mapper by :class:`reconstruction.TimedMapper`) of episodes run here, in this process, one after
-the other, so that the load of a shared machine cancels: the median over seeds of each
-episode's median step (the mean over a step range for the growth ratio). Printed beside each
-target of the issue:
+mapper by :class:`reconstruction.TimedMapper`) of episodes run here, in this process, the two
+sides of a ratio back to back for each seed, so that the load of a shared machine cancels: the
+median over seeds of the ratio of the episodes' median steps (the mean over a step range for
+the growth ratio). Printed beside each target of the issue:
 
 ``plume / paper``, ``enkf / paper``
     on ``paper`` (100², ``proposed``), ≤ 10;
@@ -52,7 +52,8 @@ EIGHT = [[20.0, 30.0], [80.0, 70.0], [25.0, 75.0], [75.0, 25.0], [50.0, 50.0],
          [50.0, 15.0], [15.0, 55.0], [85.0, 45.0]]
 #: The issue's targets: (label, bound).
 TARGETS = {"plume / paper": 10.0, "enkf / paper": 10.0, "plume 301-1200 / 1-300": 1.2,
-           "plume worst / median": 10.0, "plume 8 / 2 sources": 2.5,
+           "plume worst / median": 10.0, "plume worst / median, from step 2": 10.0,
+           "plume 8 / 2 sources": 2.5,
            "plume camera / point": 2.0, "enkf camera / point": 2.0,
            "enkf 400² / 100²": 18.0}
 
@@ -66,40 +67,52 @@ def step_seconds(sc: fs.Scenario, method: str, seed: int, strategy: str = "propo
     return np.asarray(timer.worst[1:])
 
 
-def median_step(sc: fs.Scenario, method: str, seeds: list[int], **kw: Any) -> float:
-    """Median over seeds of each episode's median step, seconds."""
-    return float(np.median([np.median(step_seconds(sc, method, s, **kw)) for s in seeds]))
+def paired(a: tuple[fs.Scenario, str], b: tuple[fs.Scenario, str], seeds: list[int],
+           **kw: Any) -> float:
+    """Median over seeds of (median step of ``a``) / (median step of ``b``), run in turn.
+
+    Each seed runs ``a`` then ``b`` back to back, so that a change of the machine's load
+    between measures does not enter the ratio.
+    """
+    ratios = [np.median(step_seconds(*a, s, **kw)) / np.median(step_seconds(*b, s, **kw))
+              for s in seeds]
+    return float(np.median(ratios))
 
 
 def measure(seeds: list[int]) -> dict[str, float]:
     """Every ratio of :data:`TARGETS`, measured now."""
     paper = fs.load_scenario("paper")
     out: dict[str, float] = {}
-    base = {m: median_step(paper, m, seeds) for m in ("paper", "plume", "enkf")}
-    out["plume / paper"] = base["plume"] / base["paper"]
-    out["enkf / paper"] = base["enkf"] / base["paper"]
-    growth, spikes = [], []
+    steps: dict[str, list[float]] = {m: [] for m in ("paper", "plume", "enkf")}
+    ratios: dict[str, list[float]] = {"plume": [], "enkf": []}
+    for s in seeds:
+        for m in steps:
+            steps[m].append(float(np.median(step_seconds(paper, m, s))))
+        for m in ratios:
+            ratios[m].append(steps[m][-1] / steps["paper"][-1])
+    out["plume / paper"] = float(np.median(ratios["plume"]))
+    out["enkf / paper"] = float(np.median(ratios["enkf"]))
+    growth, spikes, later = [], [], []
     for s in seeds:
         t = step_seconds(paper, "plume", s, strategy="lawnmower", steps=LONG_STEPS)
         growth.append(t[LATE[0] - 1: LATE[1]].mean() / t[EARLY[0] - 1: EARLY[1]].mean())
         spikes.append(t.max() / np.median(t))
+        later.append(t[1:].max() / np.median(t))  # the first step loads the compiled kernels
     out["plume 301-1200 / 1-300"] = float(np.median(growth))
     out["plume worst / median"] = float(np.max(spikes))
+    out["plume worst / median, from step 2"] = float(np.max(later))
     eight = paper.with_overrides({
         "field.sources": [{"position": p, "amplitude": 10.0, "width": 8.0} for p in EIGHT],
         "estimation.plume.max_sources": 8})
     two = paper.with_overrides({"estimation.plume.max_sources": 8})
-    out["plume 8 / 2 sources"] = median_step(eight, "plume", seeds) / median_step(
-        two, "plume", seeds)
+    out["plume 8 / 2 sources"] = paired((eight, "plume"), (two, "plume"), seeds)
     camera = paper.with_overrides({"robots.sensing": "camera", "robots.camera_half_width": 3.0})
     for m in ("plume", "enkf"):
-        out[f"{m} camera / point"] = median_step(camera, m, seeds) / base[m]
+        out[f"{m} camera / point"] = paired((camera, m), (paper, m), seeds)
     big = paper.with_overrides({"domain.size": [400, 400]})
-    out["enkf 400² / 100²"] = median_step(big, "enkf", seeds, steps=SHORT_STEPS) / median_step(
-        paper, "enkf", seeds, steps=SHORT_STEPS)
-    out["paper step, ms"] = 1e3 * base["paper"]
-    out["plume step, ms"] = 1e3 * base["plume"]
-    out["enkf step, ms"] = 1e3 * base["enkf"]
+    out["enkf 400² / 100²"] = paired((big, "enkf"), (paper, "enkf"), seeds, steps=SHORT_STEPS)
+    for m in steps:
+        out[f"{m} step, ms"] = 1e3 * float(np.median(steps[m]))
     return out
 
 
