@@ -2,8 +2,9 @@
 
 Run: ``PYTHONPATH=src .venv/bin/python benchmarks/mapper_cost.py [--seeds 2] [--out DIR]``.
 
-Every figure is a ratio of seconds per mapper step (update + forecast, timed around the
-mapper by :class:`reconstruction.TimedMapper`) of episodes run here, in this process, the two
+Every figure is a ratio of CPU seconds per mapper step (update + forecast, timed around the
+mapper on the process's CPU clock, :class:`CpuTimedMapper`: a wall-clock step on a loaded
+machine includes other processes' time slices) of episodes run here, in this process, the two
 sides of a ratio back to back for each seed, so that the load of a shared machine cancels: the
 median over seeds of the ratio of the episodes' median steps (the mean over a step range for
 the growth ratio). Printed beside each target of the issue:
@@ -33,6 +34,7 @@ import argparse
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +44,28 @@ import fieldseek as fs
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reconstruction import TimedMapper  # noqa: E402
+
+
+class CpuTimedMapper(TimedMapper):
+    """:class:`reconstruction.TimedMapper` on this process's CPU clock.
+
+    On a shared machine a wall-clock step may include a few scheduler slices of other
+    processes (30-40 ms against a ~1 ms step): the CPU time of the step is its cost.
+    """
+
+    def update(self, state: Any, readings: Any, ctx: Any) -> Any:
+        """The inner update, CPU-timed."""
+        start = time.process_time()
+        out = self.inner.update(state, readings, ctx)
+        self.worst.append(time.process_time() - start)
+        return out
+
+    def forecast(self, state: Any, ctx: Any) -> Any:
+        """The inner forecast, CPU-timed with the step's update."""
+        start = time.process_time()
+        out = self.inner.forecast(state, ctx)
+        self.worst[-1] += time.process_time() - start
+        return out
 
 #: Steps of the episodes timed (the growth ratio uses LONG_STEPS; the 400² run SHORT_STEPS).
 STEPS, LONG_STEPS, SHORT_STEPS = 300, 1200, 60
@@ -62,7 +86,7 @@ def step_seconds(sc: fs.Scenario, method: str, seed: int, strategy: str = "propo
                  steps: int = STEPS) -> np.ndarray:
     """Seconds of each mapper step (update + forecast) of one episode, shape (K,)."""
     mapper = sc.with_overrides({"estimation.method": method}).estimation.mapper
-    timer = TimedMapper(mapper)
+    timer = CpuTimedMapper(mapper)
     fs.run_episode(sc, strategy=strategy, seed=seed, steps=steps, mapper=timer)
     return np.asarray(timer.worst[1:])
 
