@@ -132,7 +132,8 @@ class PlumeMapper(PlumeOptions):
         model = Model(np.zeros((0, PARAMS_PER_SOURCE)), np.zeros(0, dtype=np.int64),
                       float(ctx.start_diffusion), ctx.start_advection)
         stepper = ctx.stepper(model.theta, model.v)
-        paper = PaperMapper(self.fill).init(self._paper_ctx(ctx, model), rng)
+        inner = PaperMapper(self.fill)
+        paper = inner.init(self._paper_ctx(ctx, model), rng)
         # Twice the window (the rows before it are dropped when they fill half the buffer,
         # History.compact) plus a step's readings; the buffer doubles when exceeded.
         hist = History.allocate(int(HISTORY_HEADROOM * 2 * self.fit_window) + ROWS_GUESS)
@@ -143,7 +144,14 @@ class PlumeMapper(PlumeOptions):
                               quad=quadrature(self.quadrature_order),
                               footprint=Footprint.empty(shape, ctx.grid.spacing))
         state._std_fn = lambda st: std_field(self, st, ctx)
+        state.inner = inner  # built once: its options are checked when it is made
         return state
+
+    def _inner(self, state: PlumeMapState) -> PaperMapper:
+        """The paper mapper run inside (made once per episode)."""
+        if not isinstance(state.inner, PaperMapper):
+            state.inner = PaperMapper(self.fill)
+        return state.inner
 
     @staticmethod
     def _paper_ctx(ctx: MappingContext, model: Model) -> MappingContext:
@@ -179,7 +187,7 @@ class PlumeMapper(PlumeOptions):
         """
         state.t = readings.step * ctx.dt
         state._std = None
-        PaperMapper(self.fill).update(state.paper, readings, ctx)
+        self._inner(state).update(state.paper, readings, ctx)
         model, h = state.model, ctx.dt / state.stepper.substeps
         geom = geometry(ctx, model, h)
         quad = state.quad
@@ -228,7 +236,7 @@ class PlumeMapper(PlumeOptions):
                     _zero_walls(b)
             a, b = b, a
         state.model_map, state.spare = a, b
-        PaperMapper(self.fill).forecast(state.paper, ctx)
+        self._inner(state).forecast(state.paper, ctx)
         state.t += ctx.dt
         state._std = None
         mix(state)

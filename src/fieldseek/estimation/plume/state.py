@@ -111,6 +111,7 @@ class PlumeMapState:
     checked: FloatArray = field(default_factory=lambda: np.zeros(0))
     stale: FloatArray | None = None
     footprint: Footprint | None = None
+    inner: Any = None  # the PaperMapper run inside, set by the mapper's init
     _std: FloatArray | None = None
     _std_fn: Any = None  # state -> std, set by the mapper's init
 
