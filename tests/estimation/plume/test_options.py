@@ -12,7 +12,7 @@ from fieldseek.options import build_options, option_rows, options_of
 #: The defaults as they were before the options moved into field metadata (the episodes
 #: are bit-identical only with these).
 DEFAULTS = {
-    "fill": "local-model", "max_sources": 8, "fit_window": 400, "initial_width": 5.0,
+    "fill": "local-model", "max_sources": 8, "fit_window": 800, "initial_width": 5.0,
     "width_bounds": (0.5, 30.0),
     "quadrature_order": 12, "iterations": 1, "search_every": 5, "search_iterations": 3,
     "add_iterations": 3, "bic_margin": 10.0, "add_threshold": 6.0, "gate_low": 0.3,

@@ -140,7 +140,7 @@ class PlumeOptions:
     fit_window : int
         Readings (rows: a camera's block counts once) the fit re-reads every step; older
         ones are folded into a Gaussian prior on the parameters (:mod:`.prior`), so a step
-        costs the same at any step index [400].
+        costs the same at any step index [800].
     initial_width : float
         Width of a new source, domain units; the fit moves it [5].
     width_bounds : tuple of float
@@ -191,7 +191,7 @@ class PlumeOptions:
     max_sources: int = option(8, integer(1, MAX_SOURCES),
                               "most sources K of the model; the BIC chooses below it")
     fit_window: int = option(
-        400, integer(1, MAX_FIT_WINDOW),
+        800, integer(1, MAX_FIT_WINDOW),
         "readings the fit re-reads each step; older ones live on as a prior on the parameters")
     initial_width: float = option(5.0, real(0.0, strict=True, hi=MAX_WIDTH),
                                   "width of a new source, domain units")
