@@ -45,6 +45,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter
 
 from fieldseek.checks import choice, fraction, integer, real
+from fieldseek.estimation.bulk import bulk_readings
 from fieldseek.estimation.enkf import kernels as ek
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.field.grid import FloatArray, Grid
@@ -55,6 +56,8 @@ from fieldseek.options import check_fields, option
 __all__ = ["ADVECTION_RANGE", "DIFFUSION_RANGE", "PARAMETER_UPDATES", "TANGENT_STEP",
            "MAX_ENSEMBLE", "EnKFMapper", "EnKFState"]
 
+#: Largest camera block, nodes a side (a block's mean is one reading).
+MAX_CAMERA_BLOCK = 1000
 #: Identified θ_n are kept within [prior / this, prior × this]: wide enough for a prior off by
 #: a factor of two or three, narrow enough that two substeps stay stable on the built-ins.
 DIFFUSION_RANGE = 4.0
@@ -191,6 +194,11 @@ class EnKFMapper:
         localisation of their effect on the far field. σ gains diag(S P_p Sᵀ).
         ``"ensemble"``: the augmented state, each member its own parameters, updated through
         the members' sample covariance.
+    camera_block : int
+        A camera's patch is assimilated as the means of blocks of at most this many nodes
+        a side, each one reading of the block-mean operator with its noise variance over
+        the block's node count (:mod:`fieldseek.estimation.bulk`): 4 makes a 7 × 7 patch
+        four readings, about what four point readings cost [4].
     name : str
         Method name.
     """
@@ -209,6 +217,8 @@ class EnKFMapper:
     parameter_weight: float = option(1.0, fraction(), "weight of the parameters' update")
     parameter_update: str = option("tangent", choice(*PARAMETER_UPDATES),
                                    "how identified parameters learn")
+    camera_block: int = option(4, integer(1, MAX_CAMERA_BLOCK),
+                               "nodes a side of the blocks a camera patch is averaged into")
     name: str = "enkf"
     #: What it can learn from the readings.
     identifies: ClassVar[tuple[str, ...]] = ("diffusion", "advection")
@@ -409,6 +419,10 @@ class EnKFMapper:
     def update(self, state: EnKFState, readings: Readings, ctx: MappingContext) -> EnKFState:
         """Assimilate this step's valid readings (serial EnSRF, localised).
 
+        A camera's patches are assimilated as the means of blocks of at most
+        ``camera_block`` nodes a side (:mod:`fieldseek.estimation.bulk`), each with its
+        reduced noise and the block-mean operator.
+
         Parameters
         ----------
         state : EnKFState
@@ -425,13 +439,15 @@ class EnKFMapper:
         """
         hx, anomaly, gain, box = state.scratch
         before = state.param_mean.copy()
-        pos = np.ascontiguousarray(readings.positions, dtype=np.float64).reshape(-1, 2)
-        vals = np.ascontiguousarray(readings.values, dtype=np.float64).reshape(-1)
+        # A camera's patch as block means of equal information (weights: readings per row).
+        pos, vals, weights, extents = bulk_readings(readings, float(ctx.grid.spacing),
+                                                    self.camera_block)
         used = ek.analysis_kernel(state.members, state.ensemble_mean, state.params,
                                   state.param_mean, pos, vals, float(readings.noise_std) ** 2,
                                   float(self.localization), float(ctx.grid.spacing),
                                   float(self.parameter_weight), True, hx, anomaly, gain, box,
-                                  state.sens, bool(state.tangent), state.param_cov)
+                                  state.sens, bool(state.tangent), state.param_cov,
+                                  weights, extents)
         if used and state.tangent:
             # The field given the parameters moves with them: x̄ += Σ_q S_q Δp_q.
             self._clip_mean(state)

@@ -1,9 +1,12 @@
 """Online source-term estimation as a mapper (``estimation.method = "plume"``).
 
 The field is modelled as the PDE's evolution of a few sources (:mod:`.model`): initial
-Gaussian plumes and continuous emitters, fitted to *every* reading so far by a few warm-started
-Levenberg–Marquardt iterations per step (:mod:`.fit`); θ and v join the fit when
-``estimation.identify`` names them.
+Gaussian plumes and continuous emitters, fitted to every reading so far by a few
+warm-started Levenberg–Marquardt iterations per step (:mod:`.fit`): the last ``fit_window``
+readings directly, the older ones through the Gaussian prior on the parameters they left
+behind (:mod:`.prior`), so that a step's cost does not grow with the step index; θ and v join
+the fit when ``estimation.identify`` names them. A camera's patches enter as block means
+(:mod:`fieldseek.estimation.bulk`).
 
 The map
     The map ``M`` is carried across each step by the project's stepper (the fitted emitters'
@@ -39,6 +42,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from fieldseek.estimation.bulk import bulk_readings
 from fieldseek.estimation.mapper import MappingContext, Readings
 from fieldseek.estimation.paper.mapper import PaperMapper
 from fieldseek.estimation.plume.fit import (
@@ -49,7 +53,9 @@ from fieldseek.estimation.plume.fit import (
     Model,
     image_config,
     lm_fit,
+    marginalise,
 )
+from fieldseek.estimation.plume.footprint import Footprint
 from fieldseek.estimation.plume.gate import blend, mix, source_doubt, std_field
 from fieldseek.estimation.plume.geometry import geometry, wind_identified
 from fieldseek.estimation.plume.model import (
@@ -69,8 +75,10 @@ from fieldseek.field.stencil import coefficients, resolve_scheme
 
 __all__ = ["PlumeMapState", "PlumeMapper"]
 
-#: Readings reserved per robot and step budget at the start (the history doubles beyond).
+#: The history's buffer over twice the fit window at the start (it doubles when exceeded).
 HISTORY_HEADROOM = 1.25
+#: Rows of one step's readings reserved beyond that (a camera's blocks of a few robots).
+ROWS_GUESS = 128
 #: Relative change of θ, or change of v in grid spacings per step, that rebuilds the
 #: steppers (a rebuild costs ~15 us; a stale θ or v would drift the map from the model).
 STEPPER_REBUILD_THETA, STEPPER_REBUILD_WIND = 1e-6, 1e-8
@@ -84,7 +92,7 @@ TRUST_DOUBT = 0.5
 
 @dataclass(frozen=True)
 class PlumeMapper(PlumeOptions):
-    """Source-term estimation: fit a few plumes and emitters to every reading so far.
+    """Source-term estimation: fit a few plumes and emitters to the readings (window + prior).
 
     The mapper is its options (:class:`~.options.PlumeOptions`: every field, its range,
     unit and default) with the methods :meth:`init`, :meth:`update` and :meth:`forecast`
@@ -124,16 +132,26 @@ class PlumeMapper(PlumeOptions):
         model = Model(np.zeros((0, PARAMS_PER_SOURCE)), np.zeros(0, dtype=np.int64),
                       float(ctx.start_diffusion), ctx.start_advection)
         stepper = ctx.stepper(model.theta, model.v)
-        paper = PaperMapper(self.fill).init(self._paper_ctx(ctx, model), rng)
-        robots_guess = 8  # readings per step reserved; the history doubles when exceeded
-        hist = History.allocate(int(HISTORY_HEADROOM * robots_guess * (ctx.steps + 1)))
+        inner = PaperMapper(self.fill)
+        paper = inner.init(self._paper_ctx(ctx, model), rng)
+        # Twice the window (the rows before it are dropped when they fill half the buffer,
+        # History.compact) plus a step's readings; the buffer doubles when exceeded.
+        hist = History.allocate(int(HISTORY_HEADROOM * 2 * self.fit_window) + ROWS_GUESS)
         fit = FitResult(0.0, 0, np.zeros(0, dtype=np.int64))
         state = PlumeMapState(np.zeros(shape), np.zeros(shape), np.zeros(shape),
                               np.ones(shape), paper, model, fit, hist, np.zeros(0, bool),
                               stepper, np.zeros(shape), track=np.zeros((ctx.steps + 1, 3)),
-                              quad=quadrature(self.quadrature_order))
+                              quad=quadrature(self.quadrature_order),
+                              footprint=Footprint.empty(shape, ctx.grid.spacing))
         state._std_fn = lambda st: std_field(self, st, ctx)
+        state.inner = inner  # built once: its options are checked when it is made
         return state
+
+    def _inner(self, state: PlumeMapState) -> PaperMapper:
+        """The paper mapper run inside (made once per episode)."""
+        if not isinstance(state.inner, PaperMapper):
+            state.inner = PaperMapper(self.fill)
+        return state.inner
 
     @staticmethod
     def _paper_ctx(ctx: MappingContext, model: Model) -> MappingContext:
@@ -169,11 +187,12 @@ class PlumeMapper(PlumeOptions):
         """
         state.t = readings.step * ctx.dt
         state._std = None
-        PaperMapper(self.fill).update(state.paper, readings, ctx)
+        self._inner(state).update(state.paper, readings, ctx)
         model, h = state.model, ctx.dt / state.stepper.substeps
         geom = geometry(ctx, model, h)
         quad = state.quad
         self._store(state, readings, geom, ctx)
+        marginalise(model, state.history, self.fit_window, geom, quad)
         before = model.copy()
         bounds = self._bounds(ctx)
         state.noise = self._noise_scale(state, readings.noise_std)
@@ -217,7 +236,7 @@ class PlumeMapper(PlumeOptions):
                     _zero_walls(b)
             a, b = b, a
         state.model_map, state.spare = a, b
-        PaperMapper(self.fill).forecast(state.paper, ctx)
+        self._inner(state).forecast(state.paper, ctx)
         state.t += ctx.dt
         state._std = None
         mix(state)
@@ -226,12 +245,15 @@ class PlumeMapper(PlumeOptions):
     # -- pieces of the step ---------------------------------------------------------------
     def _store(self, state: PlumeMapState, readings: Readings, geom: FloatArray,
                ctx: MappingContext) -> None:
-        """Append this step's valid readings, with the walls' offsets, to the history."""
-        ok = np.isfinite(readings.values)
-        if ok.any():
-            xy = np.ascontiguousarray(readings.positions[ok], dtype=np.float64)
+        """Append this step's valid readings, with the walls' offsets, to the history.
+
+        A camera's patches are stored as their 2 × 2 block means, weighted by the readings
+        they stand for (exact for the bilinear prediction, :mod:`fieldseek.estimation.bulk`).
+        """
+        xy, values, weights, _ = bulk_readings(readings, float(ctx.grid.spacing))
+        if values.size:
             offsets = self._offsets(state, xy, geom, state.quad, ctx)
-            state.history.append(xy, state.t, readings.values[ok], offsets)
+            state.record(xy, state.t, values, offsets, weights)
 
     def _identified(self, state: PlumeMapState, ctx: MappingContext) -> tuple[str, ...]:
         """``ctx.identify`` once a source is trusted and the model explains every reading.
@@ -242,7 +264,7 @@ class PlumeMapper(PlumeOptions):
         res = state.fit.residuals
         explained = res.size == 0 or float(res.max()) <= self.add_threshold * state.noise
         return ctx.identify if (explained and state.trusted.any() and (
-            state.history.n >= MIN_READINGS_FOR_SCALE)) else ()
+            state.fit.n >= MIN_READINGS_FOR_SCALE)) else ()
 
     @staticmethod
     def _noise_scale(state: PlumeMapState, noise_std: float) -> float:
@@ -255,6 +277,9 @@ class PlumeMapper(PlumeOptions):
         res = state.fit.residuals
         if res.size < MIN_READINGS_FOR_SCALE:
             return noise_std
+        if state.fit.weights.shape == res.shape:
+            # A row standing for w readings has noise σ / √w: compared at one reading's scale.
+            res = res * np.sqrt(state.fit.weights)
         mad = float(np.median(np.abs(res - np.median(res))))
         return max(noise_std, MAD_TO_STD * mad)
 
