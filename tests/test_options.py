@@ -80,10 +80,10 @@ def test_a_plugin_class_takes_its_options_from_its_table_and_the_shared_keys(cir
                                                r"speed_share, turns, wobble\)$"):
         sc.with_overrides({"planner.circler.spin": 1})
     with pytest.raises(fs.ScenarioError, match=r"^planner\.circler\.speed_share = 2: must be a "
-                                               r"finite number > 0 and <= 1$"):
+                                               r"finite number >= 1e-12 and <= 1$"):
         sc.with_overrides({"planner.circler.speed_share": 2})
     with pytest.raises(fs.ScenarioError, match=r"^planner\.circler\.wobble = 'x': must be a "
-                                               r"finite number$"):
+                                               r"finite number >= -1e\+12 and <= 1e\+12$"):
         sc.with_overrides({"planner.circler.wobble": "x"})
     with pytest.raises(fs.ScenarioError, match=r"^Circler\.turns = 0: must be an integer"):
         Circler(turns=0)  # built in Python: held to the same range
@@ -115,7 +115,7 @@ def test_numpy_scalars_and_arrays_pass_as_the_numbers_they_hold():
 
 def test_a_registry_refuses_what_is_neither_a_class_nor_a_factory():
     reg = Registry("strategy", "strategies", "planner", dict)
-    with pytest.raises(ValueError, match="non-empty string"):
+    with pytest.raises(ValueError, match="name must be a string of letters"):
         reg.register("", Circler)
     with pytest.raises(ValueError, match="a method class or a factory"):
         reg.register("x", 5)

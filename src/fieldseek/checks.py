@@ -18,11 +18,19 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Check", "between", "boolean", "choice", "fraction", "integer", "pair",
-           "positive_list", "real", "subset", "text"]
+__all__ = ["MAX_REAL", "MIN_POSITIVE", "Check", "between", "boolean", "choice", "fraction",
+           "integer", "pair", "positive_list", "real", "subset", "text"]
 
 #: ``(convert, rule)``: the normalising converter and the text of its error message.
 Check = tuple[Callable[[Any], Any], str]
+
+#: Largest magnitude of a real value whose check gives no upper bound of its own: far above
+#: any physical scale of a scenario, low enough that its square, its product with another
+#: such value and a sum over a large grid stay finite in float64 (1e12² · 1e12 < 1e308).
+MAX_REAL = 1e12
+#: Smallest value of a real that must be positive (``real(0.0, strict=True)``) and has no
+#: bound of its own: divisions by it and its square stay finite (1 / 1e-12² = 1e24).
+MIN_POSITIVE = 1e-12
 
 
 def _is_bool(value: Any) -> bool:
@@ -41,31 +49,35 @@ def _number(value: Any) -> float:
 def real(lo: float | None = None, *, strict: bool = False, hi: float | None = None) -> Check:
     """A finite real number, at least (or above, with ``strict``) ``lo``, at most ``hi``.
 
+    Without ``hi`` the value is at most :data:`MAX_REAL` (and at least ``-MAX_REAL`` without
+    ``lo``); a value that must be above 0 is at least :data:`MIN_POSITIVE`. The rule's text
+    states the bounds that apply.
+
     Parameters
     ----------
     lo : float, optional
-        Lower bound (none by default).
+        Lower bound (``-MAX_REAL`` by default).
     strict : bool, optional
-        Refuse ``lo`` itself.
+        Refuse ``lo`` itself (with ``lo = 0``: the value is at least ``MIN_POSITIVE``).
     hi : float, optional
-        Upper bound, inclusive (none by default).
+        Upper bound, inclusive (``MAX_REAL`` by default).
 
     Returns
     -------
     tuple of (callable, str)
         The check and the text of the error message.
     """
+    most = MAX_REAL if hi is None else hi
+    least = -MAX_REAL if lo is None else lo
+    if strict and lo == 0.0:
+        least, strict = MIN_POSITIVE, False
+
     def check(v: Any) -> float:
         x = _number(v)
-        if lo is not None and (x < lo or (strict and x == lo)):
-            raise ValueError
-        if hi is not None and x > hi:
+        if x < least or (strict and x == least) or x > most:
             raise ValueError
         return x
-    bound = "" if lo is None else f" {'>' if strict else '>='} {lo:g}"
-    if hi is not None:
-        bound += f"{' and' if bound else ''} <= {hi:g}"
-    return check, f"must be a finite number{bound}"
+    return check, f"must be a finite number {'>' if strict else '>='} {least:g} and <= {most:g}"
 
 
 def between(lo: float, hi: float) -> Check:
@@ -151,19 +163,19 @@ def subset(*options: str) -> Check:
     return check, "must be a list of distinct names from " + ", ".join(repr(o) for o in options)
 
 
-def positive_list(hi: float | None = None) -> Check:
-    """A non-empty list of finite numbers > 0 (each at most ``hi``), as a tuple."""
+def positive_list(hi: float = MAX_REAL, most: int = 64) -> Check:
+    """A list of 1 to ``most`` finite numbers, each in [MIN_POSITIVE, ``hi``], as a tuple."""
     def check(v: Any) -> tuple[float, ...]:
         if isinstance(v, np.ndarray):
             v = v.tolist()
-        if not isinstance(v, list | tuple) or not v:
+        if not isinstance(v, list | tuple) or not 1 <= len(v) <= most:
             raise ValueError
         values = tuple(_number(x) for x in v)
-        if min(values) <= 0.0 or (hi is not None and max(values) > hi):
+        if min(values) < MIN_POSITIVE or max(values) > hi:
             raise ValueError
         return values
-    bound = "" if hi is None else f" and <= {hi:g}"
-    return check, f"must be a non-empty list of numbers > 0{bound}"
+    return check, (f"must be a list of 1 to {most} numbers, each >= {MIN_POSITIVE:g} "
+                   f"and <= {hi:g}")
 
 
 def boolean() -> Check:

@@ -345,18 +345,30 @@ def build_options(cls: type, table: Mapping[str, Any], where: str,
             kwargs[path[0]] = value
         else:
             nested.setdefault(path[0], {})[path[-1]] = value
-    for f in dataclasses.fields(cls):
-        if f.name in nested:
-            kwargs[f.name] = f.metadata[_GROUP](**nested[f.name])
     for name, kind in shared_fields(cls).items():
         if shared_values is not None and kind in shared_values:
             kwargs[name] = shared_values[kind]
+    groups = [f.metadata[_GROUP] for f in dataclasses.fields(cls) if _GROUP in f.metadata]
     try:
+        for f in dataclasses.fields(cls):
+            if f.name in nested:
+                kwargs[f.name] = f.metadata[_GROUP](**nested[f.name])
         return cls(**kwargs)
-    except ScenarioError:
-        raise
+    except ScenarioError as err:  # from the class's own checks: name the table's key
+        raise ScenarioError(_in_table(str(err), [cls, *groups], where)) from None
     except (TypeError, ValueError) as err:
         raise ScenarioError(f"{where}: {err}") from None
+
+
+def _in_table(message: str, classes: list[type], where: str) -> str:
+    """A class's message (``"PlumeMapper: width_bounds = ..."``) as its table's key's."""
+    for cls in classes:
+        for prefix in (f"{cls.__name__}.", f"{cls.__name__}: "):
+            if message.startswith(prefix):
+                rest = message[len(prefix):]
+                key = rest.split(" ", 1)[0]
+                return f"{where}.{rest}" if key.isidentifier() else f"{where}: {rest}"
+    return message
 
 
 def check_fields(obj: Any) -> None:

@@ -39,6 +39,8 @@ class PluginError(ValueError):
 
 
 def _reason(err: BaseException) -> str:
+    if isinstance(err, SystemExit):
+        return f"it called sys.exit({err.code!r}) on import"
     text = " ".join(str(err).split())
     return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
@@ -62,6 +64,15 @@ class EntryPointGroup:
             found.setdefault(ep.name, ep)  # the first on sys.path wins, as for imports
         return found
 
+    def _conflict(self, name: str) -> str | None:
+        """The distributions, when two different ones declare ``name`` in the group."""
+        dists: list[str] = []
+        for ep in importlib.metadata.entry_points(group=self.group):
+            dist = getattr(getattr(ep, "dist", None), "name", None) or "?"
+            if ep.name == name and dist not in dists:
+                dists.append(dist)
+        return None if len(dists) < 2 else " and ".join(repr(d) for d in dists)
+
     def names(self) -> list[str]:
         """Return the names of the group's entry points, sorted (nothing is imported)."""
         return sorted(self._entry_points())
@@ -82,14 +93,19 @@ class EntryPointGroup:
         Raises
         ------
         PluginError
-            When the entry point exists but importing it fails (naming it and why).
+            When the entry point exists but importing it fails (naming it and why; a
+            ``sys.exit`` at import too), or two distributions declare the name.
         """
         ep = self._entry_points().get(name)
         if ep is None:
             return None
+        both = self._conflict(name)
+        if both is not None:
+            raise PluginError(f"entry point {name!r} of group {self.group!r} is declared by "
+                              f"two distributions, {both}; uninstall one")
         try:
             return ep.load()
-        except Exception as err:  # noqa: BLE001 - any import-time error of a plugin
+        except (Exception, SystemExit) as err:  # noqa: BLE001 - any import-time error
             raise PluginError(f"entry point {name!r} = {ep.value!r} of group {self.group!r}: "
                               f"cannot be loaded ({_reason(err)})") from None
 
@@ -127,6 +143,6 @@ def load_plugins(modules: Iterable[str]) -> list[ModuleType]:
             continue
         try:
             loaded.append(importlib.import_module(name))
-        except Exception as err:  # noqa: BLE001 - any import-time error of a plugin
+        except (Exception, SystemExit) as err:  # noqa: BLE001 - a plugin's exit() too
             raise PluginError(f"--plugin {name}: cannot be imported ({_reason(err)})") from None
     return loaded

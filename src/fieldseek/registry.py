@@ -16,18 +16,55 @@ The two registries of the package are :data:`fieldseek.planning.registry.STRATEG
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Callable, Mapping
 from typing import Any
 
 from fieldseek.errors import ScenarioError
 from fieldseek.options import OptionInfo, build_options, options_of
 
-__all__ = ["Registry", "is_method_class"]
+__all__ = ["Registry", "check_method", "is_method_class"]
+
+#: A method's name: it is a key of the scenario's tables (``[planner.<name>]``).
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*")
 
 
 def is_method_class(obj: Any) -> bool:
     """True when ``obj`` is a dataclass type (its fields are its options)."""
     return isinstance(obj, type) and dataclasses.is_dataclass(obj)
+
+
+def check_method(obj: Any, role: str, protocol: str, members: tuple[str, ...]) -> Any:
+    """``obj`` when it has every member of its protocol; else a TypeError naming them.
+
+    Parameters
+    ----------
+    obj : object
+        A planner or mapper object given in Python.
+    role : str
+        The argument's name, for the message (``"planner"``).
+    protocol : str
+        The protocol's dotted name, for the message.
+    members : tuple of str
+        The attributes it needs (a string ``name``, callables for the others).
+
+    Returns
+    -------
+    object
+        ``obj``.
+
+    Raises
+    ------
+    TypeError
+        Naming the argument, the protocol and the members it lacks.
+    """
+    missing = [m for m in members if not hasattr(obj, m)
+               or (m == "name" and not isinstance(getattr(obj, m), str))
+               or (m != "name" and not callable(getattr(obj, m)))]
+    if missing:
+        raise TypeError(f"{role}={type(obj).__name__} object: not a {protocol} (it lacks "
+                        f"{', '.join(missing)})")
+    return obj
 
 
 class Registry:
@@ -55,35 +92,54 @@ class Registry:
         self.kind, self.plural, self.section = kind, plural, section
         self._builtins = builtins
         self._methods: dict[str, Any] | None = None
+        self._builtin_set: frozenset[str] | None = None
         self._plugins = None if entry_points is None else EntryPointGroup(entry_points)
 
     def _table(self) -> dict[str, Any]:
         if self._methods is None:
             self._methods = dict(self._builtins())
+            self._builtin_set = frozenset(self._methods)
         return self._methods
 
-    def register(self, name: str, method: Any) -> None:
-        """Register (or replace) the method called ``name``.
+    def register(self, name: str, method: Any, *, replace: bool = False) -> None:
+        """Register the method called ``name``.
 
         Parameters
         ----------
         name : str
-            The name, as used in the scenario and on the command line.
+            The name, as used in the scenario and on the command line: a letter or ``_``,
+            then letters, digits, ``_`` or ``-`` (it is a key of the scenario's tables).
         method : type or callable
             A method class (a dataclass: its fields are its options) or a factory
             ``factory(options: dict) -> method``.
+        replace : bool, optional
+            Allow replacing a built-in or an installed entry point of that name (a name
+            registered before in this process is replaced without it).
 
         Raises
         ------
         ValueError
-            For an empty name or a method that is neither.
+            For a name that is not such a string, a method that is neither, or the name of a
+            built-in or an entry point without ``replace``.
         """
-        if not isinstance(name, str) or not name:
-            raise ValueError(f"{self.kind} name must be a non-empty string, got {name!r}")
+        if not isinstance(name, str) or not _NAME.fullmatch(name):
+            raise ValueError(f"{self.kind} name must be a string of letters, digits, '_' or "
+                             f"'-' starting with a letter or '_', got {name!r}")
         if not callable(method):
             raise ValueError(f"{self.kind} {name!r}: a method class or a factory is needed, "
                              f"got {method!r}")
+        builtin = name in self._builtin_names()
+        group = None if self._plugins is None else self._plugins.group
+        if not replace and (builtin or (self._plugins is not None
+                                        and name in self._plugins.names())):
+            where = "built-in" if builtin else f"entry point of {group!r}"
+            raise ValueError(f"{self.kind} {name!r} is a {where} {self.kind}; choose another "
+                             "name, or pass replace=True to replace it")
         self._table()[name] = method
+
+    def _builtin_names(self) -> frozenset[str]:
+        self._table()
+        return self._builtin_set or frozenset()
 
     def names(self) -> list[str]:
         """The registered names and those of the entry points, sorted."""

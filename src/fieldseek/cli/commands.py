@@ -16,6 +16,7 @@ from fieldseek._version import __version__
 from fieldseek.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_FAILURE,
+    OUT_FOLDER,
     RunFailure,
     cli_scenario,
     default_output,
@@ -51,7 +52,7 @@ def cli() -> None:
               help="Steps of dt to simulate (run.steps; default: the scenario's).")
 @click.option("--every", "record_every", type=click.IntRange(min=1), default=None,
               help="Snapshot interval in steps (run.record_every; default: the scenario's).")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.option("--out", type=OUT_FOLDER, default=None,
               help="Output folder (default: runs/<scenario>-simulate).")
 @override_option
 def simulate(scenario: str, steps: int | None, record_every: int | None,
@@ -165,6 +166,14 @@ def _strategy_name(text: str) -> str:
     return names[0]
 
 
+def _method_name(text: str) -> str:
+    names = _method_names(text, "--method")
+    if len(names) > 1:
+        raise click.BadParameter(f"give one method, got {', '.join(names)} (compare --methods "
+                                 "takes several)", param_hint="--method")
+    return names[0]
+
+
 @cli.command()
 @click.argument("scenario", default="paper")
 @click.option("--strategy", default=None, help="Strategy name (default: the scenario's).")
@@ -172,7 +181,7 @@ def _strategy_name(text: str) -> str:
               help="Seed, 0 to 2**63 - 1 (default: the scenario's run.seed).")
 @click.option("--steps", type=click.IntRange(min=1), default=None,
               help="Step budget K (default: the scenario's run.steps).")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.option("--out", type=OUT_FOLDER, default=None,
               help="Output folder (default: runs/<scenario>-<strategy>-<seed>).")
 @click.option("--method", default=None,
               help="Reconstruction method (mapper), e.g. paper, plume, enkf "
@@ -191,8 +200,7 @@ def run(scenario: str, strategy: str | None, seed: int | None, steps: int | None
 
     load_cli_plugins(plugins)
     flags = {"planner.strategy": None if strategy is None else _strategy_name(strategy),
-             "estimation.method": None if method is None else _method_names(method,
-                                                                             "--method")[0],
+             "estimation.method": None if method is None else _method_name(method),
              "run.seed": seed, "run.steps": steps}
     sc = cli_scenario(scenario, overrides, flags)
     strategy, seed, budget = sc.planner.strategy, sc.run.seed, sc.run.steps
@@ -254,7 +262,7 @@ def _echo_run_notes(summary: dict[str, Any]) -> None:
               help="Normalised e_M whose steps-to-reach (median, 95% CI) is printed and added "
                    "to comparison.json (besides " + ", ".join(f"{x:g}" for x in ERROR_TARGETS)
                    + ").")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.option("--out", type=OUT_FOLDER, default=None,
               help="Output folder (default: runs/<scenario>-compare).")
 @override_option
 @plugin_option

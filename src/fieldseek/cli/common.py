@@ -27,6 +27,7 @@ __all__ = [
     "one_line",
     "override_option",
     "plugin_option",
+    "OUT_FOLDER",
     "prepare_output",
     "cli_scenario",
 ]
@@ -92,6 +93,20 @@ def default_output(out: Path | None, *parts: tuple[str, str]) -> Path:
     except ValueError as err:
         raise ScenarioError(str(err)) from None
     return Path("runs") / name
+
+
+class OutFolder(click.Path):
+    """``--out``'s type: a folder path, never the empty string (which would mean ``.``)."""
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
+        """The path, after refusing ``''`` (``--out .`` names the working folder)."""
+        if isinstance(value, str) and not value.strip():
+            self.fail(f"{value!r}: an empty folder name (give a folder, e.g. '.')", param, ctx)
+        return super().convert(value, param, ctx)
+
+
+#: The type of every ``--out`` option.
+OUT_FOLDER = OutFolder(file_okay=False, path_type=Path)
 
 
 def prepare_output(out: Path, option: str = "--out") -> Path:
@@ -203,11 +218,15 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise click.BadParameter(f"expected KEY=VALUE with a dotted key, got {text!r}",
                                  param_hint="--set")
     raw = raw.strip()
+    if "\n" in raw or "\r" in raw:
+        raise click.BadParameter(f"{key}: a value is one line (got {raw!r})", param_hint="--set")
     try:
-        value = tomllib.loads(f"value = {raw}")["value"]
+        document = tomllib.loads(f"value = {raw}")
     except tomllib.TOMLDecodeError:
-        value = raw
-    return key, value
+        return key, raw
+    if set(document) != {"value"}:  # e.g. a comment-free second key after a ';'-less value
+        raise click.BadParameter(f"{key}: one value per --set (got {raw!r})", param_hint="--set")
+    return key, document["value"]
 
 
 def cli_scenario(name: str, overrides: tuple[str, ...],

@@ -13,6 +13,7 @@ from pathlib import Path
 import click
 
 from fieldseek.cli.common import (
+    OUT_FOLDER,
     RunFailure,
     default_output,
     load_cli_plugins,
@@ -31,7 +32,7 @@ __all__ = ["report", "sweep"]
 @click.command()
 @click.argument("sweep_file", metavar="SWEEP.toml",
                 type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.option("--out", type=OUT_FOLDER, default=None,
               help="Output folder (default: runs/<sweep name>).")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Run on a local process pool of N workers.")
@@ -114,6 +115,7 @@ def report(directory: Path, no_figures: bool) -> None:
     from fieldseek.plotting import draw_sweep_figures
 
     spec = read_manifest(directory)  # not a sweep folder: ScenarioError, one line
+    prepare_output(directory, "DIR")  # read-only, or a link inside: one line, exit 2
     table = build_table(directory, spec)
     write_tables(directory, table)
     figures = [] if no_figures else draw_sweep_figures(directory, spec)

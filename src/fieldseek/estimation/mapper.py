@@ -24,11 +24,13 @@ Built-in mappers, by ``estimation.method``:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
+from fieldseek.errors import EpisodeError
 from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.field.pde import FieldStepper, make_stepper
 
@@ -38,6 +40,7 @@ __all__ = [
     "Mapper",
     "MappingContext",
     "Readings",
+    "check_map_outputs",
     "compiled",
     "expected_error_terms",
     "fused_fill",
@@ -287,6 +290,46 @@ def has_std(mapper: object) -> bool:
         False only for a mapper that says it has none.
     """
     return bool(getattr(mapper, "has_std", True))
+
+
+def check_map_outputs(mapper: object, step: int, diffusion: float, advection: Any,
+                      std: FloatArray | None = None) -> None:
+    """Hold a mapper's outputs to the rules a built-in's keep: finite θ̂ ≥ 0 and v̂, σ ≥ 0.
+
+    The runner calls this where it reads them (θ̂ and v̂ every step, σ at snapshots), so a
+    plugin's NaN or negative σ ends the run with one line instead of reaching a result.
+
+    Parameters
+    ----------
+    mapper : Mapper
+        The mapper (its ``name`` is quoted).
+    step : int
+        The step, for the message.
+    diffusion : float
+        θ̂, length² per unit time.
+    advection : array_like, shape (2,)
+        v̂, length per unit time.
+    std : ndarray, shape (nx, ny), optional
+        σ map (checked when given; NaN only allowed when the mapper has no σ).
+
+    Raises
+    ------
+    EpisodeError
+        Naming the mapper, the output and the step.
+    """
+    name = getattr(mapper, "name", type(mapper).__name__)
+    vx, vy = (float(a) for a in advection)
+    theta = float(diffusion)
+    if not (math.isfinite(theta) and theta >= 0.0 and math.isfinite(vx) and math.isfinite(vy)):
+        raise EpisodeError(f"mapper {name!r} reported θ = {theta:g}, v = [{vx:g}, {vy:g}] at "
+                           f"step {step}; a mapper's θ must be finite and >= 0, its v finite")
+    if std is None:
+        return
+    with np.errstate(invalid="ignore"):
+        bad = bool(np.any(std < 0.0)) or bool(np.any(np.isposinf(std)))
+    if bad or (has_std(mapper) and bool(np.isnan(std).any())):
+        raise EpisodeError(f"mapper {name!r} reported a σ map with negative, infinite or NaN "
+                           f"values at step {step}; σ must be finite and >= 0")
 
 
 def needs_truth(mapper: object) -> bool:

@@ -34,7 +34,7 @@ MAPPERS = Registry("estimation method", "methods", "estimation", _builtins,
 """The process-wide registry of mappers (registration is a process-wide act by design)."""
 
 
-def register_mapper(name: str, mapper: Any) -> None:
+def register_mapper(name: str, mapper: Any, *, replace: bool = False) -> None:
     """Register a mapper under ``name``.
 
     Parameters
@@ -45,8 +45,16 @@ def register_mapper(name: str, mapper: Any) -> None:
         A mapper class (a frozen dataclass whose fields are its options, read from
         ``[estimation.<name>]``), or a factory ``factory(options: dict) -> Mapper`` handed
         that table as a plain dict.
+    replace : bool, optional
+        Allow replacing a built-in or an installed entry point of that name.
+
+    Raises
+    ------
+    ValueError
+        For a name that is not identifier-like (letters, digits, ``_``, ``-``), or a
+        built-in's or an entry point's name without ``replace``.
     """
-    MAPPERS.register(name, mapper)
+    MAPPERS.register(name, mapper, replace=replace)
 
 
 def available_mappers() -> list[str]:

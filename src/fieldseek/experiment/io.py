@@ -7,6 +7,7 @@ import json
 import math
 import os
 import re
+import stat
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -94,15 +95,89 @@ def write_json(target: str | Path, data: Any) -> Path:
     return write_atomic(target, lambda p: p.write_text(text, encoding="utf-8"))
 
 
+#: Largest text file read whole (a sweep manifest, a run record, a scenario or sweep file):
+#: far above any real one (a manifest of the largest sweep is a few MiB).
+MAX_TEXT_BYTES = 64 * 2**20
+
+
+class FileSizeError(ValueError):
+    """A named file is not a regular file, or larger than a reader accepts."""
+
+
+def read_small_text(path: str | Path, limit: int = MAX_TEXT_BYTES) -> str:
+    """The text of a regular file of at most ``limit`` bytes (UTF-8).
+
+    A FIFO, a device (``/dev/zero``), a folder or a larger file is refused before its
+    content is read: the file is opened without blocking and checked with ``fstat``, and at
+    most ``limit + 1`` bytes are read (a file that grows meanwhile is refused too).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    limit : int, optional
+        Largest size accepted, bytes.
+
+    Returns
+    -------
+    str
+        Its text.
+
+    Raises
+    ------
+    FileNotFoundError, PermissionError, OSError
+        When it cannot be opened.
+    FileSizeError
+        When it is not a regular file or is larger than ``limit``.
+    UnicodeDecodeError
+        When it is not UTF-8 text.
+    """
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)  # a FIFO opens without waiting
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise FileSizeError(f"{path}: not a regular file")
+        if info.st_size > limit:
+            raise FileSizeError(f"{path}: {info.st_size:,} bytes, more than the "
+                                f"{limit:,} read")
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            data = fh.read(limit + 1)
+    finally:
+        os.close(fd)
+    if len(data) > limit:
+        raise FileSizeError(f"{path}: more than the {limit:,} bytes read")
+    return data.decode("utf-8")
+
+
 class OutputFolderError(OSError):
     """An output folder cannot be created or written; the message says which and why."""
+
+
+def _links_out(folder: Path) -> Path | None:
+    """The first symbolic link under ``folder`` that points to a folder or nowhere, or None.
+
+    Links are not followed; a link to a file is harmless (an atomic write replaces the link,
+    it never writes through it), a link to a folder would receive what is written below it.
+    """
+    pending = [folder]
+    while pending:
+        with os.scandir(pending.pop()) as entries:
+            for entry in entries:
+                if entry.is_symlink():
+                    if not entry.is_file():  # follows the link: a folder, or dangling
+                        return Path(entry.path)
+                elif entry.is_dir(follow_symlinks=False):
+                    pending.append(Path(entry.path))
+    return None
 
 
 def check_writable_folder(folder: str | Path) -> Path:
     """Create ``folder`` (and its parents) and check that files can be written in it.
 
     A probe file is created and removed. When the check fails, the folders this call created
-    are removed again, so nothing is left behind.
+    are removed again, so nothing is left behind. ``folder`` itself may be a link (it is the
+    name the user gave); a link to a folder *inside* it is refused, so that nothing written
+    under ``folder`` can land outside it.
 
     Parameters
     ----------
@@ -117,12 +192,15 @@ def check_writable_folder(folder: str | Path) -> Path:
     Raises
     ------
     OutputFolderError
-        When the folder cannot be created, is not a folder, or is not writable.
+        When the folder is named by an empty string, cannot be created, is not a folder, is
+        not writable, or holds a link to a folder.
     """
+    if str(folder) == "":
+        raise OutputFolderError("'': an empty output folder name (give a folder, e.g. '.')")
     folder = Path(folder)
     created: list[Path] = []
-    missing = [p for p in (folder, *folder.parents) if not p.exists()]
     try:
+        missing = [p for p in (folder, *folder.parents) if not p.exists()]  # may be too long
         for path in reversed(missing):
             path.mkdir()
             created.append(path)
@@ -131,12 +209,16 @@ def check_writable_folder(folder: str | Path) -> Path:
         fd, probe = tempfile.mkstemp(prefix=".write-probe.", suffix=".tmp", dir=folder)
         os.close(fd)
         os.unlink(probe)
+        link = _links_out(folder)
     except OSError as err:
         for path in reversed(created):
             with contextlib.suppress(OSError):
                 path.rmdir()
         reason = err.strerror or str(err) or type(err).__name__
         raise OutputFolderError(f"{folder}: cannot write there ({reason})") from None
+    if link is not None:
+        raise OutputFolderError(f"{link}: a link to {os.readlink(link)!r} inside the output "
+                                "folder; nothing is written through it (remove the link)")
     return folder
 
 

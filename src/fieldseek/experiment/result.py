@@ -27,6 +27,7 @@ from fieldseek.experiment.metrics import (
 )
 from fieldseek.experiment.netcdf import NETCDF_ENGINE, grid_coords, save_dataset
 from fieldseek.field.grid import FloatArray, Grid
+from fieldseek.scenario.config import MAX_SEED
 
 #: (name, dims, units, long name) of every array variable.
 #: Units in files: a domain unit is written as a metre and a time unit as a second (CF needs
@@ -349,9 +350,18 @@ class EpisodeResult:
 
     @classmethod
     def load(cls, path: str | Path) -> EpisodeResult:
-        """Read a result written by :meth:`save`."""
+        """Read a result written by :meth:`save`.
+
+        Raises
+        ------
+        ValueError
+            When the file is not a result (a ``field.nc`` of ``simulate``, say), or holds a
+            seed outside [0, 2**63 - 1] or a mapping error that is not finite and >= 0.
+        """
         with xr.open_dataset(path, engine=NETCDF_ENGINE) as ds:
+            _check_is_result(path, ds)
             ds = ds.load()
+        _check_result_values(path, ds)
         meanings = str(ds["mode"].attrs["flag_meanings"]).split(" ")
         mode = np.array([meanings[int(c)] for c in ds["mode"].values])
         x = ds["x"].values
@@ -384,6 +394,33 @@ class EpisodeResult:
             elif a != b:
                 return False
         return True
+
+
+#: What every result file holds (checked before anything is read).
+_RESULT_VARIABLES = ("mode", "mapping_error")
+_RESULT_ATTRS = ("scenario", "strategy", "seed", "dt", "spacing", "scenario_toml_json")
+
+
+def _check_is_result(path: str | Path, ds: xr.Dataset) -> None:
+    """Refuse, in one line, a netCDF file that is not an episode result."""
+    missing = [n for n in _RESULT_VARIABLES if n not in ds.variables]
+    missing += [a for a in _RESULT_ATTRS if a not in ds.attrs]
+    if missing:
+        hint = (" (it looks like a field file of fieldseek simulate)"
+                if "concentration" in ds.variables else "")
+        raise ValueError(f"{path}: not an episode result: no {', '.join(missing)}{hint}")
+
+
+def _check_result_values(path: str | Path, ds: xr.Dataset) -> None:
+    """Refuse a result whose seed or mapping errors no run could have written."""
+    seed = ds.attrs["seed"]
+    if (isinstance(seed, bool | np.bool_) or not isinstance(seed, int | np.integer)
+            or not 0 <= int(seed) <= MAX_SEED):
+        shown = seed.item() if isinstance(seed, np.generic) else seed
+        raise ValueError(f"{path}: seed = {shown!r}: not an integer in [0, 2**63 - 1]")
+    errors = np.asarray(ds["mapping_error"].values, dtype=np.float64)
+    if not (np.isfinite(errors).all() and (errors >= 0.0).all()):
+        raise ValueError(f"{path}: mapping_error holds NaN, infinite or negative values")
 
 
 def _finite_or_none(x: float) -> float | None:

@@ -35,6 +35,7 @@ from fieldseek.estimation.mapper import (
     Mapper,
     MappingContext,
     Readings,
+    check_map_outputs,
     compiled,
     expected_error_terms,
     fused_fill,
@@ -47,6 +48,7 @@ from fieldseek.experiment.result import EpisodeResult
 from fieldseek.field.grid import FloatArray
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
 from fieldseek.planning.visited import VisitedMap
+from fieldseek.registry import check_method
 from fieldseek.robots.faults import SensorFaults
 from fieldseek.robots.formation import formation_offsets, reform_offsets
 from fieldseek.robots.sensor_health import FROZEN_RATIO, MIN_TRUSTED, SensorHealth
@@ -230,14 +232,19 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
         protocol; the message names the cause and the step.
     ResourceLimitError
         When the episode's preallocated arrays would not fit in memory (before any run).
+    TypeError
+        When ``planner`` or ``mapper`` lacks a method of its protocol (naming it).
     """
     scenario = _overridden(scenario, None if planner is not None else strategy,
                            None if mapper is not None else method)
     seed = scenario.run.seed if seed is None else checked_run_value("seed", seed)
     budget = scenario.run.steps if steps is None else checked_run_value("steps", steps)
-    planner = scenario.planner.planner if planner is None else planner
-    mapper = scenario.estimation.mapper if mapper is None else mapper
-    check_confidence(scenario.planner.confidence, mapper, mapper.name)
+    planner = scenario.planner.planner if planner is None else check_method(
+        planner, "planner", "fieldseek.planning.base.Planner", ("name", "init", "step"))
+    mapper = scenario.estimation.mapper if mapper is None else check_method(
+        mapper, "mapper", "fieldseek.estimation.mapper.Mapper",
+        ("name", "init", "update", "forecast"))
+    check_confidence(scenario.planner.confidence, mapper, mapper.name, scenario.domain.boundary)
     check_episode(scenario, budget)  # refuses, in one line, what would not fit in memory
     load_step_kernels()
     load_step_kernels(mapper)
@@ -408,6 +415,9 @@ class _EpisodeLoop:
             row[sk.DIFFUSION] = state.diffusion
             row[sk.ADVECTION_X], row[sk.ADVECTION_Y] = state.advection
             row[sk.EXPECTED_ERROR] = sk.expected_error(state.mean, *expected_error_terms(state))
+            check_map_outputs(self.mapper, k, row[sk.DIFFUSION],
+                              row[sk.ADVECTION_X : sk.ADVECTION_Y + 1],
+                              state.std if k in self.snapshot_set else None)
         self._check_finite(k, row)
         if k in self.snapshot_set:
             rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path
@@ -544,6 +554,8 @@ class _EpisodeLoop:
         if self.paper_fast_path:  # constant parameters: written once, not every step
             rec.table[:n, sk.DIFFUSION] = state.diffusion
             rec.table[:n, sk.ADVECTION_X : sk.ADVECTION_Y + 1] = state.advection
+        if not self.paper_fast_path:
+            check_map_outputs(self.mapper, last, state.diffusion, state.advection, state.std)
         if rec.snapshot_marks[rec.snapshots_taken - 1] != last:
             rec.snapshot(self.truth, state.mean, self.nan_std if self.paper_fast_path
                          else state.std)

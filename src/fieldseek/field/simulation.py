@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fieldseek.checks import MAX_REAL
 from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.field.pde import FieldStepper, make_stepper
 from fieldseek.field.sources import emission_field, gaussian_sources
@@ -20,15 +21,28 @@ __all__ = ["InitialFieldError", "initial_field_from", "load_initial_array", "sim
 
 #: Longest reason quoted from a file reader's error.
 _REASON_CHARS = 160
+#: dtype kinds an initial field may hold: booleans, integers, floats (not complex, dates).
+_REAL_KINDS = "biuf"
 
 
 class InitialFieldError(ValueError):
     """An initial-field file cannot be used; the message says why (without naming a key)."""
 
 
-def _read_array(path: Path) -> FloatArray:
-    if path.suffix == ".npy":
-        return np.asarray(np.load(path, allow_pickle=False), dtype=np.float64)
+def _checked_layout(shape: tuple[int, ...], dtype: np.dtype, expected: tuple[int, int]) -> None:
+    """Refuse an array of another shape or of non-real numbers before it is read."""
+    if len(shape) != 2 or tuple(shape) != tuple(expected):
+        raise InitialFieldError(f"array of shape {tuple(shape)}, expected domain.size "
+                                f"{tuple(expected)}")
+    if dtype.kind not in _REAL_KINDS:
+        raise InitialFieldError(f"array of {dtype} values, expected real numbers")
+
+
+def _read_array(path: Path, shape: tuple[int, int]) -> FloatArray:
+    if path.suffix == ".npy":  # memory-mapped: the header's shape and dtype before the data
+        mapped = np.load(path, allow_pickle=False, mmap_mode="r")
+        _checked_layout(mapped.shape, mapped.dtype, shape)
+        return np.array(mapped, dtype=np.float64)
     import xarray as xr
 
     with xr.open_dataset(path) as ds:
@@ -39,6 +53,7 @@ def _read_array(path: Path) -> FloatArray:
         data = ds[names[0]]
         if "time" in data.dims:
             data = data.isel(time=0)
+        _checked_layout(data.shape, data.dtype, shape)  # declared: nothing read yet
         return np.asarray(data.values, dtype=np.float64)
 
 
@@ -61,14 +76,15 @@ def load_initial_array(path: Path, shape: tuple[int, int]) -> FloatArray:
     Raises
     ------
     InitialFieldError
-        When the file is missing, unreadable, of another shape, or holds NaN or inf.
+        When the file is missing, unreadable, of another shape or of non-real numbers (checked
+        before the data is read), or holds NaN, inf or a magnitude above ``MAX_REAL``.
     """
     if path.suffix not in (".npy", ".nc"):
         raise InitialFieldError("expected a .npy or .nc file")
     if not path.is_file():
         raise InitialFieldError("no such file")
     try:
-        z = _read_array(path)
+        z = _read_array(path, shape)
     except InitialFieldError:
         raise
     except (OSError, ValueError, TypeError, KeyError, IndexError, EOFError) as err:
@@ -81,6 +97,8 @@ def load_initial_array(path: Path, shape: tuple[int, int]) -> FloatArray:
         raise InitialFieldError(f"array of shape {z.shape}, expected domain.size {tuple(shape)}")
     if not np.all(np.isfinite(z)):
         raise InitialFieldError("the array holds NaN or inf")
+    if float(np.max(np.abs(z))) > MAX_REAL:
+        raise InitialFieldError(f"the array holds values beyond ±{MAX_REAL:g}")
     return np.ascontiguousarray(z)
 
 

@@ -103,6 +103,10 @@ ABS_PER_SIGMA = math.sqrt(2.0 / math.pi)
 #: Most candidates per ring and second-leg directions (each costs per decision, in Python).
 MAX_RING_CANDIDATES = 10_000
 MAX_LOOKAHEAD = 360
+#: Most candidate rings, and the largest ring as a fraction of d (a ring far beyond the
+#: domain only adds candidates the walls clip back).
+MAX_RINGS = 16
+MAX_RING_FRACTION = 100.0
 
 
 @dataclass(frozen=True)
@@ -154,7 +158,8 @@ class InformativeParams:
         place, where the paper's stall rule waits ``window`` = 12).
     """
 
-    radii: tuple[float, ...] = option((0.5, 1.0, 1.5), positive_list(),
+    radii: tuple[float, ...] = option((0.5, 1.0, 1.5),
+                                      positive_list(MAX_RING_FRACTION, MAX_RINGS),
                                       "candidate rings, fractions of d")
     candidates: int = option(36, integer(1, MAX_RING_CANDIDATES), "candidates per ring")
     temperature: float = option(0.0, real(0.0), "0 takes the best candidate; > 0 draws")

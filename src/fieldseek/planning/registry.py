@@ -42,7 +42,7 @@ STRATEGIES = Registry("strategy", "strategies", "planner", _builtins,
 """The process-wide registry of strategies (registration is a process-wide act by design)."""
 
 
-def register_strategy(name: str, planner: Any) -> None:
+def register_strategy(name: str, planner: Any, *, replace: bool = False) -> None:
     """Register a strategy under ``name``.
 
     Parameters
@@ -54,8 +54,16 @@ def register_strategy(name: str, planner: Any) -> None:
         ``[planner.<name>]``; a field ``seek = shared(SeekParams)`` receives the shared
         seeking keys), or a factory ``factory(options: dict) -> Planner`` handed that table
         as a plain dict.
+    replace : bool, optional
+        Allow replacing a built-in or an installed entry point of that name.
+
+    Raises
+    ------
+    ValueError
+        For a name that is not identifier-like (letters, digits, ``_``, ``-``), or a
+        built-in's or an entry point's name without ``replace``.
     """
-    STRATEGIES.register(name, planner)
+    STRATEGIES.register(name, planner, replace=replace)
 
 
 def available_strategies() -> list[str]:

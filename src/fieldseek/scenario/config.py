@@ -36,6 +36,9 @@ MAX_NODES = 100_000_000
 #: low enough that squares and sums over the grid stay finite in float64.
 MAX_MAGNITUDE = 1e12
 MAX_NOISE_STD = 1e6
+#: Largest spike of a faulty reading, × noise_std (a million noise σ is far beyond any
+#: sensor's fault and keeps the spikes within the magnitudes of the field).
+MAX_OUTLIER_SCALE = 1e6
 #: Largest node spacing (its square and the grid's extent must stay finite).
 MAX_SPACING = 1e6
 #: Largest team (its cost per step is in Python).
@@ -119,7 +122,8 @@ class RobotsConfig:
     camera_half_width: float = option(0.0, real(0.0),
                                       "a camera reads the nodes within this, length")
     outlier_rate: float = option(0.0, fraction(), "probability of a spike per reading")
-    outlier_scale: float = option(50.0, real(0.0), "spike size, × noise_std")
+    outlier_scale: float = option(50.0, real(0.0, hi=MAX_OUTLIER_SCALE),
+                                  "spike size, × noise_std")
     stuck_step: int = option(0, integer(0),
                              "step from which the first robot's reading freezes (0: never)")
     burst_dropout: float = option(0.0, fraction(below_one=True),

@@ -34,16 +34,14 @@ MAX_FILE_BYTES = 10_000_000
 
 def _read_text(path: Path) -> str:
     """The UTF-8 text of a scenario file; ScenarioError naming it when it cannot be read."""
+    from fieldseek.experiment.io import FileSizeError, read_small_text
+
     try:
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_FILE_BYTES + 1)
+        return read_small_text(path, MAX_FILE_BYTES)
     except OSError as err:
         raise ScenarioError(f"scenario {str(path)!r}: unreadable ({err.strerror or err})") from None
-    if len(data) > MAX_FILE_BYTES:
-        raise ScenarioError(f"scenario {str(path)!r}: larger than {MAX_FILE_BYTES:,} bytes; "
-                            "not a scenario file")
-    try:
-        return data.decode("utf-8")
+    except FileSizeError as err:
+        raise ScenarioError(f"scenario {err}; not a scenario file") from None
     except UnicodeDecodeError as err:
         raise ScenarioError(f"scenario {str(path)!r}: not a UTF-8 text file (byte "
                             f"{err.start}: {err.reason})") from None

@@ -267,6 +267,13 @@ def _section(section: str, value: Any) -> Any:
     return config
 
 
+#: Narrowest source, × domain.spacing: a Gaussian of sd half a spacing still puts 60% of its
+#: peak on the nearest node, a narrower one may leave every node near 0.
+MIN_SOURCE_WIDTH = 0.5
+#: Relative tolerance of a bound computed from another key (9.000000000000002 is 9).
+_ROUNDING = 1e-9
+
+
 def _check_size(sc: Scenario) -> None:
     nx, ny = sc.domain.size
     if nx * ny > MAX_NODES:
@@ -282,6 +289,11 @@ def _check_geometry(sc: Scenario) -> None:
     grid = sc.grid
     lx, ly = grid.extent
     for n, src in enumerate(sc.field.sources):
+        if src.width < MIN_SOURCE_WIDTH * grid.spacing:
+            raise ScenarioError(
+                f"field.sources[{n}].width = {src.width:g}: must be at least "
+                f"{MIN_SOURCE_WIDTH:g} x domain.spacing ({MIN_SOURCE_WIDTH * grid.spacing:g}); a "
+                "narrower plume falls between the nodes")
         if not grid.contains(np.array(src.position)):
             raise ScenarioError(
                 f"field.sources[{n}].position = {list(src.position)}: outside the domain "
@@ -322,16 +334,46 @@ def _check_sensors(sc: Scenario) -> None:
             f"robots.stuck_step = {r.stuck_step}: needs robots.count > {MIN_ACTIVE_ROBOTS} (the "
             f"stuck robot is excluded only while more than {MIN_ACTIVE_ROBOTS} remain; "
             f"robots.count = {r.count})")
-    if r.burst_dropout > 0.0 and r.burst_dropout / (1.0 - r.burst_dropout) > r.burst_length:
+    needed = r.burst_dropout / (1.0 - r.burst_dropout)
+    if r.burst_dropout > 0.0 and needed > r.burst_length * (1.0 + _ROUNDING):
         raise ScenarioError(
             f"robots.burst_dropout = {r.burst_dropout:g}: a fraction that high needs "
-            f"robots.burst_length >= {r.burst_dropout / (1.0 - r.burst_dropout):g} "
-            f"(got {r.burst_length:g})")
+            f"robots.burst_length >= {needed:.6g} (got {r.burst_length:.6g})")
+
+
+def _check_scales(sc: Scenario) -> None:
+    """Method lengths that set the size of a working grid or kernel, against the domain's."""
+    from fieldseek.planning.search_cover import CELLS_PER_RADIUS, cover_shape
+
+    nx, ny = sc.domain.size
+    info = getattr(sc.planner.planner, "informative", None)
+    detection = getattr(info, "detection", None)
+    if isinstance(detection, float):
+        (mx, my), _ = cover_shape(sc.grid.extent, detection)
+        if mx * my > nx * ny:
+            raise ScenarioError(
+                f"planner.{sc.planner.strategy}.detection = {detection:g}: its detection cover "
+                f"({mx} x {my} cells of R / {CELLS_PER_RADIUS:g}) would be finer than the "
+                f"domain's grid; give at least {CELLS_PER_RADIUS * sc.grid.spacing:g}")
+    length = getattr(sc.estimation.mapper, "prior_length", None)
+    extent = max(sc.grid.extent)
+    if isinstance(length, float) and length > extent:
+        raise ScenarioError(
+            f"estimation.{sc.estimation.method}.prior_length = {length:g}: longer than the "
+            f"domain ({extent:g}); a prior correlated over more than Ω is constant over it")
+
+
+#: Built-in mappers that carry θ as log θ (their model and priors), so need θ > 0.
+LOG_DIFFUSION_MAPPERS = frozenset({"plume", "enkf"})
 
 
 def _check_identification(sc: Scenario) -> None:
     """What the mapper is asked to learn it can learn, and its priors have a stable step."""
     est = sc.estimation
+    if sc.field.diffusion == 0.0 and est.method in LOG_DIFFUSION_MAPPERS:
+        raise ScenarioError(f"field.diffusion = 0: the {est.method!r} mapper models θ through "
+                            "log θ and needs field.diffusion > 0 (e.g. 1e-6 for a plume that "
+                            "barely spreads), or estimation.method = 'paper'")
     if not est.identify:
         return
     learns = getattr(est.mapper, "identifies", tuple(est.identify))
@@ -359,7 +401,8 @@ def apply_overrides(tree: Mapping[str, Any], overrides: Mapping[str, Any]) -> di
         A scenario's key tree.
     overrides : mapping
         Dotted key → value, applied in order; ``planner.informative.detection`` reaches into
-        the method's table.
+        the method's table. A table given for a table is merged into it (``robots =
+        {count = 5}`` keeps the rest of ``[robots]``).
 
     Returns
     -------
@@ -380,8 +423,22 @@ def apply_overrides(tree: Mapping[str, Any], overrides: Mapping[str, Any]) -> di
                 where = ".".join(parts[:n + 1])
                 raise ScenarioError(f"{dotted}: {where} is not a table")
             node = node.setdefault(part, {})
-        node[parts[-1]] = value
+        _merge(node, parts[-1], value)
     return out
+
+
+def _merge(node: dict[str, Any], key: str, value: Any) -> None:
+    """Set ``node[key]``; a table given for a table is merged into it key by key.
+
+    ``robots = {count = 5}`` changes ``robots.count`` and keeps the other keys of
+    ``[robots]``, as a base chain merges tables.
+    """
+    old = node.get(key)
+    if isinstance(value, Mapping) and isinstance(old, dict):
+        for sub, item in value.items():
+            _merge(old, sub, item)
+    else:
+        node[key] = copy.deepcopy(value)
 
 
 def checked_run_value(key: str, value: Any) -> Any:
@@ -407,8 +464,16 @@ def checked_run_value(key: str, value: Any) -> Any:
     return checked(RunConfig, key, value, "run")
 
 
-def check_confidence(confidence: float, mapper: object, method: str) -> None:
-    """``planner.confidence`` needs a mapper whose map carries a σ (its expected error).
+#: (mapper, walls) whose σ is known not to be calibrated, so that an expected error read from
+#: it is not one to stop on: ``plume`` on zero-flux and open walls expects 0.2 where the
+#: actual normalised error is 0.82 (2σ coverage 4.5 %; issue 25). Remove a pair once its σ is
+#: calibrated there.
+UNCALIBRATED_SIGMA = frozenset({("plume", "neumann"), ("plume", "outflow")})
+
+
+def check_confidence(confidence: float, mapper: object, method: str,
+                     boundary: str = "dirichlet") -> None:
+    """``planner.confidence`` needs a mapper whose map carries a calibrated σ.
 
     Parameters
     ----------
@@ -418,11 +483,14 @@ def check_confidence(confidence: float, mapper: object, method: str) -> None:
         The episode's mapper.
     method : str
         Its name, for the message.
+    boundary : str, optional
+        ``domain.boundary``.
 
     Raises
     ------
     ScenarioError
-        Naming ``planner.confidence`` when the mapper has no σ.
+        Naming ``planner.confidence`` when the mapper has no σ, or its σ is known to be
+        uncalibrated on these walls (:data:`UNCALIBRATED_SIGMA`).
     """
     from fieldseek.estimation.mapper import has_std
 
@@ -430,6 +498,11 @@ def check_confidence(confidence: float, mapper: object, method: str) -> None:
         raise ScenarioError(f"planner.confidence = {confidence:g}: needs a mapper with a σ to "
                             f"expect its error; the {method!r} mapper has none (choose "
                             "estimation.method = 'plume' or 'enkf', or planner.confidence = 0)")
+    if confidence > 0.0 and (method, boundary) in UNCALIBRATED_SIGMA:
+        raise ScenarioError(f"planner.confidence = {confidence:g}: the {method!r} mapper's σ is "
+                            f"not calibrated with domain.boundary = {boundary!r} (its expected "
+                            "error is far below the actual one); use 'dirichlet' walls or "
+                            "planner.confidence = 0")
 
 
 def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None) -> Scenario:
@@ -465,9 +538,11 @@ def scenario_from_dict(tree: Mapping[str, Any], *, base_dir: Path | None = None)
     _check_size(sc)
     _check_geometry(sc)
     _check_sensors(sc)
+    _check_scales(sc)
     sc.truth_stepper()  # raises ScenarioError when no stable step exists
     _check_identification(sc)
-    check_confidence(sc.planner.confidence, sc.estimation.mapper, sc.estimation.method)
+    check_confidence(sc.planner.confidence, sc.estimation.mapper, sc.estimation.method,
+                     sc.domain.boundary)
     if sc.field.initial != "sources":
         sc.initial_field()  # raises ScenarioError naming field.initial when the array is bad
     return sc

@@ -11,10 +11,12 @@ runs finished). Columns, after one column per axis:
 column                          meaning
 ==============================  ===============================================================
 runs                            runs in the cell (the number of seeds)
-n                               runs recorded ``ok``
+n                               runs recorded ``ok`` with a finite ``final_mapping_error``
 failures                        runs recorded ``error``
 missing                         runs with no record yet (an interrupted sweep)
-final_mapping_error_mean        mean of ``final_mapping_error`` over the cell's ok runs
+invalid                         runs recorded ``ok`` whose ``final_mapping_error`` is not a
+                                finite number (a damaged or edited record), left out of n
+final_mapping_error_mean        mean of ``final_mapping_error`` over the cell's n runs
 final_mapping_error_std         its sample standard deviation (ddof 1; 0 for n = 1)
 final_mapping_error_ci95_lo     Student-t 95 % interval of the mean, lower end
 final_mapping_error_ci95_hi     upper end
@@ -24,7 +26,9 @@ coverage_mean                   mean final visited fraction
 steps_per_second_mean           mean simulation speed, steps / s (depends on the machine)
 ==============================  ===============================================================
 
-Statistics use :func:`fieldseek.studies.stats.summarize` (NaN values are ignored).
+Every statistic is over the same n runs: a mean whose metric is not a finite number in one
+of them (null, text, an infinity) is NaN (``–`` in the Markdown table), never a mean of fewer
+values than n says.
 """
 
 from __future__ import annotations
@@ -56,7 +60,7 @@ __all__ = [
 
 #: Statistics columns after the axis columns (see the module docstring).
 COLUMNS = (
-    "runs", "n", "failures", "missing",
+    "runs", "n", "failures", "missing", "invalid",
     "final_mapping_error_mean", "final_mapping_error_std",
     "final_mapping_error_ci95_lo", "final_mapping_error_ci95_hi",
     "final_normalized_error_mean", "sources_found_mean", "coverage_mean",
@@ -109,7 +113,7 @@ class _Cell:
 
     def __init__(self, cell: dict[str, Any]) -> None:
         self.cell = cell
-        self.runs = self.failures = self.missing = 0
+        self.runs = self.failures = self.missing = self.invalid = 0
         self.errors: list[float] = []
         self.means: dict[str, list[float]] = {key: [] for key, _ in _MEANS}
 
@@ -119,22 +123,31 @@ class _Cell:
             self.missing += 1
         elif record.get("status") != "ok":
             self.failures += 1
+        elif not math.isfinite(error := _number(record, "final_mapping_error")):
+            self.invalid += 1
         else:
-            self.errors.append(_number(record, "final_mapping_error"))
+            self.errors.append(error)
             for key, values in self.means.items():
                 values.append(_number(record, key))
 
     def row(self, axes: Sequence[str]) -> dict[str, Any]:
         row: dict[str, Any] = {name: value_label(self.cell[name]) for name in axes}
         row.update(runs=self.runs, n=len(self.errors), failures=self.failures,
-                   missing=self.missing)
+                   missing=self.missing, invalid=self.invalid)
         s = summarize(self.errors)
         row.update(final_mapping_error_mean=float(s.mean), final_mapping_error_std=float(s.std),
                    final_mapping_error_ci95_lo=float(s.ci95[0]),
                    final_mapping_error_ci95_hi=float(s.ci95[1]))
         for key, column in _MEANS:
-            row[column] = float(summarize(self.means[key]).mean)
+            row[column] = _mean_of_all(self.means[key])
         return row
+
+
+def _mean_of_all(values: list[float]) -> float:
+    """The mean of every value, NaN when there is none or one is not finite."""
+    if not values or not all(math.isfinite(v) for v in values):
+        return math.nan
+    return float(summarize(values).mean)
 
 
 def build_table(out_dir: str | Path, sweep: Sweep | None = None) -> SweepTable:
@@ -204,7 +217,9 @@ def render_markdown(table: SweepTable) -> str:
              "|" + "|".join("---" if c in table.axes else "---:" for c in table.columns) + "|"]
     for row in table.rows:
         lines.append("| " + " | ".join(_md_value(row[c]) for c in table.columns) + " |")
-    status = f"{table.done} of {table.total} runs recorded, {table.failed} failed."
+    invalid = sum(int(row["invalid"]) for row in table.rows)
+    status = f"{table.done} of {table.total} runs recorded, {table.failed} failed" + (
+        f", {invalid} invalid (a recorded e_M that is not a finite number)." if invalid else ".")
     return "\n".join(lines) + "\n\n" + status + "\n"
 
 
@@ -280,6 +295,8 @@ def axis_series(out_dir: str | Path, sweep: Sweep | None = None) -> list[AxisSer
         if record is None or record.get("status") != "ok":
             continue
         error = _number(record, "final_mapping_error")
+        if not math.isfinite(error):  # counted as invalid in the table
+            continue
         line = value_label(spec.cell[_STRATEGY]) if by_strategy else ""
         for name in sweep.axis_names:
             groups[name][(line if name != _STRATEGY else "", value_label(spec.cell[name]))

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from fieldseek.experiment.io import write_json
+from fieldseek.experiment.io import read_small_text, write_json
 from fieldseek.scenario import Scenario, ScenarioError
 from fieldseek.studies.sweep import (
     MANIFEST,
@@ -176,8 +176,7 @@ def read_record(path: str | Path, key: str | None = None) -> dict[str, Any] | No
         The record when it parses and has a ``status`` of ``"ok"`` or ``"error"``.
     """
     try:
-        with open(path, encoding="utf-8") as fh:
-            record = json.load(fh)
+        record = json.loads(read_small_text(path))
     except (OSError, ValueError):
         return None
     if not isinstance(record, dict) or record.get("status") not in ("ok", "error"):
@@ -414,11 +413,29 @@ def read_manifest(out_dir: str | Path) -> Sweep:
     ScenarioError
         When the folder holds no sweep manifest.
     """
+    from fieldseek.experiment.limits import MAX_SWEEP_RUNS
+
     path = Path(out_dir) / MANIFEST
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(read_small_text(path))
     except FileNotFoundError:
         raise ScenarioError(f"{out_dir}: not a sweep folder (no {MANIFEST})") from None
     except (OSError, ValueError) as err:
-        raise ScenarioError(f"{path}: unreadable sweep manifest: {err}") from None
-    return Sweep.from_manifest(data)
+        raise ScenarioError(f"{path}: unreadable sweep manifest: {one_line_error(err)}") from None
+    try:
+        sweep = Sweep.from_manifest(data)
+    except ScenarioError as err:
+        raise ScenarioError(f"{path}: {err}") from None
+    except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as err:
+        what = f"no {err}" if isinstance(err, KeyError) else one_line_error(err)
+        raise ScenarioError(f"{path}: not a sweep manifest ({what})") from None
+    if sweep.n_runs > MAX_SWEEP_RUNS:
+        raise ScenarioError(f"{path}: declares {sweep.n_runs:,} runs, more than the "
+                            f"{MAX_SWEEP_RUNS:,} a sweep may have")
+    return sweep
+
+
+def one_line_error(err: BaseException) -> str:
+    """An exception's message on one line (its type when it has none)."""
+    text = " ".join(str(err).split())
+    return text or type(err).__name__
