@@ -34,12 +34,14 @@ limited as :func:`fieldseek.planning.base.clamp_velocity` does (one step keeps t
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
 import numba
 import numpy as np
 
+from fieldseek.checks import MAX_REAL
 from fieldseek.field.grid import BoolArray, FloatArray, Grid
 from fieldseek.truth import initial_field
 
@@ -322,10 +324,18 @@ class AgentSpec:
     action: ActionKind = "continuous"
 
     def __post_init__(self) -> None:
-        if self.crop < 1 or self.crop % 2 != 1:
-            raise ValueError(f"crop = {self.crop}: must be an odd number of nodes >= 1")
-        if not self.value_scale > 0.0 or not self.gradient_length > 0.0:
-            raise ValueError("value_scale and gradient_length must be positive")
+        widest = 2 * max(self.grid.shape) + 1  # covers the whole grid from any node
+        if isinstance(self.crop, bool) or not isinstance(self.crop, numbers.Integral):
+            raise TypeError(f"crop = {self.crop!r}: must be an integer")
+        if self.crop < 1 or self.crop % 2 != 1 or self.crop > widest:
+            raise ValueError(f"crop = {self.crop}: must be an odd number of nodes >= 1 and "
+                             f"<= {widest} (twice the grid's longest side, plus 1)")
+        object.__setattr__(self, "crop", int(self.crop))
+        for key in ("value_scale", "gradient_length"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and 0.0 < value <= MAX_REAL):
+                raise ValueError(f"{key} = {value!r}: must be a finite number > 0 and <= "
+                                 f"{MAX_REAL:g}")
         if not self.clip > 0.0:
             raise ValueError(f"clip = {self.clip}: must be positive")
         if self.layout not in ("dict", "flat"):
@@ -377,7 +387,7 @@ class AgentSpec:
             value_scale = peak if peak > 0.0 else 1.0
         radius = scenario.robots.formation_radius
         return cls(grid=scenario.grid, speed=scenario.robots.speed, dt=scenario.field.dt,
-                   margin=radius, crop=int(crop), value_scale=float(value_scale),
+                   margin=radius, crop=crop, value_scale=float(value_scale),
                    gradient_length=float(radius if gradient_length is None
                                          else gradient_length),
                    clip=float(clip), layout=layout, action=action)
@@ -481,14 +491,24 @@ class AgentSpec:
         ------
         ValueError
             For an action of the wrong shape, a non-finite one, or an index out of range.
+        TypeError
+            For a discrete action that is not one integer, or values that are not real.
         """
         if self.action == "discrete":
-            index = int(np.asarray(action).reshape(()))
+            a = np.asarray(action)
+            if a.shape != () or a.dtype.kind not in "iu":
+                raise TypeError(f"discrete action {action!r}: must be one integer "
+                                f"0..{len(COMPASS) - 1}")
+            index = int(a)
             if not 0 <= index < len(COMPASS):
                 raise ValueError(f"discrete action {index}: expected 0..{len(COMPASS) - 1}")
             return float(COMPASS[index, 0]), float(COMPASS[index, 1])
-        if not (isinstance(action, np.ndarray) and action.shape == (2,)):
-            action = np.asarray(action, dtype=np.float64)
+        if not (isinstance(action, np.ndarray) and action.shape == (2,)
+                and action.dtype.kind == "f"):
+            action = np.asarray(action)
+            if action.dtype.kind not in "biuf":
+                raise TypeError(f"action {action!r}: must hold real numbers "
+                                f"(got {action.dtype})")
             if action.shape != (2,):
                 raise ValueError(f"action of shape {action.shape}: expected shape (2,)")
         ax, ay = float(action[0]), float(action[1])

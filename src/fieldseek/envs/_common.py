@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Mapping
 from typing import Any
 
@@ -9,10 +11,96 @@ import numpy as np
 from gymnasium import spaces
 
 from fieldseek.agent.features import COMPASS, AgentSpec
+from fieldseek.checks import MAX_REAL
 from fieldseek.field.grid import FloatArray, Grid
 from fieldseek.scenario import Scenario, load_scenario
 
-__all__ = ["FrameDrawer", "action_space", "make_scenario", "observation_space", "session_frame"]
+__all__ = ["FrameDrawer", "action_space", "check_render_mode", "make_scenario", "observation_space",
+           "real_action", "reward_bonus", "session_frame"]
+
+
+def check_render_mode(render_mode: Any, modes: Any) -> Any:
+    """``render_mode`` when it is None or one of ``modes``; else a ValueError naming it.
+
+    Parameters
+    ----------
+    render_mode : object
+        The argument given.
+    modes : sequence of str
+        The modes the environment supports (``metadata["render_modes"]``).
+
+    Returns
+    -------
+    str or None
+        ``render_mode``.
+
+    Raises
+    ------
+    ValueError
+        For any other value (``"human"`` is not supported: there is no window).
+    """
+    if render_mode is not None and render_mode not in modes:
+        shown = ", ".join(repr(m) for m in modes)
+        raise ValueError(f"render_mode={render_mode!r}: expected None or {shown} (no window is "
+                         "drawn; render() returns an RGB array)")
+    return render_mode
+
+
+def reward_bonus(source_bonus: Any) -> float:
+    """``source_bonus`` as a float; a ValueError/TypeError naming it unless finite and sane.
+
+    Parameters
+    ----------
+    source_bonus : float
+        Reward per true source found.
+
+    Returns
+    -------
+    float
+        The bonus.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a non-number, or a number that is not finite or beyond ``±MAX_REAL``.
+    """
+    if isinstance(source_bonus, bool) or not isinstance(source_bonus, numbers.Real):
+        raise TypeError(f"source_bonus={source_bonus!r}: must be a real number")
+    bonus = float(source_bonus)
+    if not (math.isfinite(bonus) and abs(bonus) <= MAX_REAL):
+        raise ValueError(f"source_bonus={source_bonus!r}: must be a finite number within "
+                         f"±{MAX_REAL:g}")
+    return bonus
+
+
+def real_action(action: Any, who: str = "action") -> np.ndarray:
+    """A continuous action as a float64 array of shape (2,), refusing non-real values.
+
+    Parameters
+    ----------
+    action : array_like, shape (2,)
+        The action given.
+    who : str, optional
+        What it is, for the message (``"action of robot_0"``).
+
+    Returns
+    -------
+    ndarray, shape (2,)
+        The action, float64 (not yet checked for finiteness).
+
+    Raises
+    ------
+    TypeError
+        For complex, string, date or object values.
+    ValueError
+        For another shape.
+    """
+    a = np.asarray(action)
+    if a.dtype.kind not in "biuf":
+        raise TypeError(f"{who} {action!r}: must hold real numbers (got {a.dtype})")
+    if a.shape != (2,):
+        raise ValueError(f"{who} of shape {a.shape}: expected shape (2,)")
+    return a.astype(np.float64)
 
 
 def make_scenario(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None,
@@ -33,11 +121,16 @@ def make_scenario(scenario: str | Scenario, overrides: Mapping[str, Any] | None 
     -------
     Scenario
         The scenario.
+
+    Raises
+    ------
+    ScenarioError
+        For a bad override or ``steps`` (a ValueError naming the key).
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(str(scenario))
     extra = dict(overrides or {})
     if steps is not None:
-        extra["run.steps"] = int(steps)
+        extra["run.steps"] = steps  # checked as run.steps (an integer >= 1)
     return sc.with_overrides(extra) if extra else sc
 
 

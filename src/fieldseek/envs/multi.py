@@ -32,11 +32,19 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from fieldseek.agent.features import AgentSpec, SourceTracker
-from fieldseek.envs._common import FrameDrawer, make_scenario, session_frame
+from fieldseek.envs._common import (
+    FrameDrawer,
+    check_render_mode,
+    make_scenario,
+    real_action,
+    reward_bonus,
+    session_frame,
+)
 from fieldseek.envs.single import step_reward
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession
 from fieldseek.scenario import Scenario
+from fieldseek.scenario.schema import checked_run_value
 
 __all__ = ["FieldSeekParallelEnv", "parallel_env"]
 
@@ -73,11 +81,11 @@ class FieldSeekParallelEnv(ParallelEnv):
                  formation: bool = False, source_bonus: float = 0.0,
                  value_scale: float | None = None, method: str | None = "paper",
                  render_mode: str | None = None) -> None:
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.scenario = make_scenario(scenario, overrides, steps)
         sc = self.scenario
         self.formation = bool(formation)
-        self.source_bonus = float(source_bonus)
-        self.render_mode = render_mode
+        self.source_bonus = reward_bonus(source_bonus)
         self._agent = AgentSpec.from_scenario(sc, value_scale=value_scale)
         n = sc.robots.count
         self.possible_agents = [f"robot_{i}" for i in range(n)]
@@ -158,8 +166,8 @@ class FieldSeekParallelEnv(ParallelEnv):
             ``sources_found``, ``step``.
         """
         if seed is not None:
-            self._rng = np.random.default_rng(seed)
-            episode_seed = int(seed)
+            episode_seed = checked_run_value("seed", seed)  # an integer 0 <= seed < 2**63
+            self._rng = np.random.default_rng(episode_seed)
         else:
             episode_seed = int(self._rng.integers(2**63 - 1))
         obs = self.session.reset(episode_seed)
@@ -188,12 +196,15 @@ class FieldSeekParallelEnv(ParallelEnv):
         """
         if not self.agents:
             raise RuntimeError("the episode is over: call reset()")
+        if not isinstance(actions, Mapping):
+            raise TypeError(f"actions: expected a dict of agent name -> action, got "
+                            f"{type(actions).__name__} (e.g. {{'robot_0': [0.5, 0.0]}})")
         u = self._velocities
         u[:] = 0.0
         for agent, a in actions.items():
             if agent not in self._index:
                 raise ValueError(f"unknown agent {agent!r}")
-            v = np.asarray(a, dtype=np.float64).reshape(2)
+            v = real_action(a, f"action of {agent}")
             if not np.isfinite(v).all():
                 raise ValueError(f"non-finite action of {agent}")
             norm = math.hypot(v[0], v[1])

@@ -36,14 +36,17 @@ from fieldseek.agent.features import ActionKind, AgentSpec, Layout, SourceTracke
 from fieldseek.envs._common import (
     FrameDrawer,
     action_space,
+    check_render_mode,
     make_scenario,
     observation_space,
+    reward_bonus,
     session_frame,
 )
 from fieldseek.experiment import step_kernels as sk
 from fieldseek.experiment.session import EpisodeSession
 from fieldseek.planning.base import Observation
 from fieldseek.scenario import Scenario
+from fieldseek.scenario.schema import checked_run_value
 
 __all__ = ["FieldSeekEnv", "step_reward"]
 
@@ -109,12 +112,11 @@ class FieldSeekEnv(gym.Env[Any, Any]):
                  observation: Layout = "dict", source_bonus: float = 0.0,
                  value_scale: float | None = None, method: str | None = "paper",
                  render_mode: str | None = None, record_every: int | None = None) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")
+        check_render_mode(render_mode, self.metadata["render_modes"])
         self.scenario = make_scenario(scenario, overrides, steps)
         self._agent = AgentSpec.from_scenario(self.scenario, crop=crop, value_scale=value_scale,
                                              layout=observation, action=action)
-        self.source_bonus = float(source_bonus)
+        self.source_bonus = reward_bonus(source_bonus)
         self.render_mode = render_mode
         self.observation_space = observation_space(self._agent)
         self.action_space = action_space(self._agent)
@@ -169,6 +171,8 @@ class FieldSeekEnv(gym.Env[Any, Any]):
         info : dict
             See the module docstring.
         """
+        if seed is not None:
+            seed = checked_run_value("seed", seed)  # 0 <= seed <= 2**63 - 1, an integer
         super().reset(seed=seed)
         episode_seed = seed if seed is not None else int(self.np_random.integers(2**63 - 1))
         obs = self.session.reset(episode_seed)

@@ -40,7 +40,14 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from fieldseek.agent.features import COMPASS, ActionKind, AgentSpec, Layout, SourceTracker
-from fieldseek.envs._common import FrameDrawer, action_space, make_scenario, observation_space
+from fieldseek.envs._common import (
+    FrameDrawer,
+    action_space,
+    check_render_mode,
+    make_scenario,
+    observation_space,
+    reward_bonus,
+)
 from fieldseek.envs.batch import (
     FEATURES,
     MOVE,
@@ -61,6 +68,7 @@ from fieldseek.field.grid import BoolArray, FloatArray
 from fieldseek.planning.visited import VisitedBuffers
 from fieldseek.robots.sensor_health import FROZEN_WINDOW, HealthBuffers
 from fieldseek.scenario import Scenario
+from fieldseek.scenario.schema import checked_run_value
 
 __all__ = ["FieldSeekVectorEnv"]
 
@@ -129,13 +137,13 @@ class FieldSeekVectorEnv(VectorEnv):
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 8,
                          "autoreset_mode": self.autoreset_mode}
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode, ["rgb_array"])
         if threads < 1:
             raise ValueError(f"threads = {threads}: must be >= 1")
         self.threads = int(threads)
         self._agent = AgentSpec.from_scenario(self.scenario, crop=crop, value_scale=value_scale,
                                               layout=observation, action=action)
-        self.source_bonus = float(source_bonus)
+        self.source_bonus = reward_bonus(source_bonus)
         self.single_observation_space = observation_space(self._agent)
         self.single_action_space = action_space(self._agent)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -294,11 +302,12 @@ class FieldSeekVectorEnv(VectorEnv):
         if seed is None:
             return [None] * self.num_envs
         if isinstance(seed, int | np.integer):
-            return [int(seed) + i for i in range(self.num_envs)]
+            first = checked_run_value("seed", seed)
+            return [checked_run_value("seed", first + i) for i in range(self.num_envs)]
         seeds = list(seed)
         if len(seeds) != self.num_envs:
             raise ValueError(f"{len(seeds)} seeds for num_envs = {self.num_envs}")
-        return seeds
+        return [None if s is None else checked_run_value("seed", s) for s in seeds]
 
     def _episode_seed(self, b: int, seed: int | None) -> int:
         """The episode seed of slot ``b``, drawn as ``FieldSeekEnv.reset`` draws it."""
@@ -467,13 +476,19 @@ class FieldSeekVectorEnv(VectorEnv):
         return term
 
     def _set_actions(self, actions: Any) -> None:
+        raw = np.asarray(actions)
         if self._agent.action == "discrete":
-            index = np.asarray(actions).reshape(self.num_envs).astype(np.int64)
+            if raw.dtype.kind not in "iu":
+                raise TypeError(f"discrete actions must be integers 0..{len(COMPASS) - 1} "
+                                f"(got {raw.dtype})")
+            index = raw.reshape(self.num_envs).astype(np.int64)
             if ((index < 0) | (index >= len(COMPASS))).any():
                 raise ValueError(f"discrete actions must lie in 0..{len(COMPASS) - 1}")
             np.take(COMPASS, index, axis=0, out=self._actions)
             return
-        a = np.asarray(actions, dtype=np.float64)
+        if raw.dtype.kind not in "biuf":
+            raise TypeError(f"actions must hold real numbers (got {raw.dtype})")
+        a = raw.astype(np.float64)
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions of shape {a.shape}: expected ({self.num_envs}, 2)")
         if not np.isfinite(a).all():

@@ -332,8 +332,13 @@ class EpisodeSession:
         -------
         Observation
             What a planner would see at step 0.
+
+        Raises
+        ------
+        ScenarioError
+            For a seed that is not an integer in [0, 2**63 - 1] (naming ``run.seed``).
         """
-        self._seed = int(seed)
+        self._seed = checked_run_value("seed", seed)  # an integer 0 <= seed <= 2**63 - 1
         self._loop = _SessionLoop(self.scenario, self._seat, self.mapper, self._seed,
                                   self.budget, self.truth)
         self._k = 0
