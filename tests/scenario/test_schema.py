@@ -119,7 +119,8 @@ def test_failure_step_with_three_robots_is_refused_in_one_line():
         ({"robots.max_speed_ratio": 0.5}, False),
         ({"robots.max_speed_ratio": 1.001}, True),
         ({"robots.count": 3}, True),
-        ({"field.diffusion": 0.0}, True),
+        ({"field.diffusion": 0.0, "estimation.method": "paper"}, True),
+        ({"field.diffusion": 0.0}, False),  # plume models log θ
     ],
 )
 def test_scenario_bounds_at_their_edges(override, ok):

@@ -99,7 +99,22 @@ class OutFolder(click.Path):
     """``--out``'s type: a folder path, never the empty string (which would mean ``.``)."""
 
     def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
-        """The path, after refusing ``''`` (``--out .`` names the working folder)."""
+        """The path, after refusing ``''`` (``--out .`` names the working folder).
+
+        Parameters
+        ----------
+        value : object
+            The option's text (or a path already).
+        param : click.Parameter or None
+            The option.
+        ctx : click.Context or None
+            The command's context.
+
+        Returns
+        -------
+        Path
+            The folder's path.
+        """
         if isinstance(value, str) and not value.strip():
             self.fail(f"{value!r}: an empty folder name (give a folder, e.g. '.')", param, ctx)
         return super().convert(value, param, ctx)
