@@ -150,3 +150,10 @@ def test_an_outlier_spike_is_bounded():
     with pytest.raises(fs.ScenarioError, match=r"^robots\.outlier_scale = 10000000\.0: must be a "
                                                r"finite number >= 0 and <= 1e\+06$"):
         fs.load_scenario("paper", {"robots.outlier_scale": 1e7})
+
+
+def test_a_burst_at_its_bound_runs(tmp_path, capsys):
+    code = main(["run", "paper", "--out", str(tmp_path / "o"), "--set", "run.steps=3",
+                 "--set", "estimation.method=paper", "--set", "robots.burst_dropout=0.9",
+                 "--set", "robots.burst_length=9", "--no-animation"])
+    assert code == 0, capsys.readouterr().err

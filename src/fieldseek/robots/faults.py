@@ -40,6 +40,8 @@ __all__ = ["STUCK_CAPTURE", "STUCK_FROZEN", "STUCK_NONE", "STUCK_ROBOT", "FaultS
 #: The robot whose sensor ``robots.stuck_step`` freezes (the first: ``robots.failure_step``
 #: stops the last one, so the two faults never hit the same robot).
 STUCK_ROBOT = 0
+#: Relative tolerance of the burst-rate bound (0.9 / (9 · 0.1) is 1.0000000000000002).
+_ROUNDING = 1e-9
 #: Stuck-sensor phases, as :func:`fault_kernel` takes them: before the step, at the step (the
 #: reading is captured), after it (the captured reading is repeated).
 STUCK_NONE, STUCK_CAPTURE, STUCK_FROZEN = 0, 1, 2
@@ -225,9 +227,10 @@ class SensorFaults:
         if not 0.0 <= self.burst_dropout < 1.0 or self.burst_length < 1.0:
             raise ValueError(f"need 0 <= burst_dropout < 1 and burst_length >= 1, got "
                              f"{self.burst_dropout}, {self.burst_length}")
-        if self.burst_enter > 1.0:
+        if self._burst_enter_raw > 1.0 + _ROUNDING:
             raise ValueError(f"burst_dropout = {self.burst_dropout} needs burst_length >= "
-                             f"{self.burst_dropout / (1.0 - self.burst_dropout):g}")
+                             f"{self.burst_dropout / (1.0 - self.burst_dropout):.6g} (got "
+                             f"{self.burst_length:.6g})")
 
     @property
     def burst_leave(self) -> float:
@@ -235,9 +238,13 @@ class SensorFaults:
         return 1.0 / self.burst_length
 
     @property
-    def burst_enter(self) -> float:
-        """Probability per step that a burst starts, ``f / (L (1 − f))``."""
+    def _burst_enter_raw(self) -> float:
         return self.burst_dropout / (self.burst_length * (1.0 - self.burst_dropout))
+
+    @property
+    def burst_enter(self) -> float:
+        """Probability per step that a burst starts, ``f / (L (1 − f))`` (at most 1)."""
+        return min(self._burst_enter_raw, 1.0)  # 0.9 / (9 · 0.1) is 1.0000000000000002
 
     def stuck_phase(self, step: int) -> int:
         """``STUCK_NONE``, ``STUCK_CAPTURE`` or ``STUCK_FROZEN`` at ``step``.
