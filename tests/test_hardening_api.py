@@ -162,3 +162,12 @@ def test_load_refuses_a_field_file_and_a_result_no_run_could_write(small, tmp_pa
     bad.to_netcdf(tmp_path / "nan.nc")
     with pytest.raises(ValueError, match=r"nan\.nc: mapping_error holds NaN"):
         fs.EpisodeResult.load(tmp_path / "nan.nc")
+
+
+def test_load_refuses_what_is_not_a_regular_file(tmp_path):
+    import os
+
+    os.mkfifo(tmp_path / "r.nc")
+    for path in (tmp_path / "r.nc", "/dev/zero", tmp_path):
+        with pytest.raises(ValueError, match="not a regular file"):
+            fs.EpisodeResult.load(path)

@@ -355,9 +355,11 @@ class EpisodeResult:
         Raises
         ------
         ValueError
-            When the file is not a result (a ``field.nc`` of ``simulate``, say), or holds a
+            When the file is not a regular file, not a result (a ``field.nc``), or holds a
             seed outside [0, 2**63 - 1] or a mapping error that is not finite and >= 0.
         """
+        if not Path(path).is_file():  # a FIFO or a device would block or never end
+            raise ValueError(f"{path}: not a regular file")
         with xr.open_dataset(path, engine=NETCDF_ENGINE) as ds:
             _check_is_result(path, ds)
             ds = ds.load()
