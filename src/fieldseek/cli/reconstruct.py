@@ -7,12 +7,15 @@ from pathlib import Path
 import click
 
 from fieldseek.cli.common import (
+    OUT_FOLDER,
     failure,
+    force_option,
     load_cli_plugins,
     override_option,
     parse_override,
     plugin_option,
-    prepare_output,
+    refuse_used_folder,
+    staged_output,
 )
 from fieldseek.scenario import ScenarioError
 
@@ -27,12 +30,14 @@ __all__ = ["reconstruct"]
 @click.option("--method", default=None,
               help="Reconstruction method (mapper), e.g. paper, plume, enkf "
                    "(default: the scenario's estimation.method).")
-@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path),
-              help="Output folder: reconstruction.nc, summary.json, figures/.")
+@click.option("--out", required=True, type=OUT_FOLDER,
+              help="Output folder: reconstruction.nc, summary.json, figures/ (a folder "
+                   "holding files is refused unless --force).")
 @override_option
+@force_option
 @plugin_option
 def reconstruct(readings: Path, scenario: str | None, method: str | None, out: Path,
-                overrides: tuple[str, ...], plugins: tuple[str, ...]) -> None:
+                overrides: tuple[str, ...], force: bool, plugins: tuple[str, ...]) -> None:
     """Map READINGS offline: a result.nc, or a CSV (or Parquet) time,robot,x,y,value[,noise_std].
 
     The readings are replayed through the sensor-health test, the cooperative filter and
@@ -47,6 +52,7 @@ def reconstruct(readings: Path, scenario: str | None, method: str | None, out: P
         reconstruction_scenario,
     )
 
+    refuse_used_folder(out, force)  # before the work, not after it
     load_cli_plugins(plugins)
     logged = logged_readings(readings)
     pairs = dict(parse_override(text) for text in overrides)
@@ -60,11 +66,11 @@ def reconstruct(readings: Path, scenario: str | None, method: str | None, out: P
     except Exception as err:  # noqa: BLE001 - a failing mapper is one line, exit 1
         raise failure(f"the reconstruction of {readings} with {sc.estimation.method}",
                       err) from None
-    out = prepare_output(out)
     summary = {**rec.summary(), "scenario_source": scenario, "overrides": list(overrides)}
-    rec.save(out / "reconstruction.nc")
-    figures = _save_figures(rec, out / "figures")
-    write_json(out / "summary.json", summary)
+    with staged_output(out, force, "reconstruct") as stage:
+        rec.save(stage / "reconstruction.nc")
+        figures = [out / "figures" / p.name for p in _save_figures(rec, stage / "figures")]
+        write_json(stage / "summary.json", summary)
     score = ("" if summary["final_normalized_error"] is None else
              f", final mapping error {summary['final_mapping_error']:.1f} (normalised "
              f"{summary['final_normalized_error']:.3f})")

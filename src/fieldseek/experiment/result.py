@@ -35,6 +35,7 @@ from fieldseek.experiment.metrics import (
 )
 from fieldseek.experiment.readings import READING_VARIABLES, ReadingLog
 from fieldseek.field.grid import FloatArray, Grid
+from fieldseek.scenario.config import MAX_SEED
 
 if TYPE_CHECKING:  # xarray (and pandas) load with the first write or read, not the episode
     import xarray as xr
@@ -435,6 +436,7 @@ class EpisodeResult:
                     *(n for _, n, *_ in READING_VARIABLES)]
         ds = open_checked(path, required, what="an episode result",
                           dims={"truth_snapshots": FIELD_DIMS})
+        _check_result_values(path, ds)
         meanings = str(ds["mode"].attrs["flag_meanings"]).split(" ")
         mode = np.array([meanings[int(c)] for c in ds["mode"].values])
         x = ds["x"].values
@@ -496,6 +498,18 @@ def _nominal_wind(value: Any) -> FloatArray:
         return np.zeros(2)
     a = np.asarray(value, dtype=np.float64)
     return a[0, 1:3].copy() if a.ndim == 2 else a.reshape(2)
+
+
+def _check_result_values(path: str | Path, ds: Any) -> None:
+    """Refuse a result whose seed or mapping errors no run could have written."""
+    seed = ds.attrs["seed"]
+    if (isinstance(seed, bool | np.bool_) or not isinstance(seed, int | np.integer)
+            or not 0 <= int(seed) <= MAX_SEED):
+        shown = seed.item() if isinstance(seed, np.generic) else seed
+        raise DataFileError(f"{path}: seed = {shown!r}: not an integer in [0, 2**63 - 1]")
+    errors = np.asarray(ds["mapping_error"].values, dtype=np.float64)
+    if not (np.isfinite(errors).all() and (errors >= 0.0).all()):
+        raise DataFileError(f"{path}: mapping_error holds NaN, infinite or negative values")
 
 
 def _finite_or_none(x: float) -> float | None:

@@ -34,6 +34,7 @@ from fieldseek.estimation.mapper import (
     Mapper,
     MappingContext,
     Readings,
+    check_map_outputs,
     compiled,
     expected_error_terms,
     fused_fill,
@@ -49,6 +50,7 @@ from fieldseek.experiment.threads import single_threaded_blas
 from fieldseek.field.grid import FloatArray
 from fieldseek.planning.base import Command, Observation, Planner, PlanningContext
 from fieldseek.planning.visited import VisitedMap
+from fieldseek.registry import check_method
 from fieldseek.robots.faults import SensorFaults
 from fieldseek.robots.formation import formation_offsets, reform_offsets
 from fieldseek.robots.sensor_health import FROZEN_RATIO, MIN_TRUSTED, SensorHealth
@@ -194,14 +196,19 @@ def run_episode(scenario: Scenario, *, strategy: str | None = None, seed: int | 
         protocol; the message names the cause and the step.
     ResourceLimitError
         When the episode's preallocated arrays would not fit in memory (before any run).
+    TypeError
+        When ``planner`` or ``mapper`` lacks a method of its protocol (naming it).
     """
     scenario = _overridden(scenario, None if planner is not None else strategy,
                            None if mapper is not None else method)
     seed = scenario.run.seed if seed is None else checked_run_value("seed", seed)
     budget = scenario.run.steps if steps is None else checked_run_value("steps", steps)
-    planner = scenario.planner.planner if planner is None else planner
-    mapper = scenario.estimation.mapper if mapper is None else mapper
-    check_confidence(scenario.planner.confidence, mapper, mapper.name)
+    planner = scenario.planner.planner if planner is None else check_method(
+        planner, "planner", "fieldseek.planning.base.Planner", ("name", "init", "step"))
+    mapper = scenario.estimation.mapper if mapper is None else check_method(
+        mapper, "mapper", "fieldseek.estimation.mapper.Mapper",
+        ("name", "init", "update", "forecast"))
+    check_confidence(scenario.planner.confidence, mapper, mapper.name, scenario.domain.boundary)
     check_episode(scenario, budget)  # refuses, in one line, what would not fit in memory
     load_step_kernels()
     load_step_kernels(mapper)
@@ -376,6 +383,9 @@ class _EpisodeLoop:
             row[sk.ADVECTION_X], row[sk.ADVECTION_Y] = state.advection
             if self._expected_at(k):
                 self._record_expected(k)
+            check_map_outputs(self.mapper, k, row[sk.DIFFUSION],
+                              row[sk.ADVECTION_X : sk.ADVECTION_Y + 1],
+                              state.std if k in self.snapshot_set else None)
         self._check_finite(k, row)
         if k in self.snapshot_set:
             rec.snapshot(self.truth, state.mean, state.std if self.with_std else None)
@@ -544,6 +554,8 @@ class _EpisodeLoop:
         if self.expected_every >= 0 and math.isnan(rec.table[last, sk.EXPECTED_ERROR]):
             self._record_expected(last)  # the state is still the one observed at ``last``
         std = state.std if self.with_std else None
+        if not self.paper_fast_path:
+            check_map_outputs(self.mapper, last, state.diffusion, state.advection, std)
         if rec.snapshot_marks[rec.snapshots_taken - 1] != last:
             rec.snapshot(self.truth, state.mean, std)
             marks = [*rec.snapshot_marks[: rec.snapshots_taken - 1], last]

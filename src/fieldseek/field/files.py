@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from fieldseek.checks import MAX_REAL
 from fieldseek.field.grid import FloatArray
 
 __all__ = ["MAX_TRUTH_FILE_BYTES", "FieldFileError", "Trajectory", "read_frame",
@@ -73,10 +74,12 @@ def _real(values: Any) -> FloatArray:
     a = a.astype(np.float64)
     if not np.all(np.isfinite(a)):
         raise FieldFileError("the array holds NaN or inf")
+    if a.size and float(np.max(np.abs(a))) > MAX_REAL:
+        raise FieldFileError(f"the array holds values beyond ±{MAX_REAL:g}")
     return a
 
 
-def _as_xy(data: Any) -> FloatArray:
+def _as_xy(data: Any, expected: tuple[int, int] | None = None) -> FloatArray:
     """A netCDF variable without a time dimension as an ``(x, y)`` array."""
     dims = tuple(str(d) for d in data.dims)
     if "time" in dims:
@@ -84,6 +87,11 @@ def _as_xy(data: Any) -> FloatArray:
                              "frames) where one frame is expected")
     if len(dims) != 2:
         raise FieldFileError(f"variable {data.name!r} has dimensions {dims}, expected (y, x)")
+    if expected is not None:  # the declared shape, before anything is read
+        declared = tuple(data.shape) if dims == ("x", "y") else tuple(data.shape)[::-1]
+        if declared != tuple(expected):
+            raise FieldFileError(f"variable {data.name!r} of shape {tuple(data.shape)} on "
+                                 f"{dims}, expected domain.size {tuple(expected)}")
     values = _real(data.values)
     return values if dims == ("x", "y") else values.T
 
@@ -142,7 +150,7 @@ def read_frame(path: Path, shape: tuple[int, int]) -> FloatArray:
             names = [n for n in _SCALAR_NAMES if n in every] or every
             if not names:
                 raise FieldFileError("the file has no variable")
-            return _as_xy(ds[names[0]])
+            return _as_xy(ds[names[0]], shape)
 
     return _shape_checked(_guarded(path, read), shape, "domain.size")
 
@@ -176,7 +184,7 @@ def read_vector_frame(path: Path, shape: tuple[int, int]) -> FloatArray:
         with _open(path) as ds:
             for names in _VECTOR_NAMES:
                 if all(n in ds.data_vars for n in names):
-                    return np.stack([_as_xy(ds[n]) for n in names])
+                    return np.stack([_as_xy(ds[n], shape) for n in names])
         tried = ", ".join(" and ".join(n) for n in _VECTOR_NAMES)
         raise FieldFileError(f"no wind components (tried {tried})")
 
