@@ -163,7 +163,7 @@ MUTATIONS: tuple[Mutation, ...] = (
     # -- informative planner: the scores ---------------------------------------------------
     _m("informative", "planning/informative.py",
        "            std = known_std(obs.map, std)\n",
-       "",
+       "            std = np.asarray(std)\n",
        (INFO_PINS, PLANNING), "the unseen-source σ counted twice (search term and σ)"),
     _m("informative", "planning/informative.py",
        "score[pool] = sigma[pool] + scale * rate",
@@ -397,7 +397,12 @@ def main(argv: list[str] | None = None) -> int:
                    for m in chosen}
         for fut in concurrent.futures.as_completed(futures):
             m = futures[fut]
-            outcome, seconds, tail = fut.result()
+            try:
+                outcome, seconds, tail = fut.result()
+            except (RuntimeError, OSError, subprocess.SubprocessError) as err:
+                print(f"{'ERROR':18s} {'':8s} {m.area:12s} {m.file}: {m.what}: {err}",
+                      flush=True)
+                continue
             if args.baseline:
                 status = "ok" if outcome == "passed" else f"BASELINE {outcome.upper()}"
             else:
