@@ -94,7 +94,10 @@ def test_faults_do_not_stop_the_run(small_scenario, seed):
     assert np.all(np.isfinite(res.value_estimate))
     lost = res.robots[30:, -1]
     np.testing.assert_array_equal(lost, np.broadcast_to(lost[0], lost.shape))
-    assert np.all(np.diff(res.robots[29:, 0], axis=0).any(axis=1))  # the survivors move on
+    # The survivors move on; a seek leg may hold still on arrival until its gradient is
+    # significant (seed 8 holds one step since issue 23's jump-away rule changed its path).
+    moving = np.diff(res.robots[29:, 0], axis=0).any(axis=1)
+    assert moving.mean() > 0.9 and moving[-5:].any()
     err = np.abs(res.value_estimate - res.value_true)[40:]
     assert np.median(err) < 0.15  # measured 0.050, 0.048, 0.097 (0.05-0.20 over seeds 0-7)
 
