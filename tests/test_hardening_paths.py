@@ -69,7 +69,8 @@ def test_the_out_folder_itself_may_be_a_link_and_a_link_to_a_file_is_replaced(tm
     keep = tmp_path / "keep.json"
     keep.write_text("untouched")
     (real / "summary.json").symlink_to(keep)
-    assert main(["run", "paper", "--out", str(tmp_path / "named"), *TINY_RUN]) == 0
+    # the folder holds a run's file name: replacing it takes --force (cli/common.staged_output)
+    assert main(["run", "paper", "--out", str(tmp_path / "named"), "--force", *TINY_RUN]) == 0
     assert keep.read_text() == "untouched"  # the link was replaced, not written through
     assert not (real / "summary.json").is_symlink()
     assert json.loads((real / "summary.json").read_text())["steps"] == 3

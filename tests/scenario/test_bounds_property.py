@@ -53,6 +53,8 @@ def _parse(table: str, key: str, rule: str) -> Bounds | None:
     shape, text = "scalar", rule
     if text.startswith("a list of two values, each "):
         shape, text = "pair", text.removeprefix("a list of two values, each ")
+    elif m := re.match(r"a list of [0-9]+ to [0-9]+ numbers, each ", text):
+        shape, text = "list", "a finite number " + text[m.end():]
     elif text.startswith("a non-empty list of numbers"):
         shape, text = "list", "a finite number" + text.removeprefix("a non-empty list of numbers")
     # a key that also takes a file (field.diffusion): its number's bounds
@@ -119,8 +121,10 @@ def test_the_schema_has_bounded_keys_of_every_kind():
     # the parse found the rules (a reworded rule would silently drop keys from the test)
     kinds = {(b.integer, b.shape, b.hi is not None) for b in KEYS}
     assert len(KEYS) >= 60
-    assert {(True, "scalar", True), (False, "scalar", True), (False, "scalar", False),
-            (True, "pair", True), (False, "pair", True), (False, "list", False)} <= kinds
+    assert {(True, "scalar", True), (False, "scalar", True), (True, "pair", True),
+            (False, "pair", True), (False, "list", True)} <= kinds
+    # every real number has an upper bound (checks.MAX_REAL where a key has none of its own)
+    assert [b.dotted for b in KEYS if not b.integer and b.hi is None] == []
     unparsed = [(t, k, r) for t, k, _, r, _ in key_rows()
                 if ("number" in r or "integer" in r) and not t.startswith("[")
                 and _parse(t, k, r) is None]

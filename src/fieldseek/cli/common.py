@@ -192,8 +192,13 @@ def refuse_used_folder(out: Path, force: bool, option: str = "--out") -> None:
         entry no fieldseek command writes (:data:`COMMAND_ENTRIES`): ``--force`` replaces
         only a folder of fieldseek output, never a file of the user's.
     """
-    if not out.is_dir():
+    try:
+        is_dir = out.is_dir()
+    except OSError as err:  # a name too long, a component not searchable: one line, exit 2
+        raise click.BadParameter(f"{out}: {err.strerror or err}", param_hint=option) from None
+    if not is_dir:
         return
+    prepare_output(out, option)  # a link inside it, a folder not writable: named first
     entries = [e for e in out.iterdir() if not _leftover(e)]
     if not entries:
         return
