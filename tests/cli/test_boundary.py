@@ -2,7 +2,6 @@
 
 import json
 import math
-import textwrap
 
 import numpy as np
 import pytest
@@ -11,27 +10,12 @@ import xarray as xr
 from fieldseek.cli.commands import main
 from fieldseek.experiment.io import check_writable_folder, safe_file_name, write_json
 
-#: A scenario file whose episodes take a few milliseconds.
-TINY = textwrap.dedent("""
-    name = "{name}"
-    [domain]
-    size = [30, 30]
-    [[field.sources]]
-    position = [12.0, 20.0]
-    [robots]
-    start = [6.0, 6.0]
-    [run]
-    steps = 5
-""")
-
-
-def lines(text):
-    return [line for line in text.splitlines() if line.strip()]
+from .conftest import lines, tiny_scenario
 
 
 def tiny(folder, name="tiny"):
     path = folder / "tiny.toml"
-    path.write_text(TINY.format(name=name))
+    path.write_text(tiny_scenario(name))
     return path
 
 

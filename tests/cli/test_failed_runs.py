@@ -2,26 +2,10 @@
 results of the others still written."""
 
 import json
-import textwrap
 
 from fieldseek.cli.commands import main
 
-#: A scenario file whose episodes take a few milliseconds.
-TINY = textwrap.dedent("""
-    name = "tiny"
-    [domain]
-    size = [30, 30]
-    [[field.sources]]
-    position = [12.0, 20.0]
-    [robots]
-    start = [6.0, 6.0]
-    [run]
-    steps = 5
-""")
-
-
-def lines(text):
-    return [line for line in text.splitlines() if line.strip()]
+from .conftest import lines, tiny_scenario
 
 
 def test_a_sweep_with_failed_runs_exits_1_naming_them(tmp_path, capsys, monkeypatch):
@@ -35,7 +19,7 @@ def test_a_sweep_with_failed_runs_exits_1_naming_them(tmp_path, capsys, monkeypa
         return real(scenario, strategy, seed)
 
     monkeypatch.setattr(sweep_runs, "_default_run", fails_with_four)
-    (tmp_path / "tiny.toml").write_text(TINY)
+    (tmp_path / "tiny.toml").write_text(tiny_scenario())
     study = tmp_path / "study.toml"
     study.write_text(f'name = "s"\nscenario = "{tmp_path / "tiny.toml"}"\nseeds = 2\n'
                      '[axes]\n"robots.count" = [3, 4]\n')
@@ -65,7 +49,7 @@ def test_a_comparison_with_a_failed_run_writes_the_rest_and_exits_1(tmp_path, ca
         return real(scenario, strategy, seed, method, plugins)
 
     monkeypatch.setattr(compare, "run_one", fails_once)
-    (tmp_path / "tiny.toml").write_text(TINY)
+    (tmp_path / "tiny.toml").write_text(tiny_scenario())
     out = tmp_path / "o"
     code = main(["compare", str(tmp_path / "tiny.toml"), "--strategies", "lawnmower,random",
                  "--seeds", "3", "--workers", "1", "--out", str(out)])
@@ -90,7 +74,7 @@ def test_a_comparison_without_any_complete_seed_writes_nothing(tmp_path, capsys,
         raise RuntimeError("boom")
 
     monkeypatch.setattr(compare, "run_one", boom)
-    (tmp_path / "tiny.toml").write_text(TINY)
+    (tmp_path / "tiny.toml").write_text(tiny_scenario())
     out = tmp_path / "o"
     code = main(["compare", str(tmp_path / "tiny.toml"), "--strategies", "random",
                  "--seeds", "7", "--workers", "1", "--out", str(out)])

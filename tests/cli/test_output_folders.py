@@ -2,30 +2,13 @@
 refused in one line, ``--force`` leaves only the new run's files, a sweep resumes its own."""
 
 import json
-import textwrap
 
 import pytest
 
 from fieldseek.cli.commands import main
 from fieldseek.cli.common import OUTPUT_MARKER, overrides_tag
 
-#: A scenario file whose episodes take a few milliseconds.
-TINY = textwrap.dedent("""
-    name = "tiny"
-    [domain]
-    size = [30, 30]
-    [[field.sources]]
-    position = [12.0, 20.0]
-    [robots]
-    start = [6.0, 6.0]
-    [run]
-    steps = 5
-""")
-
-
-def lines(text):
-    return [line for line in text.splitlines() if line.strip()]
-
+from .conftest import lines, tiny_scenario
 
 #: The figures a run draws (without its animation.gif).
 RUN_FIGURES = ("trajectory", "concentration", "mapping_error", "map_quality", "coverage")
@@ -46,7 +29,7 @@ def tiny(tmp_path, monkeypatch):
 
     monkeypatch.setattr(fieldseek.plotting, "save_run_figures", quick_figures)
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "tiny.toml").write_text(TINY)
+    (tmp_path / "tiny.toml").write_text(tiny_scenario())
     return "tiny.toml"
 
 
