@@ -156,7 +156,9 @@ def test_ctrl_c_exits_130_with_one_line(tmp_path):
     long.write_text('[[field.sources]]\nposition = [20.0, 30.0]\n[run]\nrecord_every = 100000\n')
     proc = subprocess.Popen([sys.executable, "-c", code, "run", str(long), "--steps", "500000",
                              "--out", str(out), "--no-animation"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env={**os.environ})
+                            stderr=subprocess.PIPE, text=True, env={**os.environ},
+                            # SIGINT's default in the child, even under a shell that ignores it
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         assert proc.stdout is not None and proc.stdout.readline().strip() == "started"
         time.sleep(0.5)

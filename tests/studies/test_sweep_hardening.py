@@ -151,6 +151,16 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+def _default_sigint() -> None:
+    """In the child: SIGINT's default action, even when the suite was started ignoring it.
+
+    A process started from a non-interactive shell's background job inherits SIGINT ignored,
+    and Python then installs no KeyboardInterrupt handler: the Ctrl-C these tests send would
+    do nothing.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _wait_for_records(proc: subprocess.Popen, runs: Path, count: int, seconds: float) -> None:
     deadline = time.monotonic() + seconds
     while len(list(runs.glob("*.json"))) < count:
@@ -181,7 +191,8 @@ def test_pool_workers_exit_when_the_driver_is_killed(command, tmp_path):
             "compare": ["compare", "paper", "--seeds", "2000"]}[command]
     proc = subprocess.Popen([sys.executable, "-m", "fieldseek", *args, "--workers", "2",
                              "--out", str(out)], env=env_with_src(), start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            preexec_fn=_default_sigint, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
     try:
         if command == "sweep":
             _wait_for_records(proc, out / RUNS, 2, 90)
@@ -212,7 +223,8 @@ def _interrupt_sweep(tmp_path: Path, backend: list[str], early: bool) -> tuple[i
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "fieldseek", "sweep", str(study), *backend,
                              "--out", str(out)], env=env_with_src(), start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            preexec_fn=_default_sigint, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
     assert proc.stderr is not None
     try:
         if early:  # the header is printed once the back-end is up; the pool's workers then
