@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 import fieldseek as fs
+from fieldseek.estimation.mapper import has_std
 from fieldseek.studies.stats import summarize
 
 HERE = Path(__file__).resolve().parent
@@ -69,6 +70,11 @@ class TimedMapper:
     def name(self) -> str:
         """The inner mapper's name."""
         return str(self.inner.name)
+
+    @property
+    def has_std(self) -> bool:
+        """Whether the inner mapper has a σ (``paper`` has none: the runner then asks none)."""
+        return has_std(self.inner)
 
     def init(self, ctx: Any, rng: np.random.Generator) -> Any:
         """The inner mapper's initial state."""
