@@ -418,3 +418,31 @@ def test_a_mapper_with_sigma_keeps_a_float32_sigma_stack_and_a_float64_final(sma
     assert 0.0 <= res.summary()["final_calibration"] <= 1.0
     back = fs.EpisodeResult.load(res.save(tmp_path / "plume.nc"))
     assert back.equals(res)
+
+
+def test_a_wrapped_mapper_without_sigma_runs_and_stores_no_sigma(small_scenario):
+    # a plugin wrapping `paper` (no σ: NaN) that says so is never asked for a σ at snapshots
+    from fieldseek.estimation.registry import build_mapper
+
+    class Wrapped:
+        has_std = False
+
+        def __init__(self):
+            self.inner = build_mapper("paper", {})
+            self.name = "wrapped-paper"
+
+        def init(self, ctx, rng):
+            return self.inner.init(ctx, rng)
+
+        def update(self, state, readings, ctx):
+            return self.inner.update(state, readings, ctx)
+
+        def forecast(self, state, ctx):
+            return self.inner.forecast(state, ctx)
+
+    res = fs.run_episode(small_scenario.with_overrides({"estimation.method": "paper"}),
+                         seed=0, steps=12, mapper=Wrapped())
+    plain = fs.run_episode(small_scenario.with_overrides({"estimation.method": "paper"}),
+                           seed=0, steps=12)
+    assert res.std_snapshots is None
+    np.testing.assert_array_equal(res.estimate_final, plain.estimate_final)
