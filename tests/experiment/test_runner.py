@@ -421,7 +421,8 @@ def test_a_mapper_with_sigma_keeps_a_float32_sigma_stack_and_a_float64_final(sma
 
 
 def test_a_wrapped_mapper_without_sigma_runs_and_stores_no_sigma(small_scenario):
-    # a plugin wrapping `paper` (no σ: NaN) that says so is never asked for a σ at snapshots
+    # a plugin wrapping `paper` (no σ: NaN) that says so passes the runner's output check
+    # (estimation.mapper.check_map_outputs reads σ only from a mapper that has one)
     from fieldseek.estimation.registry import build_mapper
 
     class Wrapped:

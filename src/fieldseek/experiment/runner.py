@@ -385,7 +385,7 @@ class _EpisodeLoop:
                 self._record_expected(k)
             check_map_outputs(self.mapper, k, row[sk.DIFFUSION],
                               row[sk.ADVECTION_X : sk.ADVECTION_Y + 1],
-                              state.std if self.with_std and k in self.snapshot_set else None)
+                              state.std if k in self.snapshot_set else None)
         self._check_finite(k, row)
         if k in self.snapshot_set:
             rec.snapshot(self.truth, state.mean, state.std if self.with_std else None)
