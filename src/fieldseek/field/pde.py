@@ -59,6 +59,7 @@ from fieldseek.field.stencil import (
     resolve_scheme,
     stable_dt,
 )
+from fieldseek.field.stepping import SubstepLoop
 
 __all__ = ["BOUNDARIES", "SCHEMES", "FieldStepper", "make_stepper", "stable_dt",
            "substep_reference"]
@@ -221,7 +222,7 @@ def _substep_kernel(z: FloatArray, stencil: FloatArray, perimeter: FloatArray,
 
 
 @dataclass
-class FieldStepper:
+class FieldStepper(SubstepLoop):
     """Advance a field on a grid by whole steps of ``dt``, substepping where needed.
 
     Build it with :func:`make_stepper`. It owns one scratch buffer of the grid's shape and
@@ -294,53 +295,6 @@ class FieldStepper:
         """Apply one substep from ``z`` into ``out`` (distinct arrays of the grid's shape)."""
         _substep_kernel(z, self._stencil, self._perimeter, self._flags, self._src, out)
         return out
-
-    def advance(self, z: FloatArray, steps: int = 1) -> FloatArray:
-        """Advance ``z`` in place by ``steps`` steps of ``dt``.
-
-        Parameters
-        ----------
-        z : ndarray, shape (nx, ny), C-contiguous float64
-            The field; overwritten with the result.
-        steps : int, optional
-            Number of steps of ``dt``.
-
-        Returns
-        -------
-        ndarray
-            ``z`` itself.
-        """
-        a, b = z, self._scratch
-        for _ in range(steps * self.substeps):
-            self.substep(a, b)
-            a, b = b, a
-        if a is not z:
-            np.copyto(z, a)
-        return z
-
-    def advance_into(self, z: FloatArray, spare: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Advance ``z`` by one step of ``dt``, ping-ponging with ``spare`` (no copy-back).
-
-        Parameters
-        ----------
-        z : ndarray, shape (nx, ny), C-contiguous float64
-            The field.
-        spare : ndarray, shape (nx, ny), C-contiguous float64
-            A buffer whose contents may be overwritten.
-
-        Returns
-        -------
-        field : ndarray
-            The array now holding the advanced field (``spare`` after an odd number of
-            substeps, else ``z``).
-        spare : ndarray
-            The other array, free for the next call.
-        """
-        a, b = z, spare
-        for _ in range(self.substeps):
-            self.substep(a, b)
-            a, b = b, a
-        return a, b
 
 
 def make_stepper(

@@ -29,6 +29,7 @@ import numba
 import numpy as np
 
 from fieldseek.field.grid import FloatArray, Grid
+from fieldseek.field.stepping import SubstepLoop
 
 __all__ = ["VariableStepper", "WindTable", "make_variable_stepper", "stable_substep",
            "variable_substep_reference"]
@@ -163,7 +164,7 @@ def _variable_kernel(z: FloatArray, dfx: FloatArray, dfy: FloatArray, cfx: Float
 
 
 @dataclass
-class VariableStepper:
+class VariableStepper(SubstepLoop):
     """Advance a field with θ(r) and v(r) or v(t) by whole steps of ``dt``.
 
     Build it with :func:`make_variable_stepper`. It keeps its own clock (for a wind table)
@@ -257,24 +258,6 @@ class VariableStepper:
                          self.source_per_substep is not None, out)
         self.substep_index += 1
         return out
-
-    def advance(self, z: FloatArray, steps: int = 1) -> FloatArray:
-        """Advance ``z`` in place by ``steps`` steps of ``dt``; returns ``z``."""
-        a, b = z, self._scratch
-        for _ in range(steps * self.substeps):
-            self.substep(a, b)
-            a, b = b, a
-        if a is not z:
-            np.copyto(z, a)
-        return z
-
-    def advance_into(self, z: FloatArray, spare: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """One step of ``dt``, ping-ponging with ``spare``; returns (field, free buffer)."""
-        a, b = z, spare
-        for _ in range(self.substeps):
-            self.substep(a, b)
-            a, b = b, a
-        return a, b
 
 
 def make_variable_stepper(grid: Grid, theta: FloatArray, wind: FloatArray | WindTable,
